@@ -1,0 +1,38 @@
+//! Command line: `sunfarm serve | render | check`. Each subcommand's flags are
+//! declared here (so `--help` documents all of them) and handled in its own file.
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+mod check;
+mod render;
+mod serve;
+
+pub use check::CheckArgs;
+pub use render::RenderArgs;
+pub use serve::ServeArgs;
+
+#[derive(Parser, Debug)]
+#[command(name = "sunfarm", version, about = "A render farm for Sunflow .sc scenes")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run the HTTP job service.
+    Serve(ServeArgs),
+    /// Render one scene to an image file (.exr, .png or .hdr).
+    Render(RenderArgs),
+    /// Parse and validate a scene; print a summary or `file:line:col: message`.
+    Check(CheckArgs),
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Serve(args) => serve::run(args),
+        Command::Render(args) => render::run(args),
+        Command::Check(args) => check::run(args),
+    }
+}
