@@ -1,0 +1,312 @@
+//! Bucket leases: claim, renew, complete, fail, release, reclaim.
+use super::{Backend, JobStatus, Store, StoreError, StoreResult};
+use sqlx::Row;
+
+/// A bucket leased to a worker.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BucketClaim {
+    pub job_id: String,
+    pub idx: i64,
+    pub x: i64,
+    pub y: i64,
+    pub w: i64,
+    pub h: i64,
+    /// Times this bucket has been claimed, this claim included.
+    pub attempts: i64,
+}
+
+/// A bucket as stored (for stats, previews and assembly).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BucketRecord {
+    pub idx: i64,
+    pub x: i64,
+    pub y: i64,
+    pub w: i64,
+    pub h: i64,
+    pub state: String,
+    pub attempts: i64,
+    pub failures: i64,
+    pub renders: i64,
+    pub rays: i64,
+    pub render_ms: i64,
+}
+
+impl BucketRecord {
+    pub fn is_done(&self) -> bool {
+        self.state == "done"
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CompleteOutcome {
+    /// Recorded; the job now has `done` of `total` buckets.
+    Recorded {
+        done: i64,
+        total: i64,
+        status: JobStatus,
+    },
+    /// The lease was no longer ours (expired and reclaimed, or the job was
+    /// deleted): the result was dropped.
+    LeaseLost,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum FailOutcome {
+    /// Back in the queue for another try.
+    Retry {
+        failures: i64,
+    },
+    /// Out of tries: the job is now failed.
+    JobFailed {
+        message: String,
+    },
+    LeaseLost,
+}
+
+impl Store {
+    /// Leases the next bucket: highest-priority, oldest active job first, then
+    /// the job's bucket order. One atomic statement, so concurrent claimers never
+    /// get the same bucket.
+    pub async fn claim_bucket(
+        &self,
+        owner: &str,
+        now: i64,
+        lease_ms: i64,
+    ) -> StoreResult<Option<BucketClaim>> {
+        // Row locks make concurrent PostgreSQL claimers skip each other's picks;
+        // SQLite serialises writers anyway.
+        let lock = match self.backend() {
+            Backend::Postgres => " FOR UPDATE SKIP LOCKED",
+            Backend::Sqlite => "",
+        };
+        let sql = format!(
+            "UPDATE buckets SET state = 'leased', owner = $1, lease_expires = $2,
+                 attempts = attempts + 1
+             WHERE (job_id, idx) IN (
+                 SELECT b.job_id, b.idx FROM buckets b
+                 WHERE b.state = 'queued' AND b.job_id = (
+                     SELECT j.id FROM jobs j
+                     WHERE j.status IN ('queued', 'rendering')
+                       AND EXISTS (SELECT 1 FROM buckets q
+                                   WHERE q.job_id = j.id AND q.state = 'queued')
+                     ORDER BY j.priority DESC, j.created_at, j.id
+                     LIMIT 1)
+                 ORDER BY b.idx
+                 LIMIT 1{lock})
+             RETURNING job_id, idx, x, y, w, h, attempts"
+        );
+        let row = sqlx::query(&sql)
+            .bind(owner)
+            .bind(now + lease_ms)
+            .fetch_optional(self.pool())
+            .await?;
+        let Some(row) = row else { return Ok(None) };
+        Ok(Some(BucketClaim {
+            job_id: row.try_get("job_id")?,
+            idx: row.try_get("idx")?,
+            x: row.try_get("x")?,
+            y: row.try_get("y")?,
+            w: row.try_get("w")?,
+            h: row.try_get("h")?,
+            attempts: row.try_get("attempts")?,
+        }))
+    }
+
+    /// Extends every lease `owner` holds. Returns how many it holds.
+    pub async fn renew_leases(&self, owner: &str, expires: i64) -> StoreResult<u64> {
+        Ok(sqlx::query(
+            "UPDATE buckets SET lease_expires = $2 WHERE owner = $1 AND state = 'leased'",
+        )
+        .bind(owner)
+        .bind(expires)
+        .execute(self.pool())
+        .await?
+        .rows_affected())
+    }
+
+    /// Records a rendered bucket while `owner` still holds its lease. `persist`
+    /// runs inside the transaction after the bucket row is updated and before
+    /// commit (it moves the tile file into place): a crash between the two
+    /// leaves the bucket leased, so it is rendered again rather than lost.
+    pub async fn complete_bucket(
+        &self,
+        job_id: &str,
+        idx: i64,
+        owner: &str,
+        rays: i64,
+        render_ms: i64,
+        now: i64,
+        persist: impl FnOnce() -> std::io::Result<()>,
+    ) -> StoreResult<CompleteOutcome> {
+        let mut tx = self.pool().begin().await?;
+        let mine = sqlx::query(
+            "UPDATE buckets SET state = 'done', owner = NULL, lease_expires = NULL,
+                 renders = renders + 1, rays = $4, render_ms = $5, finished_at = $6
+             WHERE job_id = $1 AND idx = $2 AND owner = $3 AND state = 'leased'",
+        )
+        .bind(job_id)
+        .bind(idx)
+        .bind(owner)
+        .bind(rays)
+        .bind(render_ms)
+        .bind(now)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected()
+            > 0;
+        if !mine {
+            tx.rollback().await?;
+            return Ok(CompleteOutcome::LeaseLost);
+        }
+        let row = sqlx::query(
+            "UPDATE jobs SET buckets_done = buckets_done + 1, rays = rays + $2,
+                 render_ms = render_ms + $3
+             WHERE id = $1
+             RETURNING buckets_done, buckets_total, status",
+        )
+        .bind(job_id)
+        .bind(rays)
+        .bind(render_ms)
+        .fetch_one(&mut *tx)
+        .await?;
+        let status: String = row.try_get("status")?;
+        let outcome = CompleteOutcome::Recorded {
+            done: row.try_get("buckets_done")?,
+            total: row.try_get("buckets_total")?,
+            status: status.parse().map_err(StoreError::Corrupt)?,
+        };
+        if let Err(e) = persist() {
+            tx.rollback().await?;
+            return Err(e.into());
+        }
+        tx.commit().await?;
+        Ok(outcome)
+    }
+
+    /// Records a failed render. After `max_failures` failures of one bucket
+    /// the job fails with `message`; before that the bucket is queued again.
+    pub async fn fail_bucket(
+        &self,
+        job_id: &str,
+        idx: i64,
+        owner: &str,
+        message: &str,
+        max_failures: i64,
+        now: i64,
+    ) -> StoreResult<FailOutcome> {
+        let mut tx = self.pool().begin().await?;
+        let row = sqlx::query(
+            "UPDATE buckets SET state = 'queued', owner = NULL, lease_expires = NULL,
+                 failures = failures + 1, last_error = $4
+             WHERE job_id = $1 AND idx = $2 AND owner = $3 AND state = 'leased'
+             RETURNING failures",
+        )
+        .bind(job_id)
+        .bind(idx)
+        .bind(owner)
+        .bind(message)
+        .fetch_optional(&mut *tx)
+        .await?;
+        let Some(row) = row else {
+            tx.rollback().await?;
+            return Ok(FailOutcome::LeaseLost);
+        };
+        let failures: i64 = row.try_get("failures")?;
+        let outcome = if failures >= max_failures {
+            let message = format!("bucket {idx} failed {failures} times: {message}");
+            sqlx::query(
+                "UPDATE jobs SET status = 'failed', error = $2, finished_at = $3
+                 WHERE id = $1 AND status IN ('queued', 'rendering')",
+            )
+            .bind(job_id)
+            .bind(&message)
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+            FailOutcome::JobFailed { message }
+        } else {
+            FailOutcome::Retry { failures }
+        };
+        tx.commit().await?;
+        Ok(outcome)
+    }
+
+    /// Gives one lease back without counting a failure (e.g. job canceled).
+    pub async fn release_bucket(&self, job_id: &str, idx: i64, owner: &str) -> StoreResult<bool> {
+        Ok(sqlx::query(
+            "UPDATE buckets SET state = 'queued', owner = NULL, lease_expires = NULL
+             WHERE job_id = $1 AND idx = $2 AND owner = $3 AND state = 'leased'",
+        )
+        .bind(job_id)
+        .bind(idx)
+        .bind(owner)
+        .execute(self.pool())
+        .await?
+        .rows_affected()
+            > 0)
+    }
+
+    /// Gives back every lease `owner` holds (shutdown, or restart of the same
+    /// worker after a crash). Returns how many.
+    pub async fn release_leases_of(&self, owner: &str) -> StoreResult<u64> {
+        Ok(sqlx::query(
+            "UPDATE buckets SET state = 'queued', owner = NULL, lease_expires = NULL
+             WHERE owner = $1 AND state = 'leased'",
+        )
+        .bind(owner)
+        .execute(self.pool())
+        .await?
+        .rows_affected())
+    }
+
+    /// Returns expired leases (of any owner) to the queue. Returns how many.
+    pub async fn reclaim_expired_leases(&self, now: i64) -> StoreResult<u64> {
+        Ok(sqlx::query(
+            "UPDATE buckets SET state = 'queued', owner = NULL, lease_expires = NULL
+             WHERE state = 'leased' AND lease_expires < $1",
+        )
+        .bind(now)
+        .execute(self.pool())
+        .await?
+        .rows_affected())
+    }
+
+    /// All buckets of a job in bucket order.
+    pub async fn buckets_of(&self, job_id: &str) -> StoreResult<Vec<BucketRecord>> {
+        let rows = sqlx::query(
+            "SELECT idx, x, y, w, h, state, attempts, failures, renders, rays, render_ms
+             FROM buckets WHERE job_id = $1 ORDER BY idx",
+        )
+        .bind(job_id)
+        .fetch_all(self.pool())
+        .await?;
+        rows.iter()
+            .map(|row| {
+                Ok(BucketRecord {
+                    idx: row.try_get("idx")?,
+                    x: row.try_get("x")?,
+                    y: row.try_get("y")?,
+                    w: row.try_get("w")?,
+                    h: row.try_get("h")?,
+                    state: row.try_get("state")?,
+                    attempts: row.try_get("attempts")?,
+                    failures: row.try_get("failures")?,
+                    renders: row.try_get("renders")?,
+                    rays: row.try_get("rays")?,
+                    render_ms: row.try_get("render_ms")?,
+                })
+            })
+            .collect()
+    }
+
+    /// Buckets waiting to be claimed in jobs that can still render.
+    pub async fn queue_depth(&self) -> StoreResult<i64> {
+        let row = sqlx::query(
+            "SELECT COUNT(*) AS n FROM buckets b JOIN jobs j ON j.id = b.job_id
+             WHERE b.state = 'queued' AND j.status IN ('queued', 'rendering')",
+        )
+        .fetch_one(self.pool())
+        .await?;
+        Ok(row.try_get("n")?)
+    }
+}

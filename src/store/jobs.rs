@@ -1,0 +1,339 @@
+//! Job rows: create, read, list, change priority, cancel, delete, finish.
+use super::{JobStatus, Store, StoreError, StoreResult};
+use sqlx::any::AnyRow;
+use sqlx::Row;
+
+/// A job as stored.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JobRecord {
+    pub id: String,
+    pub name: String,
+    pub status: JobStatus,
+    pub priority: i64,
+    pub scene_file: String,
+    pub width: i64,
+    pub height: i64,
+    pub buckets_total: i64,
+    pub buckets_done: i64,
+    pub warnings: Vec<String>,
+    pub error: Option<String>,
+    pub rays: i64,
+    pub render_ms: i64,
+    pub created_at: i64,
+    pub started_at: Option<i64>,
+    pub finished_at: Option<i64>,
+}
+
+/// One bucket rectangle of a new job, in the scene's bucket order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NewBucket {
+    pub x: i64,
+    pub y: i64,
+    pub w: i64,
+    pub h: i64,
+}
+
+#[derive(Clone, Debug)]
+pub struct NewJob {
+    pub id: String,
+    pub name: String,
+    pub priority: i64,
+    pub scene_file: String,
+    pub width: i64,
+    pub height: i64,
+    pub warnings: Vec<String>,
+    pub created_at: i64,
+    pub buckets: Vec<NewBucket>,
+}
+
+/// `GET /v1/jobs` query: newest first, optionally one status, keyset-paginated
+/// on the (time-ordered) id.
+#[derive(Clone, Debug, Default)]
+pub struct ListFilter {
+    pub status: Option<JobStatus>,
+    /// Only jobs whose id sorts before this one (the previous page's last id).
+    pub before: Option<String>,
+    pub limit: i64,
+}
+
+pub(super) const JOB_COLUMNS: &str = "id, name, status, priority, scene_file, width, height, \
+     buckets_total, buckets_done, warnings, error, rays, render_ms, created_at, started_at, finished_at";
+
+fn job_from_row(row: &AnyRow) -> StoreResult<JobRecord> {
+    let status: String = row.try_get("status")?;
+    let warnings: String = row.try_get("warnings")?;
+    Ok(JobRecord {
+        id: row.try_get("id")?,
+        name: row.try_get("name")?,
+        status: status.parse().map_err(StoreError::Corrupt)?,
+        priority: row.try_get("priority")?,
+        scene_file: row.try_get("scene_file")?,
+        width: row.try_get("width")?,
+        height: row.try_get("height")?,
+        buckets_total: row.try_get("buckets_total")?,
+        buckets_done: row.try_get("buckets_done")?,
+        warnings: serde_json::from_str(&warnings)
+            .map_err(|e| StoreError::Corrupt(format!("warnings: {e}")))?,
+        error: row.try_get("error")?,
+        rays: row.try_get("rays")?,
+        render_ms: row.try_get("render_ms")?,
+        created_at: row.try_get("created_at")?,
+        started_at: row.try_get("started_at")?,
+        finished_at: row.try_get("finished_at")?,
+    })
+}
+
+/// Rows per multi-row INSERT: well under SQLite's bound-parameter limit.
+const BUCKET_INSERT_CHUNK: usize = 200;
+
+impl Store {
+    /// Inserts a queued job and all its buckets in one transaction.
+    pub async fn insert_job(&self, job: &NewJob) -> StoreResult<JobRecord> {
+        let mut tx = self.pool().begin().await?;
+        let warnings = serde_json::to_string(&job.warnings).expect("strings serialize");
+        sqlx::query(
+            "INSERT INTO jobs (id, name, status, priority, scene_file, width, height,
+                 buckets_total, buckets_done, warnings, created_at)
+             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, 0, $8, $9)",
+        )
+        .bind(&job.id)
+        .bind(&job.name)
+        .bind(job.priority)
+        .bind(&job.scene_file)
+        .bind(job.width)
+        .bind(job.height)
+        .bind(job.buckets.len() as i64)
+        .bind(&warnings)
+        .bind(job.created_at)
+        .execute(&mut *tx)
+        .await?;
+        for (chunk_no, chunk) in job.buckets.chunks(BUCKET_INSERT_CHUNK).enumerate() {
+            let mut sql =
+                String::from("INSERT INTO buckets (job_id, idx, x, y, w, h, state) VALUES ");
+            for i in 0..chunk.len() {
+                let p = i * 6;
+                if i > 0 {
+                    sql.push(',');
+                }
+                sql.push_str(&format!(
+                    "(${}, ${}, ${}, ${}, ${}, ${}, 'queued')",
+                    p + 1,
+                    p + 2,
+                    p + 3,
+                    p + 4,
+                    p + 5,
+                    p + 6
+                ));
+            }
+            let mut query = sqlx::query(&sql);
+            for (i, b) in chunk.iter().enumerate() {
+                let idx = (chunk_no * BUCKET_INSERT_CHUNK + i) as i64;
+                query = query
+                    .bind(&job.id)
+                    .bind(idx)
+                    .bind(b.x)
+                    .bind(b.y)
+                    .bind(b.w)
+                    .bind(b.h);
+            }
+            query.execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        self.job(&job.id)
+            .await?
+            .ok_or_else(|| StoreError::Corrupt("inserted job vanished".into()))
+    }
+
+    pub async fn job(&self, id: &str) -> StoreResult<Option<JobRecord>> {
+        let sql = format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = $1");
+        let row = sqlx::query(&sql)
+            .bind(id)
+            .fetch_optional(self.pool())
+            .await?;
+        row.as_ref().map(job_from_row).transpose()
+    }
+
+    /// One page of jobs, newest first. Returns up to `filter.limit` rows.
+    pub async fn list_jobs(&self, filter: &ListFilter) -> StoreResult<Vec<JobRecord>> {
+        let mut sql = format!("SELECT {JOB_COLUMNS} FROM jobs WHERE 1 = 1");
+        let mut n = 0;
+        if filter.status.is_some() {
+            n += 1;
+            sql.push_str(&format!(" AND status = ${n}"));
+        }
+        if filter.before.is_some() {
+            n += 1;
+            sql.push_str(&format!(" AND id < ${n}"));
+        }
+        sql.push_str(&format!(" ORDER BY id DESC LIMIT ${}", n + 1));
+        let mut query = sqlx::query(&sql);
+        if let Some(status) = filter.status {
+            query = query.bind(status.as_str());
+        }
+        if let Some(before) = &filter.before {
+            query = query.bind(before.as_str());
+        }
+        let rows = query.bind(filter.limit).fetch_all(self.pool()).await?;
+        rows.iter().map(job_from_row).collect()
+    }
+
+    /// Sets the priority of a queued or rendering job. `Ok(None)`: no such job;
+    /// a finished job is returned unchanged (the caller reports the conflict).
+    pub async fn set_priority(&self, id: &str, priority: i64) -> StoreResult<Option<JobRecord>> {
+        sqlx::query(
+            "UPDATE jobs SET priority = $2 WHERE id = $1 AND status IN ('queued', 'rendering')",
+        )
+        .bind(id)
+        .bind(priority)
+        .execute(self.pool())
+        .await?;
+        self.job(id).await
+    }
+
+    /// Moves a queued/rendering job to `canceled`. Returns the job after the
+    /// call and whether this call changed it.
+    pub async fn cancel_job(&self, id: &str, now: i64) -> StoreResult<Option<(JobRecord, bool)>> {
+        let changed = sqlx::query(
+            "UPDATE jobs SET status = 'canceled', finished_at = $2
+             WHERE id = $1 AND status IN ('queued', 'rendering')",
+        )
+        .bind(id)
+        .bind(now)
+        .execute(self.pool())
+        .await?
+        .rows_affected()
+            > 0;
+        Ok(self.job(id).await?.map(|job| (job, changed)))
+    }
+
+    /// Removes a job and (by cascade) its buckets. Returns whether it existed.
+    pub async fn delete_job(&self, id: &str) -> StoreResult<bool> {
+        let mut tx = self.pool().begin().await?;
+        // Explicit, so it does not depend on the backend enforcing the cascade.
+        sqlx::query("DELETE FROM buckets WHERE job_id = $1")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        let gone = sqlx::query("DELETE FROM jobs WHERE id = $1")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected()
+            > 0;
+        tx.commit().await?;
+        Ok(gone)
+    }
+
+    /// All job ids, for cleaning up job folders whose row is gone.
+    pub async fn job_ids(&self) -> StoreResult<Vec<String>> {
+        let rows = sqlx::query("SELECT id FROM jobs")
+            .fetch_all(self.pool())
+            .await?;
+        rows.iter()
+            .map(|r| r.try_get::<String, _>("id").map_err(Into::into))
+            .collect()
+    }
+
+    /// First claim of a queued job: `queued` → `rendering`. True if it changed.
+    pub async fn mark_rendering(&self, id: &str, now: i64) -> StoreResult<bool> {
+        Ok(sqlx::query(
+            "UPDATE jobs SET status = 'rendering', started_at = COALESCE(started_at, $2)
+             WHERE id = $1 AND status = 'queued'",
+        )
+        .bind(id)
+        .bind(now)
+        .execute(self.pool())
+        .await?
+        .rows_affected()
+            > 0)
+    }
+
+    /// Fails an unfinished job with `message`. True if it changed.
+    pub async fn fail_job(&self, id: &str, message: &str, now: i64) -> StoreResult<bool> {
+        Ok(sqlx::query(
+            "UPDATE jobs SET status = 'failed', error = $2, finished_at = $3, assembler = NULL
+             WHERE id = $1 AND status IN ('queued', 'rendering')",
+        )
+        .bind(id)
+        .bind(message)
+        .bind(now)
+        .execute(self.pool())
+        .await?
+        .rows_affected()
+            > 0)
+    }
+
+    /// Claims the right to assemble the final image of a job whose buckets are
+    /// all done: exactly one process wins until `expires`.
+    pub async fn claim_assembly(
+        &self,
+        id: &str,
+        owner: &str,
+        now: i64,
+        expires: i64,
+    ) -> StoreResult<bool> {
+        Ok(sqlx::query(
+            "UPDATE jobs SET assembler = $2, assemble_expires = $3
+             WHERE id = $1 AND status = 'rendering' AND buckets_done = buckets_total
+               AND (assembler IS NULL OR assembler = $2 OR assemble_expires < $4)",
+        )
+        .bind(id)
+        .bind(owner)
+        .bind(expires)
+        .bind(now)
+        .execute(self.pool())
+        .await?
+        .rows_affected()
+            > 0)
+    }
+
+    /// Marks an assembled job completed (only by the process holding the claim).
+    pub async fn complete_job(&self, id: &str, owner: &str, now: i64) -> StoreResult<bool> {
+        Ok(sqlx::query(
+            "UPDATE jobs SET status = 'completed', finished_at = $3, assembler = NULL,
+                 assemble_expires = NULL
+             WHERE id = $1 AND status = 'rendering' AND assembler = $2",
+        )
+        .bind(id)
+        .bind(owner)
+        .bind(now)
+        .execute(self.pool())
+        .await?
+        .rows_affected()
+            > 0)
+    }
+
+    /// Jobs whose buckets are all done but whose image nobody is assembling
+    /// (e.g. the process crashed while assembling).
+    pub async fn jobs_awaiting_assembly(&self, owner: &str, now: i64) -> StoreResult<Vec<String>> {
+        let rows = sqlx::query(
+            "SELECT id FROM jobs WHERE status = 'rendering' AND buckets_done = buckets_total
+               AND (assembler IS NULL OR assembler = $1 OR assemble_expires < $2)
+             ORDER BY priority DESC, created_at, id",
+        )
+        .bind(owner)
+        .bind(now)
+        .fetch_all(self.pool())
+        .await?;
+        rows.iter()
+            .map(|r| r.try_get::<String, _>("id").map_err(Into::into))
+            .collect()
+    }
+
+    /// Number of jobs in each status (every status present, zero if none).
+    pub async fn count_jobs_by_status(&self) -> StoreResult<Vec<(JobStatus, i64)>> {
+        let rows = sqlx::query("SELECT status, COUNT(*) AS n FROM jobs GROUP BY status")
+            .fetch_all(self.pool())
+            .await?;
+        let mut counts: Vec<(JobStatus, i64)> = JobStatus::ALL.iter().map(|&s| (s, 0)).collect();
+        for row in rows {
+            let status: String = row.try_get("status")?;
+            let n: i64 = row.try_get("n")?;
+            let status: JobStatus = status.parse().map_err(StoreError::Corrupt)?;
+            if let Some(slot) = counts.iter_mut().find(|(s, _)| *s == status) {
+                slot.1 = n;
+            }
+        }
+        Ok(counts)
+    }
+}
