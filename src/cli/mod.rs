@@ -12,7 +12,11 @@ pub use render::RenderArgs;
 pub use serve::ServeArgs;
 
 #[derive(Parser, Debug)]
-#[command(name = "sunfarm", version, about = "A render farm for Sunflow .sc scenes")]
+#[command(
+    name = "sunfarm",
+    version,
+    about = "A render farm for Sunflow .sc scenes"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
