@@ -1,10 +1,116 @@
-use clap::Args;
+//! `sunfarm serve`: flags (each also an environment variable), logging,
+//! signals. The service itself is [`crate::api::serve`].
+use crate::api::ApiConfig;
+use crate::farm::FarmConfig;
+use clap::{Args, ValueEnum};
+use std::net::SocketAddr;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LogFormat {
+    /// Human-readable lines.
+    Text,
+    /// One JSON object per line (for containers and log collectors).
+    Json,
+}
 
 #[derive(Args, Debug)]
-pub struct ServeArgs {}
+pub struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, env = "SUNFARM_LISTEN", default_value = "127.0.0.1:8080")]
+    pub listen: SocketAddr,
+    /// Data folder: sunfarm.db (SQLite, WAL) and jobs/<id>/ (scenes, tiles, images).
+    #[arg(long, env = "SUNFARM_DATA", default_value = "./sunfarm-data")]
+    pub data: PathBuf,
+    /// Render threads; 0 = one per core.
+    #[arg(long, env = "SUNFARM_THREADS", default_value_t = 0)]
+    pub threads: usize,
+    /// Require `Authorization: Bearer <TOKEN>` on /v1/* and /metrics.
+    #[arg(long, env = "SUNFARM_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Largest upload (scene plus assets), in MiB.
+    #[arg(long, env = "SUNFARM_MAX_UPLOAD_MB", default_value_t = 256)]
+    pub max_upload_mb: u64,
+    /// Largest image accepted, in pixels (width × height).
+    #[arg(long, env = "SUNFARM_MAX_PIXELS", default_value_t = 67_108_864)]
+    pub max_pixels: u64,
+    /// Largest samples per pixel accepted (4^aa_max × samples).
+    #[arg(long, env = "SUNFARM_MAX_SAMPLES", default_value_t = 65_536)]
+    pub max_samples: u64,
+    /// Seconds to let in-flight buckets finish on SIGTERM/SIGINT before
+    /// releasing their leases.
+    #[arg(long, env = "SUNFARM_SHUTDOWN_GRACE", default_value_t = 20)]
+    pub shutdown_grace: u64,
+    /// Log format.
+    #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
+    pub log_format: LogFormat,
+}
 
-pub fn run(_args: ServeArgs) -> ExitCode {
-    eprintln!("sunfarm serve: not built yet");
-    ExitCode::from(2)
+fn init_logging(format: LogFormat) {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| EnvFilter::new("info,sqlx=warn,tower_http=warn"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    match format {
+        LogFormat::Text => builder.init(),
+        LogFormat::Json => builder.json().flatten_event(true).init(),
+    }
+}
+
+/// Resolves on SIGTERM (what Kubernetes and Docker send) or SIGINT (Ctrl-C).
+async fn shutdown_signal() {
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut term = signal(SignalKind::terminate()).expect("SIGTERM handler");
+    let mut int = signal(SignalKind::interrupt()).expect("SIGINT handler");
+    tokio::select! {
+        _ = term.recv() => tracing::info!("SIGTERM received"),
+        _ = int.recv() => tracing::info!("SIGINT received"),
+    }
+}
+
+pub fn run(args: ServeArgs) -> ExitCode {
+    init_logging(args.log_format);
+    let mut farm = FarmConfig::new(&args.data);
+    farm.threads = args.threads;
+    farm.max_pixels = args.max_pixels;
+    farm.max_samples_per_pixel = args.max_samples;
+    farm.shutdown_grace = Duration::from_secs(args.shutdown_grace);
+    let api = ApiConfig {
+        token: args.token.filter(|t| !t.is_empty()),
+        max_upload_bytes: args.max_upload_mb.saturating_mul(1 << 20),
+    };
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .thread_name("sunfarm-http")
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("sunfarm serve: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let result = runtime.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(args.listen)
+            .await
+            .map_err(|e| format!("cannot listen on {}: {e}", args.listen))?;
+        crate::api::serve(listener, farm, api, shutdown_signal())
+            .await
+            .map_err(|e| e.to_string())
+    });
+    // Render threads still busy after the grace period are abandoned: their
+    // leases were released and the database is closed.
+    runtime.shutdown_timeout(Duration::from_secs(1));
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!(error = %e, "sunfarm serve failed");
+            eprintln!("sunfarm serve: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

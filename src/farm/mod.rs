@@ -1,1 +1,417 @@
-//! TODO
+//! The render farm inside `sunfarm serve`: job submission and files
+//! ([`jobs`]), the bucket scheduler ([`scheduler`]), the rayon render workers
+//! and tile files ([`worker`], [`tiles`]), job events and metrics.
+//!
+//! Work flows: submit → job row + bucket rows (queued) → the scheduler leases
+//! buckets (highest priority, oldest job first) and renders them on a rayon
+//! pool of `threads` → each finished tile is written to `DATA/jobs/ID/tiles/`
+//! and recorded in the database in one step → the last bucket triggers the
+//! assembly of `image.exr` and `image.png`.
+use crate::render::BuiltScene;
+use crate::store::{JobStatus, Store};
+use serde::Serialize;
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tokio::sync::{broadcast, Notify, OnceCell};
+use tokio_util::sync::CancellationToken;
+
+pub mod jobs;
+pub mod metrics;
+mod scheduler;
+pub mod tiles;
+mod worker;
+
+pub use jobs::{sanitize_asset_path, SubmitError, Submission};
+pub use metrics::Metrics;
+pub use worker::{encode_png, film_from_tiles};
+
+/// Everything `sunfarm serve` is configured with, besides HTTP settings.
+#[derive(Clone, Debug)]
+pub struct FarmConfig {
+    /// Holds `sunfarm.db` and `jobs/`.
+    pub data_dir: PathBuf,
+    /// Render threads (the rayon pool size); 0 = one per core.
+    pub threads: usize,
+    /// Largest accepted image, in pixels.
+    pub max_pixels: u64,
+    /// Largest accepted samples per pixel (`4^aa_max × samples`).
+    pub max_samples_per_pixel: u64,
+    /// Lease owner id of this process; default `serve:<hostname>`, stable across
+    /// restarts so a restarted server takes its own stale leases back at once.
+    pub worker_id: Option<String>,
+    /// How long a bucket lease lasts without renewal.
+    pub lease: Duration,
+    /// How long shutdown waits for in-flight buckets before releasing them.
+    pub shutdown_grace: Duration,
+    /// Renders of one bucket that may fail before the job fails (1 try + 3 retries).
+    pub max_bucket_failures: i64,
+    /// Test hook, not reachable from the command line: make renders of some
+    /// buckets panic, to exercise retries and job failure.
+    pub inject_panics: Option<PanicInjection>,
+}
+
+/// Panics the render of bucket `bucket` of every job named `job_name`, for
+/// its first `times` attempts.
+#[derive(Clone, Debug)]
+pub struct PanicInjection {
+    pub job_name: String,
+    pub bucket: usize,
+    pub times: i64,
+}
+
+impl FarmConfig {
+    pub fn new(data_dir: impl Into<PathBuf>) -> FarmConfig {
+        FarmConfig {
+            data_dir: data_dir.into(),
+            threads: 0,
+            max_pixels: 67_108_864,
+            max_samples_per_pixel: 65_536,
+            worker_id: None,
+            lease: Duration::from_secs(30),
+            shutdown_grace: Duration::from_secs(20),
+            max_bucket_failures: 4,
+            inject_panics: None,
+        }
+    }
+}
+
+/// Something that happened to a job, for SSE clients.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum FarmEvent {
+    /// A bucket's tile is stored.
+    Bucket {
+        job_id: String,
+        index: i64,
+        x: i64,
+        y: i64,
+        w: i64,
+        h: i64,
+        buckets_done: i64,
+        buckets_total: i64,
+        progress: f64,
+    },
+    /// The job moved to `status`.
+    Status { job_id: String, status: JobStatus },
+    /// The job and its files are gone.
+    Deleted { job_id: String },
+}
+
+impl FarmEvent {
+    pub fn job_id(&self) -> &str {
+        match self {
+            FarmEvent::Bucket { job_id, .. }
+            | FarmEvent::Status { job_id, .. }
+            | FarmEvent::Deleted { job_id } => job_id,
+        }
+    }
+}
+
+/// Where a job's files live.
+#[derive(Clone, Debug)]
+pub struct JobPaths {
+    pub dir: PathBuf,
+}
+
+impl JobPaths {
+    /// Uploaded scene and assets (the scene's sandbox root).
+    pub fn scene_dir(&self) -> PathBuf {
+        self.dir.join("scene")
+    }
+    pub fn tiles_dir(&self) -> PathBuf {
+        self.dir.join("tiles")
+    }
+    pub fn tile(&self, idx: i64) -> PathBuf {
+        self.tiles_dir().join(format!("{idx:06}.tile"))
+    }
+    pub fn image_exr(&self) -> PathBuf {
+        self.dir.join("image.exr")
+    }
+    pub fn image_png(&self) -> PathBuf {
+        self.dir.join("image.png")
+    }
+}
+
+/// What the farm keeps in memory for a job while it renders.
+pub(crate) struct JobSlot {
+    /// The built scene, built once per job (per process) and shared by all
+    /// of its buckets.
+    pub built: OnceCell<Result<Arc<BuiltScene>, String>>,
+    /// Set by cancel/delete: renders not yet started are skipped.
+    pub canceled: AtomicBool,
+    /// `queued → rendering` already recorded by this process.
+    pub started: AtomicBool,
+}
+
+impl JobSlot {
+    fn new() -> JobSlot {
+        JobSlot {
+            built: OnceCell::new(),
+            canceled: AtomicBool::new(false),
+            started: AtomicBool::new(false),
+        }
+    }
+}
+
+pub(crate) struct FarmShared {
+    pub config: FarmConfig,
+    pub threads: usize,
+    pub worker_id: String,
+    pub store: Store,
+    pub pool: rayon::ThreadPool,
+    pub events: broadcast::Sender<FarmEvent>,
+    pub metrics: Metrics,
+    pub slots: Mutex<HashMap<String, Arc<JobSlot>>>,
+    pub assembling: Mutex<HashSet<String>>,
+    /// Poked when new work may be claimable (submit, priority change, retry).
+    pub wake: Notify,
+    /// Cancelled when shutdown starts: no more claims; SSE streams end.
+    pub shutdown: CancellationToken,
+    pub dispatcher_done: Mutex<Option<tokio::task::JoinHandle<()>>>,
+}
+
+/// Handle to the running farm; cheap to clone.
+#[derive(Clone)]
+pub struct Farm {
+    pub(crate) shared: Arc<FarmShared>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FarmError {
+    #[error(transparent)]
+    Store(#[from] crate::store::StoreError),
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    #[error("render pool: {0}")]
+    Pool(String),
+}
+
+impl Farm {
+    /// Opens the database under `config.data_dir`, recovers from any earlier
+    /// crash (stale leases, half-assembled images, orphan folders) and starts
+    /// the scheduler.
+    pub async fn start(config: FarmConfig) -> Result<Farm, FarmError> {
+        std::fs::create_dir_all(config.data_dir.join("jobs"))?;
+        let store = Store::open_sqlite(&config.data_dir.join("sunfarm.db")).await?;
+        let threads = if config.threads == 0 {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            config.threads
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("sunfarm-render-{i}"))
+            .build()
+            .map_err(|e| FarmError::Pool(e.to_string()))?;
+        let worker_id = config
+            .worker_id
+            .clone()
+            .unwrap_or_else(|| format!("serve:{}", hostname()));
+        let (events, _) = broadcast::channel(4096);
+        let shared = Arc::new(FarmShared {
+            threads,
+            worker_id,
+            store,
+            pool,
+            events,
+            metrics: Metrics::new(),
+            slots: Mutex::new(HashMap::new()),
+            assembling: Mutex::new(HashSet::new()),
+            wake: Notify::new(),
+            shutdown: CancellationToken::new(),
+            dispatcher_done: Mutex::new(None),
+            config,
+        });
+        let farm = Farm { shared };
+        farm.recover().await?;
+        let handle = tokio::spawn(scheduler::run(farm.clone()));
+        *farm.shared.dispatcher_done.lock().unwrap() = Some(handle);
+        Ok(farm)
+    }
+
+    pub fn store(&self) -> &Store {
+        &self.shared.store
+    }
+
+    pub fn config(&self) -> &FarmConfig {
+        &self.shared.config
+    }
+
+    pub fn threads(&self) -> usize {
+        self.shared.threads
+    }
+
+    pub fn metrics(&self) -> &Metrics {
+        &self.shared.metrics
+    }
+
+    pub fn job_paths(&self, id: &str) -> JobPaths {
+        JobPaths {
+            dir: self.shared.config.data_dir.join("jobs").join(id),
+        }
+    }
+
+    pub fn subscribe(&self) -> broadcast::Receiver<FarmEvent> {
+        self.shared.events.subscribe()
+    }
+
+    /// Fires when shutdown starts.
+    pub fn shutdown_token(&self) -> CancellationToken {
+        self.shared.shutdown.clone()
+    }
+
+    pub fn is_shutting_down(&self) -> bool {
+        self.shared.shutdown.is_cancelled()
+    }
+
+    pub(crate) fn slot(&self, id: &str) -> Arc<JobSlot> {
+        let mut slots = self.shared.slots.lock().unwrap();
+        slots
+            .entry(id.to_string())
+            .or_insert_with(|| Arc::new(JobSlot::new()))
+            .clone()
+    }
+
+    /// Forgets a job's in-memory state (its built scene is freed once the
+    /// last in-flight bucket drops it).
+    pub(crate) fn drop_slot(&self, id: &str) {
+        if let Some(slot) = self.shared.slots.lock().unwrap().remove(id) {
+            slot.canceled.store(true, Ordering::SeqCst);
+        }
+    }
+
+    /// Logs one line per job state change and tells SSE clients.
+    pub(crate) fn job_changed(&self, id: &str, from: Option<JobStatus>, to: JobStatus) {
+        match from {
+            Some(from) => tracing::info!(job = %id, %from, %to, "job state changed"),
+            None => tracing::info!(job = %id, %to, "job state changed"),
+        }
+        let _ = self.shared.events.send(FarmEvent::Status {
+            job_id: id.to_string(),
+            status: to,
+        });
+        if to.is_terminal() {
+            self.drop_slot(id);
+        }
+    }
+
+    /// Cancels a queued or rendering job: no further bucket of it starts.
+    /// `Ok(None)`: no such job. Otherwise the job after the call and whether
+    /// it was this call that canceled it.
+    pub async fn cancel(
+        &self,
+        id: &str,
+    ) -> Result<Option<(crate::store::JobRecord, bool)>, FarmError> {
+        let before = self.store().job(id).await?;
+        let Some(before) = before else { return Ok(None) };
+        let result = self.store().cancel_job(id, crate::store::now_ms()).await?;
+        if let Some((_, true)) = &result {
+            self.job_changed(id, Some(before.status), JobStatus::Canceled);
+        }
+        Ok(result)
+    }
+
+    /// Cancels (if needed) and removes a job and its files. False: no such job.
+    pub async fn delete(&self, id: &str) -> Result<bool, FarmError> {
+        if self.cancel(id).await?.is_none() {
+            return Ok(false);
+        }
+        self.drop_slot(id);
+        let existed = self.store().delete_job(id).await?;
+        let dir = self.job_paths(id).dir;
+        tokio::task::spawn_blocking(move || remove_dir_if_exists(&dir))
+            .await
+            .map_err(|e| FarmError::Pool(e.to_string()))??;
+        tracing::info!(job = %id, "job deleted");
+        let _ = self.shared.events.send(FarmEvent::Deleted {
+            job_id: id.to_string(),
+        });
+        Ok(existed)
+    }
+
+    /// Changes a job's priority; the scheduler uses it from the next claim.
+    pub async fn set_priority(
+        &self,
+        id: &str,
+        priority: i64,
+    ) -> Result<Option<crate::store::JobRecord>, FarmError> {
+        let job = self.store().set_priority(id, priority).await?;
+        self.shared.wake.notify_one();
+        Ok(job)
+    }
+
+    /// Graceful stop of rendering: no more claims, in-flight buckets finish
+    /// within the grace period (or their leases are released).
+    pub async fn shutdown(&self) {
+        self.shared.shutdown.cancel();
+        let handle = self.shared.dispatcher_done.lock().unwrap().take();
+        if let Some(handle) = handle {
+            let _ = handle.await;
+        }
+        let _ = self
+            .store()
+            .worker_stopped(&self.shared.worker_id, crate::store::now_ms())
+            .await;
+        tracing::info!("scheduler stopped");
+    }
+
+    /// Closes the database (after [`Farm::shutdown`] and the HTTP drain).
+    pub async fn close(&self) {
+        self.store().close().await;
+        tracing::info!("database closed");
+    }
+
+    /// Startup recovery after a clean stop or a crash.
+    async fn recover(&self) -> Result<(), FarmError> {
+        let store = self.store();
+        let now = crate::store::now_ms();
+        let me = &self.shared.worker_id;
+        store
+            .register_worker(me, &hostname(), "serve", self.shared.threads as i64, now)
+            .await?;
+        let mine = store.release_leases_of(me).await?;
+        let expired = store.reclaim_expired_leases(now).await?;
+        if mine + expired > 0 {
+            tracing::info!(
+                own = mine,
+                expired,
+                "returned bucket leases of an earlier run to the queue"
+            );
+        }
+        // Folders without a job row: a crash during submit or delete.
+        let known: HashSet<String> = store.job_ids().await?.into_iter().collect();
+        let jobs_dir = self.shared.config.data_dir.join("jobs");
+        for entry in std::fs::read_dir(&jobs_dir)? {
+            let entry = entry?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if !known.contains(&name) {
+                tracing::info!(folder = %name, "removing job folder without a job");
+                remove_dir_if_exists(&entry.path())?;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn remove_dir_if_exists(dir: &Path) -> std::io::Result<()> {
+    match std::fs::remove_dir_all(dir) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+        _ => Ok(()),
+    }
+}
+
+/// This machine's host name (the default lease owner id).
+pub fn hostname() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: the buffer is valid for its length; gethostname NUL-terminates
+    // within it on success.
+    let rc = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+    if rc != 0 {
+        return "localhost".to_string();
+    }
+    let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+    String::from_utf8_lossy(&buf[..end]).into_owned()
+}

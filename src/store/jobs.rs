@@ -15,7 +15,8 @@ pub struct JobRecord {
     pub height: i64,
     pub buckets_total: i64,
     pub buckets_done: i64,
-    pub warnings: Vec<String>,
+    /// JSON array of parser warnings.
+    pub warnings: serde_json::Value,
     pub error: Option<String>,
     pub rays: i64,
     pub render_ms: i64,
@@ -41,7 +42,7 @@ pub struct NewJob {
     pub scene_file: String,
     pub width: i64,
     pub height: i64,
-    pub warnings: Vec<String>,
+    pub warnings: serde_json::Value,
     pub created_at: i64,
     pub buckets: Vec<NewBucket>,
 }
@@ -90,7 +91,7 @@ impl Store {
     /// Inserts a queued job and all its buckets in one transaction.
     pub async fn insert_job(&self, job: &NewJob) -> StoreResult<JobRecord> {
         let mut tx = self.pool().begin().await?;
-        let warnings = serde_json::to_string(&job.warnings).expect("strings serialize");
+        let warnings = job.warnings.to_string();
         sqlx::query(
             "INSERT INTO jobs (id, name, status, priority, scene_file, width, height,
                  buckets_total, buckets_done, warnings, created_at)

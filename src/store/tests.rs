@@ -17,7 +17,7 @@ fn new_job(id: &str, priority: i64, created_at: i64, buckets: usize) -> NewJob {
         scene_file: "scene.sc".into(),
         width: 64,
         height: 48,
-        warnings: vec!["w1".into()],
+        warnings: serde_json::json!(["w1"]),
         created_at,
         buckets: (0..buckets)
             .map(|i| NewBucket {
@@ -46,7 +46,7 @@ async fn opens_in_wal_mode_and_reopens() {
         .unwrap();
     let job = again.job("a").await.unwrap().unwrap();
     assert_eq!(job.buckets_total, 3);
-    assert_eq!(job.warnings, vec!["w1".to_string()]);
+    assert_eq!(job.warnings, serde_json::json!(["w1"]));
     assert_eq!(job.status, JobStatus::Queued);
 }
 

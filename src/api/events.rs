@@ -1,0 +1,89 @@
+//! `GET /v1/jobs/{id}/events`: Server-Sent Events for one job.
+//!
+//! The stream opens with a `status` event (the job object as it is now), then
+//! sends a `bucket` event per stored bucket and a `status` event per state
+//! change, and ends after the job reaches a final state (or is deleted, with a
+//! `deleted` event). Works with `curl -N`.
+use super::model::JobView;
+use super::{AppError, AppState};
+use crate::farm::FarmEvent;
+use axum::extract::{Path, State};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use futures_util::Stream;
+use std::convert::Infallible;
+use tokio::sync::broadcast::error::RecvError;
+
+fn status_event(view: &JobView) -> Event {
+    Event::default()
+        .event("status")
+        .json_data(view)
+        .expect("job view serializes")
+}
+
+pub async fn stream(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, AppError> {
+    let farm = state.farm.clone();
+    // Subscribe before reading the job, so no change falls in between.
+    let mut rx = farm.subscribe();
+    let job = farm
+        .store()
+        .job(&id)
+        .await?
+        .ok_or_else(|| AppError::job_not_found(&id))?;
+    let shutdown = farm.shutdown_token();
+    let events = async_stream::stream! {
+        yield Ok(status_event(&JobView::new(&job, None)));
+        if job.status.is_terminal() {
+            return;
+        }
+        loop {
+            let received = tokio::select! {
+                r = rx.recv() => r,
+                _ = shutdown.cancelled() => break,
+            };
+            let resync = match received {
+                Ok(event) if event.job_id() != id => continue,
+                Ok(FarmEvent::Bucket { index, x, y, w, h, buckets_done, buckets_total, progress, .. }) => {
+                    let data = serde_json::json!({
+                        "index": index, "x": x, "y": y, "w": w, "h": h,
+                        "buckets_done": buckets_done, "buckets_total": buckets_total,
+                        "progress": progress,
+                    });
+                    yield Ok(Event::default().event("bucket").data(data.to_string()));
+                    continue;
+                }
+                Ok(FarmEvent::Deleted { .. }) => {
+                    yield Ok(Event::default().event("deleted").data(serde_json::json!({ "id": id }).to_string()));
+                    break;
+                }
+                // Events arrive in order: a final status comes after the job's
+                // last bucket event, so end on the event's status.
+                Ok(FarmEvent::Status { status, .. }) => Some(status.is_terminal()),
+                // Missed events: send the current state instead.
+                Err(RecvError::Lagged(_)) => None,
+                Err(RecvError::Closed) => break,
+            };
+            {
+                match farm.store().job(&id).await {
+                    Ok(Some(job)) => {
+                        yield Ok(status_event(&JobView::new(&job, None)));
+                        if resync.unwrap_or(job.status.is_terminal()) {
+                            break;
+                        }
+                    }
+                    Ok(None) => {
+                        yield Ok(Event::default().event("deleted").data(serde_json::json!({ "id": id }).to_string()));
+                        break;
+                    }
+                    Err(e) => {
+                        tracing::error!(job = %id, error = %e, "SSE: reading job failed");
+                        break;
+                    }
+                }
+            }
+        }
+    };
+    Ok(Sse::new(events).keep_alive(KeepAlive::default()))
+}

@@ -1,0 +1,290 @@
+//! `/v1/jobs`: submit, list, get, change priority, cancel, delete.
+use super::model::JobView;
+use super::{AppError, AppState};
+use crate::farm::{sanitize_asset_path, Submission};
+use crate::store::{JobStatus, ListFilter};
+use axum::extract::rejection::QueryRejection;
+use axum::extract::{FromRequest, Multipart, Path, Query, Request, State};
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use futures_util::StreamExt;
+use serde::Deserialize;
+use tokio::io::AsyncWriteExt;
+
+#[derive(Debug, Deserialize)]
+pub struct SubmitQuery {
+    name: Option<String>,
+    priority: Option<String>,
+}
+
+const DEFAULT_PRIORITY: i64 = 50;
+
+fn parse_priority(raw: &str) -> Result<i64, AppError> {
+    let p: i64 = raw
+        .trim()
+        .parse()
+        .map_err(|_| AppError::BadRequest(format!("priority {raw:?} is not an integer")))?;
+    check_priority(p)
+}
+
+fn check_priority(p: i64) -> Result<i64, AppError> {
+    if (0..=100).contains(&p) {
+        Ok(p)
+    } else {
+        Err(AppError::Invalid(format!("priority {p} is outside 0..=100")))
+    }
+}
+
+fn too_large(limit: u64) -> AppError {
+    AppError::PayloadTooLarge(format!(
+        "upload exceeds the limit of {} MiB",
+        limit >> 20
+    ))
+}
+
+fn media_type(headers: &HeaderMap) -> Option<String> {
+    headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .map(|v| v.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
+}
+
+/// `POST /v1/jobs`: a raw `.sc` body, or multipart with `scene`, `asset`,
+/// `name` and `priority` parts.
+pub async fn submit(
+    State(state): State<AppState>,
+    query: Result<Query<SubmitQuery>, QueryRejection>,
+    req: Request,
+) -> Result<Response, AppError> {
+    let Query(query) = query.map_err(|e| AppError::BadRequest(e.body_text()))?;
+    let limit = state.max_upload_bytes;
+    let declared = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > limit) {
+        return Err(too_large(limit));
+    }
+    let mut name = query.name;
+    let mut priority = match &query.priority {
+        Some(p) => parse_priority(p)?,
+        None => DEFAULT_PRIORITY,
+    };
+    let media = media_type(req.headers());
+    let mut submission = Submission::begin(&state.farm)?;
+    match media.as_deref() {
+        Some("multipart/form-data") => {
+            let mut multipart = Multipart::from_request(req, &state)
+                .await
+                .map_err(|e| AppError::BadRequest(e.body_text()))?;
+            let multipart_error = |e: axum::extract::multipart::MultipartError| {
+                if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                    too_large(limit)
+                } else {
+                    AppError::BadRequest(format!("multipart: {}", e.body_text()))
+                }
+            };
+            while let Some(mut field) = multipart.next_field().await.map_err(multipart_error)? {
+                let part = field.name().unwrap_or("").to_string();
+                match part.as_str() {
+                    "name" => name = Some(field.text().await.map_err(multipart_error)?),
+                    "priority" => {
+                        priority = parse_priority(&field.text().await.map_err(multipart_error)?)?
+                    }
+                    "scene" | "asset" => {
+                        let is_scene = part == "scene";
+                        let rel = match (field.file_name(), is_scene) {
+                            // The scene sits at the sandbox root whatever the client's path.
+                            (Some(f), true) => {
+                                sanitize_asset_path(f.rsplit(['/', '\\']).next().unwrap_or(f))
+                            }
+                            (None, true) => Ok("scene.sc".to_string()),
+                            (Some(f), false) => sanitize_asset_path(f),
+                            (None, false) => {
+                                Err("an 'asset' part needs a filename: its path relative to the scene".into())
+                            }
+                        }
+                        .map_err(AppError::BadRequest)?;
+                        let mut file = submission.create_file(&rel, is_scene).await?;
+                        while let Some(chunk) = field.chunk().await.map_err(multipart_error)? {
+                            file.write_all(&chunk).await.map_err(store_io)?;
+                        }
+                        file.sync_all().await.map_err(store_io)?;
+                    }
+                    other => {
+                        return Err(AppError::BadRequest(format!(
+                            "unknown part {other:?} (expected scene, asset, name, priority)"
+                        )))
+                    }
+                }
+            }
+        }
+        None | Some("text/plain") | Some("application/octet-stream") => {
+            let mut file = submission.create_file("scene.sc", true).await?;
+            let mut body = req.into_body().into_data_stream();
+            let mut total = 0u64;
+            while let Some(chunk) = body.next().await {
+                let chunk = chunk.map_err(|e| AppError::BadRequest(format!("reading body: {e}")))?;
+                total += chunk.len() as u64;
+                if total > limit {
+                    return Err(too_large(limit));
+                }
+                file.write_all(&chunk).await.map_err(store_io)?;
+            }
+            file.sync_all().await.map_err(store_io)?;
+        }
+        Some(other) => {
+            return Err(AppError::UnsupportedMediaType(format!(
+                "content type {other:?}: send text/plain, application/octet-stream or multipart/form-data"
+            )))
+        }
+    }
+    let job = submission.finish(name, priority).await?;
+    let location = format!("/v1/jobs/{}", job.id);
+    Ok((
+        StatusCode::CREATED,
+        [(header::LOCATION, location)],
+        Json(JobView::new(&job, None)),
+    )
+        .into_response())
+}
+
+fn store_io(e: std::io::Error) -> AppError {
+    AppError::Internal(format!("storing upload: {e}"))
+}
+
+#[derive(Debug, Deserialize)]
+pub struct ListQuery {
+    status: Option<String>,
+    limit: Option<i64>,
+    cursor: Option<String>,
+}
+
+#[derive(serde::Serialize)]
+pub struct JobPage {
+    jobs: Vec<JobView>,
+    /// Pass as `cursor` to get the next (older) page; null on the last page.
+    next_cursor: Option<String>,
+}
+
+/// `GET /v1/jobs?status=&limit=&cursor=`: newest first.
+pub async fn list(
+    State(state): State<AppState>,
+    query: Result<Query<ListQuery>, QueryRejection>,
+) -> Result<Json<JobPage>, AppError> {
+    let Query(query) = query.map_err(|e| AppError::BadRequest(e.body_text()))?;
+    let status = query
+        .status
+        .as_deref()
+        .map(str::parse::<JobStatus>)
+        .transpose()
+        .map_err(AppError::BadRequest)?;
+    let limit = query.limit.unwrap_or(50);
+    if !(1..=500).contains(&limit) {
+        return Err(AppError::Invalid(format!("limit {limit} is outside 1..=500")));
+    }
+    if let Some(c) = &query.cursor {
+        if uuid::Uuid::parse_str(c).is_err() {
+            return Err(AppError::BadRequest(format!("invalid cursor {c:?}")));
+        }
+    }
+    let mut jobs = state
+        .farm
+        .store()
+        .list_jobs(&ListFilter {
+            status,
+            before: query.cursor,
+            limit: limit + 1,
+        })
+        .await?;
+    let more = jobs.len() as i64 > limit;
+    jobs.truncate(limit as usize);
+    let next_cursor = if more {
+        jobs.last().map(|j| j.id.clone())
+    } else {
+        None
+    };
+    Ok(Json(JobPage {
+        jobs: jobs.iter().map(|j| JobView::new(j, None)).collect(),
+        next_cursor,
+    }))
+}
+
+/// `GET /v1/jobs/{id}`, with per-bucket render counts.
+pub async fn get_one(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<JobView>, AppError> {
+    let store = state.farm.store();
+    let job = store
+        .job(&id)
+        .await?
+        .ok_or_else(|| AppError::job_not_found(&id))?;
+    let buckets = store.buckets_of(&id).await?;
+    Ok(Json(JobView::new(&job, Some(&buckets))))
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobPatch {
+    priority: Option<i64>,
+}
+
+/// `PATCH /v1/jobs/{id}` with `{"priority": N}`.
+pub async fn update(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    body: axum::body::Bytes,
+) -> Result<Json<JobView>, AppError> {
+    let patch: JobPatch = serde_json::from_slice(&body)
+        .map_err(|e| AppError::BadRequest(format!("invalid JSON body: {e}")))?;
+    let priority = patch
+        .priority
+        .ok_or_else(|| AppError::BadRequest("nothing to change: send {\"priority\": N}".into()))?;
+    let priority = check_priority(priority)?;
+    let job = state
+        .farm
+        .set_priority(&id, priority)
+        .await?
+        .ok_or_else(|| AppError::job_not_found(&id))?;
+    if job.status.is_terminal() {
+        return Err(AppError::Conflict(format!(
+            "job is {}; its priority can no longer change",
+            job.status
+        )));
+    }
+    Ok(Json(JobView::new(&job, None)))
+}
+
+/// `POST /v1/jobs/{id}/cancel`.
+pub async fn cancel(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<JobView>, AppError> {
+    let (job, changed) = state
+        .farm
+        .cancel(&id)
+        .await?
+        .ok_or_else(|| AppError::job_not_found(&id))?;
+    if !changed && job.status != JobStatus::Canceled {
+        return Err(AppError::Conflict(format!(
+            "job is already {}",
+            job.status
+        )));
+    }
+    Ok(Json(JobView::new(&job, None)))
+}
+
+/// `DELETE /v1/jobs/{id}`: cancels it if needed and removes its files.
+pub async fn remove(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<StatusCode, AppError> {
+    if state.farm.delete(&id).await? {
+        Ok(StatusCode::NO_CONTENT)
+    } else {
+        Err(AppError::job_not_found(&id))
+    }
+}

@@ -1,0 +1,104 @@
+//! The JSON job object of the API.
+use crate::store::{BucketRecord, JobRecord, JobStatus};
+use serde::Serialize;
+use std::time::{Duration, UNIX_EPOCH};
+
+#[derive(Clone, Debug, Serialize)]
+pub struct JobView {
+    pub id: String,
+    pub name: String,
+    pub status: JobStatus,
+    pub priority: i64,
+    pub width: i64,
+    pub height: i64,
+    pub buckets_done: i64,
+    pub buckets_total: i64,
+    /// `buckets_done / buckets_total`, 1 when completed.
+    pub progress: f64,
+    pub created_at: String,
+    pub started_at: Option<String>,
+    pub finished_at: Option<String>,
+    pub error: Option<String>,
+    /// Parser warnings: `{file, line, column, message}`.
+    pub warnings: serde_json::Value,
+    pub stats: JobStats,
+    pub links: JobLinks,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct JobStats {
+    /// Rays traced over all stored buckets.
+    pub rays: i64,
+    /// Thread-seconds spent rendering stored buckets.
+    pub render_seconds: f64,
+    /// From start to finish (or to now while rendering).
+    pub wall_seconds: Option<f64>,
+    /// Per bucket (in bucket order): how many times its tile was rendered and
+    /// stored. 1 everywhere for a finished job that was never redone, also
+    /// across crashes. Only in `GET /v1/jobs/{id}`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bucket_renders: Option<Vec<i64>>,
+    /// Renders that failed (panicked or errored) and were retried.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bucket_failures: Option<i64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct JobLinks {
+    #[serde(rename = "self")]
+    pub this: String,
+    pub events: String,
+    pub image_exr: String,
+    pub image_png: String,
+    pub preview_png: String,
+}
+
+pub fn rfc3339(ms: i64) -> String {
+    let t = UNIX_EPOCH + Duration::from_millis(ms.max(0) as u64);
+    humantime::format_rfc3339_millis(t).to_string()
+}
+
+impl JobView {
+    pub fn new(job: &JobRecord, buckets: Option<&[BucketRecord]>) -> JobView {
+        let progress = if job.status == JobStatus::Completed {
+            1.0
+        } else {
+            job.buckets_done as f64 / job.buckets_total.max(1) as f64
+        };
+        let wall_seconds = job.started_at.map(|start| {
+            let end = job.finished_at.unwrap_or_else(crate::store::now_ms);
+            (end - start).max(0) as f64 / 1000.0
+        });
+        let base = format!("/v1/jobs/{}", job.id);
+        JobView {
+            id: job.id.clone(),
+            name: job.name.clone(),
+            status: job.status,
+            priority: job.priority,
+            width: job.width,
+            height: job.height,
+            buckets_done: job.buckets_done,
+            buckets_total: job.buckets_total,
+            progress,
+            created_at: rfc3339(job.created_at),
+            started_at: job.started_at.map(rfc3339),
+            finished_at: job.finished_at.map(rfc3339),
+            error: job.error.clone(),
+            warnings: job.warnings.clone(),
+            stats: JobStats {
+                rays: job.rays,
+                render_seconds: job.render_ms as f64 / 1000.0,
+                wall_seconds,
+                bucket_renders: buckets.map(|b| b.iter().map(|b| b.renders).collect()),
+                bucket_failures: buckets.map(|b| b.iter().map(|b| b.failures).sum()),
+            },
+            links: JobLinks {
+                events: format!("{base}/events"),
+                image_exr: format!("{base}/image.exr"),
+                image_png: format!("{base}/image.png"),
+                preview_png: format!("{base}/preview.png"),
+                this: base,
+            },
+        }
+    }
+}

@@ -1,0 +1,268 @@
+//! Submitting jobs: the upload is written straight into the job's folder
+//! (`DATA/jobs/ID/scene/`, the scene's sandbox root), then parsed, checked
+//! against the limits and built on the render pool; only a scene that builds
+//! becomes a job row with its buckets.
+use super::{Farm, JobPaths};
+use crate::render::RenderError;
+use crate::scene::SceneError;
+use crate::store::{now_ms, JobRecord, JobStatus, NewBucket, NewJob};
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SubmitError {
+    #[error("{0}")]
+    BadScene(SceneError),
+    #[error("{0}")]
+    BadRequest(String),
+    #[error("{0}")]
+    OverLimits(String),
+    #[error("the server is shutting down")]
+    ShuttingDown,
+    #[error("{0}")]
+    Internal(String),
+}
+
+impl From<std::io::Error> for SubmitError {
+    fn from(e: std::io::Error) -> Self {
+        SubmitError::Internal(format!("storing upload: {e}"))
+    }
+}
+
+/// Checks a client-supplied relative path (an asset part's filename) and
+/// returns it normalised with `/` separators. Absolute paths, `..`, empty or
+/// odd components are refused, so nothing is written outside the sandbox.
+pub fn sanitize_asset_path(raw: &str) -> Result<String, String> {
+    let bad = |why: &str| Err(format!("invalid asset path {raw:?}: {why}"));
+    if raw.is_empty() || raw.len() > 1024 {
+        return bad("empty or too long");
+    }
+    if raw.contains('\\') || raw.contains(':') {
+        return bad("use '/' separators, no drive letters");
+    }
+    if raw.starts_with('/') {
+        return bad("must be relative to the scene");
+    }
+    let mut parts = Vec::new();
+    for part in raw.split('/') {
+        match part {
+            "" | "." => continue,
+            ".." => return bad("'..' is not allowed"),
+            p if p.len() > 255 || p.chars().any(|c| c.is_control()) => {
+                return bad("bad file name")
+            }
+            p => parts.push(p),
+        }
+    }
+    if parts.is_empty() {
+        return bad("no file name");
+    }
+    Ok(parts.join("/"))
+}
+
+/// A job being uploaded. Its folder is removed unless [`Submission::finish`]
+/// succeeds.
+pub struct Submission {
+    farm: Farm,
+    id: String,
+    paths: JobPaths,
+    scene_file: Option<String>,
+    written: HashSet<String>,
+    done: bool,
+}
+
+impl Submission {
+    pub fn begin(farm: &Farm) -> Result<Submission, SubmitError> {
+        if farm.is_shutting_down() {
+            return Err(SubmitError::ShuttingDown);
+        }
+        let id = uuid::Uuid::now_v7().to_string();
+        let paths = farm.job_paths(&id);
+        std::fs::create_dir_all(paths.scene_dir())?;
+        std::fs::create_dir_all(paths.tiles_dir())?;
+        Ok(Submission {
+            farm: farm.clone(),
+            id,
+            paths,
+            scene_file: None,
+            written: HashSet::new(),
+            done: false,
+        })
+    }
+
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+
+    /// Creates the file for an uploaded part at `rel` (already sanitized)
+    /// under the scene folder. `is_scene` marks the top-level scene file.
+    pub async fn create_file(
+        &mut self,
+        rel: &str,
+        is_scene: bool,
+    ) -> Result<tokio::fs::File, SubmitError> {
+        if !self.written.insert(rel.to_string()) {
+            return Err(SubmitError::BadRequest(format!(
+                "file {rel:?} uploaded twice"
+            )));
+        }
+        if is_scene {
+            if self.scene_file.is_some() {
+                return Err(SubmitError::BadRequest("more than one scene part".into()));
+            }
+            self.scene_file = Some(rel.to_string());
+        }
+        let path = self.paths.scene_dir().join(rel);
+        if let Some(parent) = path.parent() {
+            tokio::fs::create_dir_all(parent).await?;
+        }
+        Ok(tokio::fs::File::create(path).await?)
+    }
+
+    /// Parses, validates and builds the uploaded scene, then records the job.
+    pub async fn finish(
+        mut self,
+        name: Option<String>,
+        priority: i64,
+    ) -> Result<JobRecord, SubmitError> {
+        let scene_file = self
+            .scene_file
+            .clone()
+            .ok_or_else(|| SubmitError::BadRequest("no scene: send a 'scene' part".into()))?;
+        let farm = self.farm.clone();
+        let config = farm.config().clone();
+        let scene_path = self.paths.scene_dir().join(&scene_file);
+        let checked = farm
+            .on_render_pool(move || check_and_build(&scene_path, &config))
+            .await
+            .map_err(SubmitError::Internal)??;
+        let (scene_warnings, built) = checked;
+        let name = name
+            .filter(|n| !n.trim().is_empty())
+            .unwrap_or_else(|| scene_file.clone());
+        let buckets = built
+            .buckets()
+            .iter()
+            .map(|b| NewBucket {
+                x: b.x0 as i64,
+                y: b.y0 as i64,
+                w: b.width as i64,
+                h: b.height as i64,
+            })
+            .collect();
+        let new_job = NewJob {
+            id: self.id.clone(),
+            name,
+            priority,
+            scene_file,
+            width: built.width() as i64,
+            height: built.height() as i64,
+            warnings: scene_warnings,
+            created_at: now_ms(),
+            buckets,
+        };
+        let job = farm
+            .store()
+            .insert_job(&new_job)
+            .await
+            .map_err(|e| SubmitError::Internal(e.to_string()))?;
+        self.done = true;
+        farm.keep_built(&job.id, Arc::new(built));
+        farm.job_changed(&job.id, None, JobStatus::Queued);
+        farm.shared.wake.notify_one();
+        Ok(job)
+    }
+}
+
+impl Drop for Submission {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_dir_all(&self.paths.dir);
+        }
+    }
+}
+
+/// Parses the scene, applies the limits and builds it. Runs on the render pool.
+fn check_and_build(
+    scene_path: &std::path::Path,
+    config: &super::FarmConfig,
+) -> Result<(serde_json::Value, crate::render::BuiltScene), SubmitError> {
+    let scene = crate::scene::parse_file(scene_path).map_err(SubmitError::BadScene)?;
+    let img = &scene.image;
+    let pixels = img.width as u64 * img.height as u64;
+    if pixels > config.max_pixels {
+        return Err(SubmitError::OverLimits(format!(
+            "image is {}x{} = {pixels} pixels; this server renders at most {}",
+            img.width, img.height, config.max_pixels
+        )));
+    }
+    // Adaptive sampling takes up to 4^aa_max samples per pixel, each tracing
+    // `samples` secondary rays.
+    let spp = 4u64.pow(img.aa_max.max(0) as u32) * img.samples.max(1) as u64;
+    if spp > config.max_samples_per_pixel {
+        return Err(SubmitError::OverLimits(format!(
+            "aa {} {} with samples {} is up to {spp} samples per pixel; this server allows {}",
+            img.aa_min, img.aa_max, img.samples, config.max_samples_per_pixel
+        )));
+    }
+    for file in &scene.files {
+        if !scene.resolve(file).is_file() {
+            return Err(SubmitError::BadScene(SceneError {
+                file: file.to_string(),
+                line: 0,
+                column: 0,
+                message: format!(
+                    "the scene uses {file} but it was not uploaded (send it as an 'asset' part named {file:?})"
+                ),
+            }));
+        }
+    }
+    let warnings = serde_json::to_value(&scene.warnings)
+        .map_err(|e| SubmitError::Internal(e.to_string()))?;
+    let built = crate::render::build(&scene, &crate::render::BuildOptions::default())
+        .map_err(|e| SubmitError::BadScene(render_error(&scene.file, e)))?;
+    Ok((warnings, built))
+}
+
+fn render_error(scene_file: &str, e: RenderError) -> SceneError {
+    let file = match &e {
+        RenderError::Asset { path, .. } => path.clone(),
+        _ => scene_file.to_string(),
+    };
+    SceneError {
+        file,
+        line: 0,
+        column: 0,
+        message: e.to_string(),
+    }
+}
+
+/// Where a job's uploaded scene lives (for tools and tests).
+pub fn scene_path(farm: &Farm, job: &JobRecord) -> PathBuf {
+    farm.job_paths(&job.id).scene_dir().join(&job.scene_file)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sanitize_asset_path;
+
+    #[test]
+    fn asset_paths_stay_in_the_sandbox() {
+        assert_eq!(sanitize_asset_path("tex/wood.png").unwrap(), "tex/wood.png");
+        assert_eq!(sanitize_asset_path("./a//b.png").unwrap(), "a/b.png");
+        for bad in [
+            "",
+            "/etc/passwd",
+            "../x.png",
+            "a/../../x",
+            "C:\\x.png",
+            "a\\b",
+            "c:x",
+            ".",
+            "a/\u{0}b",
+        ] {
+            assert!(sanitize_asset_path(bad).is_err(), "{bad:?} accepted");
+        }
+    }
+}
