@@ -1,0 +1,459 @@
+openapi: 3.1.0
+info:
+  title: sunfarm
+  version: 0.1.0
+  description: |
+    Render farm for Sunflow `.sc` scenes. Submit a scene, follow its progress
+    (polling or Server-Sent Events), download the EXR/PNG result.
+
+    With `--token` (env `SUNFARM_TOKEN`), every `/v1` route and `/metrics`
+    need `Authorization: Bearer <token>`; `/healthz`, `/readyz` and
+    `/openapi.yaml` stay open.
+
+    Every error has the same body: `{"error":{"code","message","file","line","column"}}`
+    (`file`/`line`/`column` are set for scene errors, null otherwise).
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - bearer: []
+tags:
+  - name: jobs
+  - name: results
+  - name: operations
+
+paths:
+  /v1/jobs:
+    post:
+      tags: [jobs]
+      operationId: submitJob
+      summary: Submit a scene
+      description: |
+        Either the raw `.sc` text as the body (`text/plain` or
+        `application/octet-stream`; `name` and `priority` as query
+        parameters), or `multipart/form-data` with one `scene` part, any
+        number of `asset` parts whose filename is their path relative to the
+        scene (textures, includes, meshes, `.hdr` maps), and optional `name`
+        and `priority` parts. The scene is parsed, checked and built before
+        the job is created.
+      parameters:
+        - name: name
+          in: query
+          schema: { type: string }
+        - name: priority
+          in: query
+          description: 0–100, higher renders first.
+          schema: { type: integer, minimum: 0, maximum: 100, default: 50 }
+      requestBody:
+        required: true
+        content:
+          text/plain:
+            schema: { type: string }
+          application/octet-stream:
+            schema: { type: string, format: binary }
+          multipart/form-data:
+            schema:
+              type: object
+              required: [scene]
+              properties:
+                scene:
+                  type: string
+                  format: binary
+                  description: The top-level `.sc`/`.sca` file.
+                asset:
+                  type: array
+                  items: { type: string, format: binary }
+                  description: Files the scene references; filename = path relative to the scene.
+                name: { type: string }
+                priority: { type: integer, minimum: 0, maximum: 100 }
+      responses:
+        "201":
+          description: Job created (queued).
+          headers:
+            Location:
+              schema: { type: string }
+              description: URL of the job.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "413": { $ref: "#/components/responses/PayloadTooLarge" }
+        "415": { $ref: "#/components/responses/Error" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+        "503": { $ref: "#/components/responses/Error" }
+    get:
+      tags: [jobs]
+      operationId: listJobs
+      summary: List jobs, newest first
+      parameters:
+        - name: status
+          in: query
+          schema: { $ref: "#/components/schemas/JobStatus" }
+        - name: limit
+          in: query
+          schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
+        - name: cursor
+          in: query
+          description: "`next_cursor` of the previous page."
+          schema: { type: string }
+      responses:
+        "200":
+          description: One page of jobs.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [jobs, next_cursor]
+                properties:
+                  jobs:
+                    type: array
+                    items: { $ref: "#/components/schemas/Job" }
+                  next_cursor:
+                    type: [string, "null"]
+                    description: Pass as `cursor` for the next (older) page; null on the last page.
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+
+  /v1/jobs/{id}:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    get:
+      tags: [jobs]
+      operationId: getJob
+      summary: One job, with per-bucket render counts in `stats`
+      responses:
+        "200":
+          description: The job.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+    patch:
+      tags: [jobs]
+      operationId: updateJob
+      summary: Change the priority of a queued or rendering job
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              additionalProperties: false
+              required: [priority]
+              properties:
+                priority: { type: integer, minimum: 0, maximum: 100 }
+      responses:
+        "200":
+          description: The job with its new priority.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+    delete:
+      tags: [jobs]
+      operationId: deleteJob
+      summary: Delete a job and its files (a rendering job is canceled first)
+      responses:
+        "204": { description: Deleted. }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /v1/jobs/{id}/cancel:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    post:
+      tags: [jobs]
+      operationId: cancelJob
+      summary: Cancel a queued or rendering job (no further bucket starts)
+      responses:
+        "200":
+          description: The canceled job (also when it was already canceled).
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/jobs/{id}/events:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    get:
+      tags: [jobs]
+      operationId: jobEvents
+      summary: Server-Sent Events for one job
+      description: |
+        Opens with a `status` event (data: the Job object). Then one `bucket`
+        event per stored bucket (data: BucketEvent) and one `status` event per
+        state change. Ends after a final status (`completed`, `failed`,
+        `canceled`), or with a `deleted` event. Comment lines keep the
+        connection alive. Works with `curl -N`.
+      responses:
+        "200":
+          description: The event stream.
+          content:
+            text/event-stream:
+              schema:
+                type: string
+                description: "`event: status|bucket|deleted` lines followed by `data: <json>`."
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /v1/jobs/{id}/image.exr:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    get:
+      tags: [results]
+      operationId: jobImageExr
+      summary: The final image as OpenEXR (32-bit float RGBA, linear, premultiplied)
+      responses:
+        "200":
+          description: The image.
+          content:
+            image/x-exr:
+              schema: { type: string, format: binary }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/jobs/{id}/image.png:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    get:
+      tags: [results]
+      operationId: jobImagePng
+      summary: The final image as 8-bit sRGB PNG with alpha
+      responses:
+        "200":
+          description: The image.
+          content:
+            image/png:
+              schema: { type: string, format: binary }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/jobs/{id}/preview.png:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    get:
+      tags: [results]
+      operationId: jobPreviewPng
+      summary: The image so far (unrendered buckets transparent), in any state
+      responses:
+        "200":
+          description: The partial image.
+          content:
+            image/png:
+              schema: { type: string, format: binary }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+
+  /healthz:
+    get:
+      tags: [operations]
+      operationId: healthz
+      summary: Liveness (no auth, no database)
+      security: []
+      responses:
+        "200":
+          description: The process is up.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  status: { type: string, const: ok }
+
+  /readyz:
+    get:
+      tags: [operations]
+      operationId: readyz
+      summary: Readiness (database reachable, not shutting down)
+      security: []
+      responses:
+        "200":
+          description: Ready.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  status: { type: string, const: ready }
+        "503": { $ref: "#/components/responses/Error" }
+
+  /metrics:
+    get:
+      tags: [operations]
+      operationId: metrics
+      summary: Prometheus metrics (OpenMetrics text)
+      description: |
+        `sunfarm_jobs{status}`, `sunfarm_queue_depth`, `sunfarm_buckets_in_flight`,
+        `sunfarm_buckets_rendered_total`, `sunfarm_bucket_failures_total`,
+        `sunfarm_rays_total`, `sunfarm_render_seconds_total`.
+      responses:
+        "200":
+          description: Metrics.
+          content:
+            application/openmetrics-text:
+              schema: { type: string }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+
+  /openapi.yaml:
+    get:
+      tags: [operations]
+      operationId: openapi
+      summary: This document
+      security: []
+      responses:
+        "200":
+          description: The OpenAPI document.
+          content:
+            application/yaml:
+              schema: { type: string }
+
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+
+  parameters:
+    JobId:
+      name: id
+      in: path
+      required: true
+      schema: { type: string }
+
+  responses:
+    Error:
+      description: Error.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    BadRequest:
+      description: Malformed request, or a scene that does not parse/build (`code` bad_scene, with file/line/column).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    Unauthorized:
+      description: Missing or wrong bearer token.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    NotFound:
+      description: No such job.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    Conflict:
+      description: The job is not in a state that allows this (e.g. image of an unfinished job).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    PayloadTooLarge:
+      description: Upload larger than `--max-upload-mb`.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    Unprocessable:
+      description: Over the pixel/sample limits (`over_limits`), or a value out of range (`invalid`).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+
+  schemas:
+    JobStatus:
+      type: string
+      enum: [queued, rendering, completed, failed, canceled]
+
+    Error:
+      type: object
+      required: [error]
+      properties:
+        error:
+          type: object
+          required: [code, message, file, line, column]
+          properties:
+            code:
+              type: string
+              enum: [bad_scene, bad_request, unauthorized, not_found, no_route, method_not_allowed,
+                     conflict, payload_too_large, unsupported_media_type, over_limits, invalid,
+                     unavailable, internal]
+            message: { type: string }
+            file: { type: [string, "null"], description: Scene file (relative to the scene) of a scene error. }
+            line: { type: [integer, "null"] }
+            column: { type: [integer, "null"] }
+
+    Warning:
+      type: object
+      properties:
+        file: { type: string }
+        line: { type: integer }
+        column: { type: integer }
+        message: { type: string }
+
+    Job:
+      type: object
+      required: [id, name, status, priority, width, height, buckets_done, buckets_total,
+                 progress, created_at, started_at, finished_at, error, warnings, stats, links]
+      properties:
+        id: { type: string, description: UUIDv7 (sorts by creation time). }
+        name: { type: string }
+        status: { $ref: "#/components/schemas/JobStatus" }
+        priority: { type: integer, minimum: 0, maximum: 100 }
+        width: { type: integer }
+        height: { type: integer }
+        buckets_done: { type: integer }
+        buckets_total: { type: integer }
+        progress: { type: number, minimum: 0, maximum: 1 }
+        created_at: { type: string, format: date-time }
+        started_at: { type: [string, "null"], format: date-time }
+        finished_at: { type: [string, "null"], format: date-time }
+        error: { type: [string, "null"] }
+        warnings:
+          type: array
+          items: { $ref: "#/components/schemas/Warning" }
+        stats:
+          type: object
+          required: [rays, render_seconds, wall_seconds]
+          properties:
+            rays: { type: integer }
+            render_seconds: { type: number, description: Thread-seconds spent rendering stored buckets. }
+            wall_seconds: { type: [number, "null"] }
+            bucket_renders:
+              type: array
+              items: { type: integer }
+              description: |
+                Only in `GET /v1/jobs/{id}`. Per bucket, how many times its
+                tile was rendered and stored (1 each for a job never redone,
+                also across crashes and restarts).
+            bucket_failures:
+              type: integer
+              description: Only in `GET /v1/jobs/{id}`. Failed renders that were retried.
+        links:
+          type: object
+          properties:
+            self: { type: string }
+            events: { type: string }
+            image_exr: { type: string }
+            image_png: { type: string }
+            preview_png: { type: string }
+
+    BucketEvent:
+      type: object
+      properties:
+        index: { type: integer, description: Position in the scene's bucket order. }
+        x: { type: integer }
+        y: { type: integer }
+        w: { type: integer }
+        h: { type: integer }
+        buckets_done: { type: integer }
+        buckets_total: { type: integer }
+        progress: { type: number }
