@@ -24,7 +24,11 @@ async fn completed_job(state: &AppState, id: &str) -> Result<JobRecord, AppError
     Ok(job)
 }
 
-async fn send_file(path: PathBuf, content_type: &'static str, download: String) -> Result<Response, AppError> {
+async fn send_file(
+    path: PathBuf,
+    content_type: &'static str,
+    download: String,
+) -> Result<Response, AppError> {
     let file = tokio::fs::File::open(&path)
         .await
         .map_err(|e| AppError::Internal(format!("opening {}: {e}", path.display())))?;
@@ -50,14 +54,20 @@ async fn send_file(path: PathBuf, content_type: &'static str, download: String) 
 }
 
 /// `GET /v1/jobs/{id}/image.exr` — 409 until completed.
-pub async fn exr(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, AppError> {
+pub async fn exr(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
     let path = state.farm.job_paths(&job.id).image_exr();
     send_file(path, "image/x-exr", format!("{}.exr", job.id)).await
 }
 
 /// `GET /v1/jobs/{id}/image.png` — 409 until completed.
-pub async fn png(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, AppError> {
+pub async fn png(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
     let path = state.farm.job_paths(&job.id).image_png();
     send_file(path, "image/png", format!("{}.png", job.id)).await

@@ -32,22 +32,27 @@ fn check_priority(p: i64) -> Result<i64, AppError> {
     if (0..=100).contains(&p) {
         Ok(p)
     } else {
-        Err(AppError::Invalid(format!("priority {p} is outside 0..=100")))
+        Err(AppError::Invalid(format!(
+            "priority {p} is outside 0..=100"
+        )))
     }
 }
 
 fn too_large(limit: u64) -> AppError {
-    AppError::PayloadTooLarge(format!(
-        "upload exceeds the limit of {} MiB",
-        limit >> 20
-    ))
+    AppError::PayloadTooLarge(format!("upload exceeds the limit of {} MiB", limit >> 20))
 }
 
 fn media_type(headers: &HeaderMap) -> Option<String> {
     headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
-        .map(|v| v.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
+        .map(|v| {
+            v.split(';')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_ascii_lowercase()
+        })
 }
 
 /// `POST /v1/jobs`: a raw `.sc` body, or multipart with `scene`, `asset`,
@@ -183,7 +188,9 @@ pub async fn list(
         .map_err(AppError::BadRequest)?;
     let limit = query.limit.unwrap_or(50);
     if !(1..=500).contains(&limit) {
-        return Err(AppError::Invalid(format!("limit {limit} is outside 1..=500")));
+        return Err(AppError::Invalid(format!(
+            "limit {limit} is outside 1..=500"
+        )));
     }
     if let Some(c) = &query.cursor {
         if uuid::Uuid::parse_str(c).is_err() {
@@ -269,10 +276,7 @@ pub async fn cancel(
         .await?
         .ok_or_else(|| AppError::job_not_found(&id))?;
     if !changed && job.status != JobStatus::Canceled {
-        return Err(AppError::Conflict(format!(
-            "job is already {}",
-            job.status
-        )));
+        return Err(AppError::Conflict(format!("job is already {}", job.status)));
     }
     Ok(Json(JobView::new(&job, None)))
 }

@@ -104,7 +104,12 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
     .add("GET", "/v1/jobs/{id}/events", true, get(events::stream))
     .add("GET", "/v1/jobs/{id}/image.exr", true, get(images::exr))
     .add("GET", "/v1/jobs/{id}/image.png", true, get(images::png))
-    .add("GET", "/v1/jobs/{id}/preview.png", true, get(images::preview))
+    .add(
+        "GET",
+        "/v1/jobs/{id}/preview.png",
+        true,
+        get(images::preview),
+    )
     .add("GET", "/metrics", true, get(health::metrics))
     .add("GET", "/healthz", false, get(health::healthz))
     .add("GET", "/readyz", false, get(health::readyz))

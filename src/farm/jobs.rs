@@ -49,9 +49,7 @@ pub fn sanitize_asset_path(raw: &str) -> Result<String, String> {
         match part {
             "" | "." => continue,
             ".." => return bad("'..' is not allowed"),
-            p if p.len() > 255 || p.chars().any(|c| c.is_control()) => {
-                return bad("bad file name")
-            }
+            p if p.len() > 255 || p.chars().any(|c| c.is_control()) => return bad("bad file name"),
             p => parts.push(p),
         }
     }
@@ -218,8 +216,8 @@ fn check_and_build(
             }));
         }
     }
-    let warnings = serde_json::to_value(&scene.warnings)
-        .map_err(|e| SubmitError::Internal(e.to_string()))?;
+    let warnings =
+        serde_json::to_value(&scene.warnings).map_err(|e| SubmitError::Internal(e.to_string()))?;
     let built = crate::render::build(&scene, &crate::render::BuildOptions::default())
         .map_err(|e| SubmitError::BadScene(render_error(&scene.file, e)))?;
     Ok((warnings, built))

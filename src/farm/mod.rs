@@ -24,7 +24,7 @@ mod scheduler;
 pub mod tiles;
 mod worker;
 
-pub use jobs::{sanitize_asset_path, SubmitError, Submission};
+pub use jobs::{sanitize_asset_path, Submission, SubmitError};
 pub use metrics::Metrics;
 pub use worker::{encode_png, film_from_tiles};
 
@@ -50,7 +50,7 @@ pub struct FarmConfig {
     pub max_bucket_failures: i64,
     /// Test hook, not reachable from the command line: make renders of some
     /// buckets panic, to exercise retries and job failure.
-    pub inject_panics: Option<PanicInjection>,
+    pub inject_panics: Vec<PanicInjection>,
 }
 
 /// Panics the render of bucket `bucket` of every job named `job_name`, for
@@ -73,7 +73,7 @@ impl FarmConfig {
             lease: Duration::from_secs(30),
             shutdown_grace: Duration::from_secs(20),
             max_bucket_failures: 4,
-            inject_panics: None,
+            inject_panics: Vec::new(),
         }
     }
 }
@@ -306,7 +306,9 @@ impl Farm {
         id: &str,
     ) -> Result<Option<(crate::store::JobRecord, bool)>, FarmError> {
         let before = self.store().job(id).await?;
-        let Some(before) = before else { return Ok(None) };
+        let Some(before) = before else {
+            return Ok(None);
+        };
         let result = self.store().cancel_job(id, crate::store::now_ms()).await?;
         if let Some((_, true)) = &result {
             self.job_changed(id, Some(before.status), JobStatus::Canceled);

@@ -36,7 +36,11 @@ pub(super) async fn run(farm: Farm) {
     loop {
         if stopping_at.is_none() {
             while in_flight < threads {
-                match shared.store.claim_bucket(&shared.worker_id, now_ms(), lease_ms).await {
+                match shared
+                    .store
+                    .claim_bucket(&shared.worker_id, now_ms(), lease_ms)
+                    .await
+                {
                     Ok(Some(claim)) => {
                         in_flight += 1;
                         shared.metrics.in_flight.set(in_flight as i64);
@@ -122,10 +126,16 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
         }
     };
     let mut inject = false;
-    if let Some(plan) = &farm.config().inject_panics {
-        if plan.bucket as i64 == claim.idx && claim.attempts <= plan.times {
-            // Looked up only when the test hook is set.
-            inject = matches!(farm.store().job(&id).await, Ok(Some(ref j)) if j.name == plan.job_name);
+    let hooks = &farm.config().inject_panics;
+    if hooks
+        .iter()
+        .any(|h| h.bucket as i64 == claim.idx && claim.attempts <= h.times)
+    {
+        // Looked up only when a test hook matches the bucket.
+        if let Ok(Some(job)) = farm.store().job(&id).await {
+            inject = hooks.iter().any(|h| {
+                h.job_name == job.name && h.bucket as i64 == claim.idx && claim.attempts <= h.times
+            });
         }
     }
     let final_path = farm.job_paths(&id).tile(claim.idx);
@@ -156,9 +166,15 @@ impl Farm {
                 let temp_for_commit = temp.clone();
                 let result = shared
                     .store
-                    .complete_bucket(id, claim.idx, me, rays as i64, millis as i64, now_ms(), || {
-                        super::tiles::commit(&temp_for_commit, &final_path)
-                    })
+                    .complete_bucket(
+                        id,
+                        claim.idx,
+                        me,
+                        rays as i64,
+                        millis as i64,
+                        now_ms(),
+                        || super::tiles::commit(&temp_for_commit, &final_path),
+                    )
                     .await;
                 match result {
                     Ok(CompleteOutcome::Recorded {
@@ -223,7 +239,11 @@ impl Farm {
         let shared = &self.shared;
         let now = now_ms();
         let lease_ms = shared.config.lease.as_millis() as i64;
-        if let Err(e) = shared.store.renew_leases(&shared.worker_id, now + lease_ms).await {
+        if let Err(e) = shared
+            .store
+            .renew_leases(&shared.worker_id, now + lease_ms)
+            .await
+        {
             tracing::error!(error = %e, "renewing leases failed");
         }
         match shared.store.reclaim_expired_leases(now).await {
@@ -251,7 +271,11 @@ impl Farm {
     /// Assembles jobs whose buckets are all done but whose image is missing
     /// (a crash between the last bucket and the final image).
     async fn resume_assemblies(&self) {
-        match self.store().jobs_awaiting_assembly(&self.shared.worker_id, now_ms()).await {
+        match self
+            .store()
+            .jobs_awaiting_assembly(&self.shared.worker_id, now_ms())
+            .await
+        {
             Ok(ids) => ids.into_iter().for_each(|id| self.spawn_assembly(id)),
             Err(e) => tracing::error!(error = %e, "looking for jobs to assemble failed"),
         }

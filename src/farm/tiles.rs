@@ -60,7 +60,12 @@ pub fn commit(temp: &Path, final_path: &Path) -> io::Result<()> {
 pub fn read(path: &Path) -> io::Result<Tile> {
     let mut bytes = Vec::new();
     File::open(path)?.read_to_end(&mut bytes)?;
-    let bad = |what: &str| io::Error::new(io::ErrorKind::InvalidData, format!("{}: {what}", path.display()));
+    let bad = |what: &str| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("{}: {what}", path.display()),
+        )
+    };
     if bytes.len() < HEADER || &bytes[..8] != MAGIC {
         return Err(bad("not a tile file"));
     }

@@ -123,7 +123,11 @@ pub fn film_from_tiles(
 /// Writes the final `image.exr` and `image.png` (each via a temporary name).
 pub(crate) fn write_final_images(paths: &JobPaths, film: &Film) -> Result<(), String> {
     for final_path in [paths.image_exr(), paths.image_png()] {
-        let ext = final_path.extension().unwrap().to_string_lossy().into_owned();
+        let ext = final_path
+            .extension()
+            .unwrap()
+            .to_string_lossy()
+            .into_owned();
         let temp = paths.dir.join(format!("image.part.{ext}"));
         crate::image_io::write(film, &temp).map_err(|e| format!("writing {ext}: {e}"))?;
         std::fs::File::open(&temp)

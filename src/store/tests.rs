@@ -339,3 +339,17 @@ async fn workers_register_and_heartbeat() {
     let stopped: Option<i64> = sqlx::Row::try_get(&row, "stopped_at").unwrap();
     assert_eq!((threads, stopped), (4, None));
 }
+
+#[tokio::test]
+async fn a_job_with_fewer_buckets_than_threads_leaves_room_for_the_next() {
+    let (_dir, store) = temp_store().await;
+    store.insert_job(&new_job("first", 50, 1, 1)).await.unwrap();
+    store
+        .insert_job(&new_job("second", 50, 2, 3))
+        .await
+        .unwrap();
+    // Two render threads claim while the first job's only bucket is in flight.
+    let a = store.claim_bucket("w", 0, 100).await.unwrap().unwrap();
+    let b = store.claim_bucket("w", 0, 100).await.unwrap().unwrap();
+    assert_eq!((a.job_id.as_str(), b.job_id.as_str()), ("first", "second"));
+}
