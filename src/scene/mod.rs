@@ -9,11 +9,31 @@
 //! - `Scene` derives `Serialize`; `scene.image` (resolution, aa, samples, contrast,
 //!   filter, jitter, ...), `scene.bucket` (size, order), `scene.warnings`, and the
 //!   list of files the scene referenced (for uploads and `submit`).
+//!
+//! Layout: [`lexer`] (Sunflow's tokenizer), `num` (Java number syntax),
+//! `color` (colour spaces), [`paths`] (sandbox), `parser` (shared state, the
+//! top-level loop, includes), one file per block family (`settings`, `camera`,
+//! `shader`, `object`, `light`), `values` (colours, matrices, arrays), `sca`
+//! (the `.sca` format), and [`desc`] (the description types).
 use std::path::Path;
 
+mod camera;
+pub mod color;
 pub mod desc;
+pub mod lexer;
+mod light;
+mod num;
+mod object;
+mod parser;
+pub mod paths;
+mod sca;
+mod settings;
+mod shader;
+mod values;
 
+pub use camera::look_at;
 pub use desc::*;
+pub use parser::{parse_file_with, parse_in_root, parse_source, ParseOptions, MAX_INCLUDE_DEPTH};
 
 /// A fatal problem: the scene is not rendered. `file` is relative to the
 /// scene root; `line` and `column` are 1-based (0 when not tied to a place).
@@ -26,13 +46,8 @@ pub struct SceneError {
     pub message: String,
 }
 
-/// Parse a scene file (`.sc` or `.sca`); its folder is the sandbox root.
+/// Parse a scene file (`.sc` or `.sca`); its folder is the sandbox root and
+/// every referenced file must exist.
 pub fn parse_file(path: &Path) -> Result<Scene, SceneError> {
-    // Parser lands in the next commits; the description types are final.
-    Err(SceneError {
-        file: path.display().to_string(),
-        line: 0,
-        column: 0,
-        message: "scene parser not built yet".into(),
-    })
+    parse_file_with(path, &ParseOptions::default())
 }
