@@ -27,6 +27,8 @@ mod object;
 mod parser;
 pub mod paths;
 mod sca;
+mod sca_params;
+mod sca_plugins;
 mod settings;
 mod shader;
 mod values;

@@ -193,7 +193,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
                 self.expect("filename")?;
                 let f = self.token("a mesh file name")?;
                 // Sunflow loads file meshes through the include search path.
-                let path = self.resolve_file(&f, Search::Include, "mesh file")?;
+                let path = self.resolve_file(&f, Search::IncludeAsset, "mesh file")?;
                 let smooth_normals = if self.accept("smooth_normals") {
                     self.boolean("smooth_normals")?
                 } else {

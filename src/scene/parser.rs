@@ -74,13 +74,22 @@ pub(super) struct Ctx {
     /// Canonical paths of the files being parsed (include cycle detection).
     pub stack: Vec<PathBuf>,
     pub opts: ParseOptions,
+    /// `.sca`: cameras by name (the `camera` option picks one).
+    pub cameras: HashMap<String, CameraDesc>,
+    /// `.sca`: the name of the `background` geometry, if one was declared.
+    pub background_geometry: Option<String>,
+    /// `.sca`: every `gi.*` option seen so far (they merge across commits).
+    pub gi_options: HashMap<String, super::sca_params::PValue>,
     seen_files: HashSet<AssetPath>,
 }
 
 /// Where to look for a named file.
 #[derive(Clone, Copy)]
 pub(super) enum Search {
+    /// Scene files: these must always exist.
     Include,
+    /// Mesh files, found through the include search path.
+    IncludeAsset,
     Texture,
     /// Relative to the current file's folder only.
     Local,
@@ -416,16 +425,27 @@ impl<'a, 'c> FileParser<'a, 'c> {
 
     /// Resolve a file name through a search path, inside the sandbox.
     pub fn resolve_file(&mut self, t: &Token, search: Search, what: &str) -> PResult<AssetPath> {
-        let name = t.string();
+        self.resolve_name(&t.string(), t.line, t.column, search, what)
+    }
+
+    /// [`Self::resolve_file`] for a name not taken straight from a token.
+    pub fn resolve_name(
+        &mut self,
+        name: &str,
+        line: u32,
+        column: u32,
+        search: Search,
+        what: &str,
+    ) -> PResult<AssetPath> {
         let dirs: Vec<String> = match search {
-            Search::Include => self.ctx.include_dirs.clone(),
+            Search::Include | Search::IncludeAsset => self.ctx.include_dirs.clone(),
             Search::Texture => self.ctx.texture_dirs.clone(),
             Search::Local => vec![self.dir.clone()],
         };
         let mut fallback: Option<AssetPath> = None;
         let mut last_err = None;
         for dir in &dirs {
-            match self.ctx.sandbox.join(dir, &name) {
+            match self.ctx.sandbox.join(dir, name) {
                 Ok(p) => match self.ctx.sandbox.check_existing(&p) {
                     Ok(true) => {
                         self.record_file(&p);
@@ -436,7 +456,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
                             fallback = Some(p);
                         }
                     }
-                    Err(e) => return Err(self.err_tok(t, e)),
+                    Err(e) => return Err(self.err_at(line, column, e)),
                 },
                 Err(e) => last_err = Some(e),
             }
@@ -445,15 +465,16 @@ impl<'a, 'c> FileParser<'a, 'c> {
             Some(p) => {
                 let msg = format!("{what} `{name}` not found in the scene folder");
                 if self.ctx.opts.require_files || matches!(search, Search::Include) {
-                    Err(self.err_tok(t, msg))
+                    Err(self.err_at(line, column, msg))
                 } else {
-                    self.warn_tok(t, msg);
+                    self.warn_at(line, column, msg);
                     self.record_file(&p);
                     Ok(p)
                 }
             }
-            None => Err(self.err_tok(
-                t,
+            None => Err(self.err_at(
+                line,
+                column,
                 last_err.unwrap_or_else(|| format!("cannot resolve {what} `{name}`")),
             )),
         }
@@ -507,7 +528,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
                 .0
         };
         let list = match search {
-            Search::Include => &mut self.ctx.include_dirs,
+            Search::Include | Search::IncludeAsset => &mut self.ctx.include_dirs,
             _ => &mut self.ctx.texture_dirs,
         };
         if !list.contains(&dir) {
@@ -611,6 +632,9 @@ pub fn parse_source(
         override_req: None,
         stack: vec![canon],
         opts: opts.clone(),
+        cameras: HashMap::new(),
+        background_geometry: None,
+        gi_options: HashMap::new(),
         seen_files: HashSet::new(),
     };
     parse_unit(&mut ctx, &path, src)?;

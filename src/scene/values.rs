@@ -17,6 +17,14 @@ impl<'a, 'c> FileParser<'a, 'c> {
                 self.float(what)?,
             ));
         }
+        let c = self.color_in_space()?;
+        self.expect("}")?;
+        Ok(c)
+    }
+
+    /// `<space> <values>`: the inside of a braced colour (and a `.sca` colour).
+    pub fn color_in_space(&mut self) -> PResult<Color> {
+        let what = "a colour value";
         let space = self.token("a colour space")?;
         let c = match space.text {
             b"sRGB nonlinear" => {
@@ -46,9 +54,8 @@ impl<'a, 'c> FileParser<'a, 'c> {
                 ))
             }
         };
-        self.expect("}")?;
         if !(c.r.is_finite() && c.g.is_finite() && c.b.is_finite()) {
-            return Err(self.err_tok(&space, format!("{what}: the colour is not a finite number")));
+            return Err(self.err_tok(&space, "the colour is not a finite number"));
         }
         Ok(c)
     }
