@@ -9,4 +9,150 @@
 //!   deterministic (same scene + index → same pixels), no global state, `Sync`.
 //! - `Tile { rect: BucketRect, pixels: Vec<[f32; 4]>, stats: BucketStats { rays, .. } }`:
 //!   linear RGBA, colour premultiplied by alpha as Sunflow's film stores it.
+//!   `pixels` is row-major within the rect, row 0 at the top.
 //! - `Film` assembles tiles into a full image that `image_io` writes as EXR/PNG/HDR.
+//!
+//! Example (what `sunfarm render` does):
+//! ```no_run
+//! # use sunfarm::render::{build, BuildOptions, Film};
+//! # let scene: sunfarm::scene::Scene = unimplemented!();
+//! let built = build(&scene, &BuildOptions::default()).unwrap();
+//! let mut film = Film::new(built.width(), built.height());
+//! for k in 0..built.buckets().len() {
+//!     film.put(&built.render_bucket(k));
+//! }
+//! ```
+
+mod bucket;
+mod build;
+mod camera;
+mod film;
+mod geometry;
+mod lights;
+mod math;
+mod qmc;
+mod shaders;
+mod state;
+mod trace;
+
+pub use bucket::order::bucket_sequence;
+pub use build::build;
+pub use film::Film;
+
+use crate::scene::Scene;
+use serde::Serialize;
+use std::time::Duration;
+
+/// Options that a caller may impose on top of the scene file.
+#[derive(Clone, Debug, Default)]
+pub struct BuildOptions {
+    /// Replaces the scene's `image { resolution }` (the camera is unchanged,
+    /// as in Sunflow: keep the aspect ratio).
+    pub resolution: Option<(u32, u32)>,
+}
+
+/// Why a scene cannot be rendered.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("scene has no camera")]
+    NoCamera,
+    #[error("{0}")]
+    Unsupported(String),
+    #[error("cannot load {path}: {message}")]
+    Asset { path: String, message: String },
+    #[error("invalid scene: {0}")]
+    Invalid(String),
+}
+
+/// A bucket: pixels `x0..x0+width`, `y0..y0+height`, row 0 at the top.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct BucketRect {
+    pub x0: u32,
+    pub y0: u32,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl BucketRect {
+    pub fn pixel_count(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+}
+
+/// Counters for one bucket.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct BucketStats {
+    /// All rays traced: camera, shadow, reflection, refraction, glossy, AO.
+    pub rays: u64,
+    /// Camera rays only.
+    pub eye_rays: u64,
+    /// Shadow (occlusion) rays only.
+    pub shadow_rays: u64,
+}
+
+impl std::ops::AddAssign for BucketStats {
+    fn add_assign(&mut self, o: BucketStats) {
+        self.rays += o.rays;
+        self.eye_rays += o.eye_rays;
+        self.shadow_rays += o.shadow_rays;
+    }
+}
+
+/// A rendered bucket: linear, premultiplied RGBA.
+#[derive(Clone, Debug)]
+pub struct Tile {
+    pub rect: BucketRect,
+    pub pixels: Vec<[f32; 4]>,
+    pub stats: BucketStats,
+}
+
+/// A scene ready to render: geometry with acceleration structures, lights,
+/// shaders, camera, sampler settings and the bucket sequence.
+pub struct BuiltScene {
+    pub(crate) data: build::RenderData,
+    buckets: Vec<BucketRect>,
+    /// Time spent building (tessellation, texture loading, BVHs).
+    pub build_time: Duration,
+}
+
+impl BuiltScene {
+    pub fn width(&self) -> u32 {
+        self.data.width
+    }
+    pub fn height(&self) -> u32 {
+        self.data.height
+    }
+    /// Buckets in the scene's `bucket` order.
+    pub fn buckets(&self) -> &[BucketRect] {
+        &self.buckets
+    }
+    /// Render bucket `index` of [`buckets`](Self::buckets). Pure and
+    /// deterministic; safe to call from many threads at once.
+    pub fn render_bucket(&self, index: usize) -> Tile {
+        bucket::render_bucket(&self.data, self.buckets[index])
+    }
+    /// Render every bucket with rayon on the current thread pool.
+    pub fn render_all(&self) -> (Film, BucketStats) {
+        use rayon::prelude::*;
+        let tiles: Vec<Tile> = (0..self.buckets.len())
+            .into_par_iter()
+            .map(|k| self.render_bucket(k))
+            .collect();
+        let mut film = Film::new(self.width(), self.height());
+        let mut stats = BucketStats::default();
+        for t in &tiles {
+            film.put(t);
+            stats += t.stats;
+        }
+        (film, stats)
+    }
+    /// Number of triangles in the acceleration structures (each geometry once).
+    pub fn triangle_count(&self) -> u64 {
+        self.data.triangle_count()
+    }
+}
+
+/// Parse-free entry for tests and tools: build with defaults.
+pub fn build_default(scene: &Scene) -> Result<BuiltScene, RenderError> {
+    build(scene, &BuildOptions::default())
+}

@@ -1,0 +1,207 @@
+//! Cameras: pinhole, thin lens, fisheye, spherical, as Sunflow's lenses map a
+//! y-up raster position to a camera-space ray, then camera-to-world.
+use super::math::Ray;
+use crate::scene::{CameraDesc, Lens, Transform};
+use glam::{Mat4, Vec3};
+use std::f64::consts::PI;
+
+pub struct Camera {
+    lens: LensModel,
+    transform: Transform,
+    shutter: (f32, f32),
+    c2w: Mat4,
+    /// World-to-camera of the first transform step (wireframe shader).
+    pub w2c: Mat4,
+}
+
+enum LensModel {
+    Pinhole {
+        au: f32,
+        av: f32,
+        shift_x: f32,
+        shift_y: f32,
+    },
+    Thinlens {
+        au: f32,
+        av: f32,
+        shift_x: f32,
+        shift_y: f32,
+        focus: f32,
+        radius: f32,
+        sides: u32,
+        rotation: f32,
+    },
+    Fisheye,
+    Spherical,
+}
+
+impl Camera {
+    pub fn new(desc: &CameraDesc) -> Camera {
+        let lens = match desc.lens {
+            Lens::Pinhole { fov, aspect, shift } => {
+                let au = (fov.to_radians() * 0.5).tan();
+                LensModel::Pinhole {
+                    au,
+                    av: au / aspect,
+                    shift_x: shift.x,
+                    shift_y: shift.y,
+                }
+            }
+            Lens::Thinlens {
+                fov,
+                aspect,
+                shift,
+                focus_distance,
+                lens_radius,
+                lens_sides,
+                lens_rotation,
+            } => {
+                let au = (fov.to_radians() * 0.5).tan() * focus_distance;
+                LensModel::Thinlens {
+                    au,
+                    av: au / aspect,
+                    shift_x: shift.x,
+                    shift_y: shift.y,
+                    focus: focus_distance,
+                    radius: lens_radius,
+                    sides: lens_sides,
+                    rotation: lens_rotation.to_radians(),
+                }
+            }
+            Lens::Fisheye => LensModel::Fisheye,
+            Lens::Spherical => LensModel::Spherical,
+        };
+        let c2w = desc.transform.first();
+        Camera {
+            lens,
+            transform: desc.transform.clone(),
+            shutter: desc.shutter,
+            c2w,
+            w2c: c2w.inverse(),
+        }
+    }
+
+    /// Scene time for a QMC time sample: a tent warp between shutter open
+    /// and close (Sunflow's "shutter efficiency"); open when they coincide.
+    pub fn time(&self, s: f32) -> f32 {
+        let (open, close) = self.shutter;
+        if open >= close {
+            return open;
+        }
+        // Tent distribution over [0, 1].
+        let t = if s < 0.5 {
+            -1.0 + (2.0 * s).sqrt()
+        } else {
+            1.0 - (2.0 - 2.0 * s).sqrt()
+        };
+        let t = t * 0.5 + 0.5;
+        open + (close - open) * t
+    }
+
+    pub fn is_moving(&self) -> bool {
+        self.transform.is_motion()
+    }
+
+    /// Ray through y-up raster position (x, y) of a w × h image; `None`
+    /// where the lens produces no ray (outside the fisheye circle).
+    ///
+    /// Quirk kept from Sunflow (§7.6): pinhole and thin lens divide by
+    /// (W−1) and (H−1) while the bucket renderer samples pixel centres, so
+    /// the frustum sits half a pixel toward +x/+y. Fisheye and spherical
+    /// divide by W and H.
+    pub fn ray(&self, x: f32, y: f32, w: u32, h: u32, lens_u: f64, lens_v: f64, time: f32) -> Option<Ray> {
+        let (wf, hf) = (w as f32, h as f32);
+        let (o, d) = match self.lens {
+            LensModel::Pinhole {
+                au,
+                av,
+                shift_x,
+                shift_y,
+            } => {
+                let du = shift_x - au + (2.0 * au * x) / (wf - 1.0);
+                let dv = shift_y - av + (2.0 * av * y) / (hf - 1.0);
+                (Vec3::ZERO, Vec3::new(du, dv, -1.0))
+            }
+            LensModel::Thinlens {
+                au,
+                av,
+                shift_x,
+                shift_y,
+                focus,
+                radius,
+                sides,
+                rotation,
+            } => {
+                let du = shift_x * focus - au + (2.0 * au * x) / (wf - 1.0);
+                let dv = shift_y * focus - av + (2.0 * av * y) / (hf - 1.0);
+                let (ex, ey) = if sides < 3 {
+                    concentric_disk(lens_u, lens_v, radius)
+                } else {
+                    polygon_lens(lens_u, lens_v, sides, rotation, radius)
+                };
+                let e = Vec3::new(ex, ey, 0.0);
+                (e, Vec3::new(du, dv, -focus) - e)
+            }
+            LensModel::Fisheye => {
+                let cx = 2.0 * x / wf - 1.0;
+                let cy = 2.0 * y / hf - 1.0;
+                let r2 = cx * cx + cy * cy;
+                if r2 > 1.0 {
+                    return None;
+                }
+                (Vec3::ZERO, Vec3::new(cx, cy, -(1.0 - r2).sqrt()))
+            }
+            LensModel::Spherical => {
+                let theta = 2.0 * PI * x as f64 / w as f64 + PI / 2.0;
+                let phi = PI * (h as f64 - 1.0 - y as f64) / h as f64;
+                (
+                    Vec3::ZERO,
+                    Vec3::new(
+                        (theta.cos() * phi.sin()) as f32,
+                        phi.cos() as f32,
+                        (theta.sin() * phi.sin()) as f32,
+                    ),
+                )
+            }
+        };
+        let m = if self.transform.is_motion() {
+            self.transform.at(time)
+        } else {
+            self.c2w
+        };
+        let o = m.transform_point3(o);
+        let d = m.transform_vector3(d).normalize();
+        Some(Ray::new(o, d))
+    }
+}
+
+fn concentric_disk(lx: f64, ly: f64, radius: f32) -> (f32, f32) {
+    let r1 = 2.0 * lx - 1.0;
+    let r2 = 2.0 * ly - 1.0;
+    let (r, angle) = if r1 > -r2 {
+        if r1 > r2 {
+            (r1, 0.25 * PI * r2 / r1)
+        } else {
+            (r2, 0.25 * PI * (2.0 - r1 / r2))
+        }
+    } else if r1 < r2 {
+        (-r1, 0.25 * PI * (4.0 + r2 / r1))
+    } else {
+        (-r2, if r2 != 0.0 { 0.25 * PI * (6.0 - r1 / r2) } else { 0.0 })
+    };
+    let r = r * radius as f64;
+    ((angle.cos() * r) as f32, (angle.sin() * r) as f32)
+}
+
+fn polygon_lens(lx: f64, ly: f64, sides: u32, rotation: f32, radius: f32) -> (f32, f32) {
+    let ly = ly * sides as f64;
+    let side = ly.floor();
+    let offs = (ly - side) as f32;
+    let dist = (lx as f32).sqrt();
+    let n = sides as f64;
+    let a0 = side * PI * 2.0 / n + rotation as f64;
+    let a1 = (side + 1.0) * PI * 2.0 / n + rotation as f64;
+    let ex = (a0.cos() as f32 * (1.0 - offs) + a1.cos() as f32 * offs) * dist;
+    let ey = (a0.sin() as f32 * (1.0 - offs) + a1.sin() as f32 * offs) * dist;
+    (ex * radius, ey * radius)
+}

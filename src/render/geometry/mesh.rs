@@ -1,0 +1,245 @@
+//! Triangle meshes: vertex data for shading plus an obvhs BVH over the
+//! triangles for intersection (object space; instances transform the ray).
+use super::Hit;
+use crate::render::math::{Onb, Ray, Xform};
+use crate::scene::{MeshAttr, TriangleMesh};
+use glam::{Vec2, Vec3, Vec3A};
+use obvhs::{triangle::Triangle, BvhBuildParams};
+use std::time::Duration;
+
+pub type Blas = obvhs::cwbvh::CwBvh;
+
+/// One triangle in BVH order, laid out for Möller–Trumbore.
+#[derive(Clone, Copy, Debug)]
+struct RtTri {
+    v0: [f32; 3],
+    e1: [f32; 3],
+    e2: [f32; 3],
+    /// Index in the mesh's own triangle list.
+    index: u32,
+}
+
+pub struct Mesh {
+    pub points: Vec<Vec3>,
+    pub triangles: Vec<[u32; 3]>,
+    pub normals: MeshAttr<Vec3>,
+    pub uvs: MeshAttr<Vec2>,
+    pub face_shaders: Option<Vec<u8>>,
+    bvh: Blas,
+    tris: Vec<RtTri>,
+    pub bounds: (Vec3, Vec3),
+}
+
+/// Ray/triangle test returning (t, u, v), u weighting vertex 1 and v vertex 2.
+#[inline(always)]
+fn intersect_tri(tri: &RtTri, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
+    let v0 = Vec3A::from(tri.v0);
+    let e1 = Vec3A::from(tri.e1);
+    let e2 = Vec3A::from(tri.e2);
+    let pvec = d.cross(e2);
+    let det = e1.dot(pvec);
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let tvec = o - v0;
+    let u = tvec.dot(pvec) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let qvec = tvec.cross(e1);
+    let v = d.dot(qvec) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let t = e2.dot(qvec) * inv;
+    if t > tmin && t < tmax {
+        Some((t, u, v))
+    } else {
+        None
+    }
+}
+
+impl Mesh {
+    pub fn new(m: &TriangleMesh) -> Mesh {
+        Mesh::from_parts(
+            m.points.clone(),
+            m.triangles.clone(),
+            m.normals.clone(),
+            m.uvs.clone(),
+            m.face_shaders.clone(),
+        )
+    }
+
+    pub fn from_parts(
+        points: Vec<Vec3>,
+        triangles: Vec<[u32; 3]>,
+        normals: MeshAttr<Vec3>,
+        uvs: MeshAttr<Vec2>,
+        face_shaders: Option<Vec<u8>>,
+    ) -> Mesh {
+        let tri_list: Vec<Triangle> = triangles
+            .iter()
+            .map(|t| Triangle {
+                v0: points[t[0] as usize].into(),
+                v1: points[t[1] as usize].into(),
+                v2: points[t[2] as usize].into(),
+            })
+            .collect();
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for p in &points {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        let params = if tri_list.len() > 100_000 {
+            BvhBuildParams::fast_build()
+        } else {
+            BvhBuildParams::medium_build()
+        };
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &tri_list,
+            params,
+            &mut Duration::default(),
+        );
+        let tris = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| {
+                let t = &tri_list[i as usize];
+                RtTri {
+                    v0: t.v0.into(),
+                    e1: (t.v1 - t.v0).into(),
+                    e2: (t.v2 - t.v0).into(),
+                    index: i,
+                }
+            })
+            .collect();
+        drop(tri_list);
+        Mesh {
+            points,
+            triangles,
+            normals,
+            uvs,
+            face_shaders,
+            bvh,
+            tris,
+            bounds: (lo, hi),
+        }
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// Closest hit in object space; updates `hit` and returns the new t.
+    #[inline]
+    pub fn intersect(&self, ray: &obvhs::ray::Ray, hit: &mut Hit) -> f32 {
+        let mut best = f32::INFINITY;
+        let (o, d) = (ray.origin, ray.direction);
+        let tmin = ray.tmin;
+        let mut rec = (0u32, 0f32, 0f32);
+        let tris = &self.tris;
+        self.bvh.ray_traverse(*ray, &mut obvhs::ray::RayHit::none(), |r, id| {
+            let tri = &tris[id];
+            match intersect_tri(tri, o, d, tmin, r.tmax) {
+                Some((t, u, v)) => {
+                    best = t;
+                    rec = (tri.index, u, v);
+                    t
+                }
+                None => f32::INFINITY,
+            }
+        });
+        if best < f32::INFINITY {
+            hit.prim = rec.0;
+            hit.u = rec.1;
+            hit.v = rec.2;
+        }
+        best
+    }
+
+    /// Any hit in object space.
+    #[inline]
+    pub fn occluded(&self, ray: &obvhs::ray::Ray) -> bool {
+        let (o, d) = (ray.origin, ray.direction);
+        let (tmin, tmax) = (ray.tmin, ray.tmax);
+        let tris = &self.tris;
+        !self.bvh.ray_traverse_miss(*ray, |_, id| {
+            match intersect_tri(&tris[id], o, d, tmin, tmax) {
+                Some((t, _, _)) => t,
+                None => f32::INFINITY,
+            }
+        })
+    }
+
+    pub fn triangle_points(&self, prim: u32) -> [Vec3; 3] {
+        let t = self.triangles[prim as usize];
+        [
+            self.points[t[0] as usize],
+            self.points[t[1] as usize],
+            self.points[t[2] as usize],
+        ]
+    }
+
+    /// Sunflow's `TriangleMesh.prepareShadingState`: world-space geometric
+    /// and shading normals, uv, tangent basis and the face's shader slot.
+    pub fn surface(&self, xf: &Xform, hit: &Hit) -> super::Surface {
+        let prim = hit.prim as usize;
+        let (u, v) = (hit.u, hit.v);
+        let w = 1.0 - u - v;
+        let [i0, i1, i2] = self.triangles[prim];
+        let (p0, p1, p2) = (
+            self.points[i0 as usize],
+            self.points[i1 as usize],
+            self.points[i2 as usize],
+        );
+        let ng = xf.normal_to_world((p1 - p0).cross(p2 - p0)).normalize();
+        let n = match &self.normals {
+            MeshAttr::None => ng,
+            MeshAttr::Vertex(ns) => {
+                let nn = ns[i0 as usize] * w + ns[i1 as usize] * u + ns[i2 as usize] * v;
+                xf.normal_to_world(nn).normalize()
+            }
+            MeshAttr::FaceVarying(ns) => {
+                let nn = ns[3 * prim] * w + ns[3 * prim + 1] * u + ns[3 * prim + 2] * v;
+                xf.normal_to_world(nn).normalize()
+            }
+        };
+        let corner_uvs = match &self.uvs {
+            MeshAttr::None => None,
+            MeshAttr::Vertex(t) => Some([t[i0 as usize], t[i1 as usize], t[i2 as usize]]),
+            MeshAttr::FaceVarying(t) => Some([t[3 * prim], t[3 * prim + 1], t[3 * prim + 2]]),
+        };
+        let (uv, basis) = match corner_uvs {
+            None => (Vec2::ZERO, Onb::from_w(n)),
+            Some([t0, t1, t2]) => {
+                let uv = t0 * w + t1 * u + t2 * v;
+                let du1 = t0.x - t2.x;
+                let du2 = t1.x - t2.x;
+                let dv1 = t0.y - t2.y;
+                let dv2 = t1.y - t2.y;
+                let det = du1 * dv2 - dv1 * du2;
+                if det == 0.0 {
+                    (uv, Onb::from_w(n))
+                } else {
+                    let (dp1, dp2) = (p0 - p2, p1 - p2);
+                    let dpdv = (dp1 * -du2 + dp2 * du1) / det;
+                    let dpdv = xf.vector_to_world(dpdv).normalize();
+                    (uv, Onb::from_wv(n, dpdv))
+                }
+            }
+        };
+        let slot = match &self.face_shaders {
+            Some(fs) => fs[prim] as usize,
+            None => 0,
+        };
+        super::Surface {
+            n,
+            ng,
+            uv,
+            basis,
+            slot,
+        }
+    }
+}

@@ -1,0 +1,141 @@
+//! Light sources. Each one adds shadow-tested [`LightSample`]s for a shading
+//! point, with Sunflow's sampling rules (one sample per area-light triangle
+//! after a diffuse bounce, one-sided mesh lights, hemisphere culling).
+mod area;
+
+pub use area::TriangleLight;
+
+use super::build::RenderData;
+use super::math::{Onb, Ray, Rgb};
+use super::state::{LightSample, ShadingState};
+use super::trace::Ctx;
+use glam::Vec3;
+use std::f32::consts::PI;
+
+pub enum Light {
+    /// Radiant intensity power/4π with inverse-square falloff.
+    Point { pos: Vec3, power: Rgb },
+    /// A cylindrical beam: lights points whose projection onto the source
+    /// plane lies within `radius` of `src`, downstream of it.
+    Directional {
+        src: Vec3,
+        dir: Vec3,
+        r2: f32,
+        radiance: Rgb,
+    },
+    /// A visible emitting sphere sampled over its cone of directions.
+    Sphere {
+        center: Vec3,
+        radius: f32,
+        radiance: Rgb,
+        samples: u32,
+    },
+    Triangles(TriangleLight),
+}
+
+impl Light {
+    pub fn sample(&self, rd: &RenderData, st: &ShadingState, ctx: &mut Ctx) {
+        let _ = rd;
+        match self {
+            Light::Point { pos, power } => {
+                let d = *pos - st.p;
+                if d.dot(st.n) > 0.0 && d.dot(st.ng) > 0.0 {
+                    let ray = Ray::between(st.p, *pos);
+                    if !ctx.occluded(&ray) {
+                        let scale = 1.0 / (4.0 * PI * pos.distance_squared(st.p));
+                        let c = *power * scale;
+                        ctx.samples.push(LightSample {
+                            dir: ray.d,
+                            diffuse: c,
+                            specular: c,
+                        });
+                    }
+                }
+            }
+            Light::Directional {
+                src,
+                dir,
+                r2,
+                radiance,
+            } => {
+                if dir.dot(st.ng) < 0.0 && dir.dot(st.n) < 0.0 {
+                    let mut x = st.p - *src;
+                    let t = x.dot(*dir);
+                    if t >= 0.0 {
+                        x -= *dir * t;
+                        if x.dot(x) <= *r2 {
+                            let target = *src + x;
+                            let ray = Ray::between(st.p, target);
+                            if !ctx.occluded(&ray) {
+                                ctx.samples.push(LightSample {
+                                    dir: ray.d,
+                                    diffuse: *radiance,
+                                    specular: *radiance,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+            Light::Sphere {
+                center,
+                radius,
+                radiance,
+                samples,
+            } => sphere_samples(*center, *radius, *radiance, *samples, st, ctx),
+            Light::Triangles(t) => t.sample(st, ctx),
+        }
+    }
+}
+
+fn sphere_samples(center: Vec3, radius: f32, radiance: Rgb, samples: u32, st: &ShadingState, ctx: &mut Ctx) {
+    if samples == 0 {
+        return;
+    }
+    let r2 = radius * radius;
+    let wc = center - st.p;
+    let l2 = wc.length_squared();
+    if l2 <= r2 {
+        return;
+    }
+    let top = wc + st.n * radius;
+    if st.n.dot(top) <= 0.0 {
+        return;
+    }
+    let cos_max = (1.0 - r2 / l2).max(0.0).sqrt();
+    let basis = Onb::from_w(wc);
+    let n = if st.diffuse_depth > 0 { 1 } else { samples };
+    let scale = 2.0 * PI * (1.0 - cos_max);
+    let c = radiance * (scale / n as f32);
+    for i in 0..n {
+        let rx = st.random(i, 0, n);
+        let ry = st.random(i, 1, n);
+        let cos_t = (1.0 - rx) * cos_max as f64 + rx;
+        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+        let phi = ry * 2.0 * std::f64::consts::PI;
+        let dir = basis.to_world(Vec3::new(
+            (phi.cos() * sin_t) as f32,
+            (phi.sin() * sin_t) as f32,
+            cos_t as f32,
+        ));
+        if dir.dot(st.n) <= 0.0 {
+            continue;
+        }
+        let oc = st.p - center;
+        let qa = dir.dot(dir) as f64;
+        let qb = 2.0 * dir.dot(oc) as f64;
+        let qc = oc.dot(oc) as f64 - r2 as f64;
+        let Some((t0, _)) = super::geometry::analytic::solve_quadratic(qa, qb, qc) else {
+            continue;
+        };
+        let mut ray = Ray::new(st.p, dir);
+        ray.tmax = t0 as f32 - 1e-3;
+        if !ctx.occluded(&ray) {
+            ctx.samples.push(LightSample {
+                dir,
+                diffuse: c,
+                specular: c,
+            });
+        }
+    }
+}

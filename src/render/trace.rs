@@ -1,0 +1,137 @@
+//! Ray tracing with Sunflow's light-server rules: camera rays, mirror /
+//! refraction / glossy bounces with their depth limits (no caustic paths
+//! after a diffuse bounce), shadow rays, and ray counters.
+use super::build::RenderData;
+use super::geometry::Hit;
+use super::math::{Ray, Rgb};
+use super::state::{LightSample, ShadingState};
+use super::BucketStats;
+use glam::{Vec2, Vec3};
+
+/// Per-thread scratch: the scene, the light-sample stack, counters.
+pub struct Ctx<'a> {
+    pub rd: &'a RenderData,
+    pub samples: Vec<LightSample>,
+    pub stats: BucketStats,
+}
+
+/// What a camera sample saw, for the adaptive sampler.
+#[derive(Clone, Copy, Debug)]
+pub struct EyeSample {
+    pub color: Rgb,
+    pub alpha: f32,
+    pub inst: u32,
+    pub shader: u32,
+    pub normal: Vec3,
+}
+
+pub const NO_ID: u32 = u32::MAX;
+
+impl<'a> Ctx<'a> {
+    pub fn new(rd: &'a RenderData) -> Ctx<'a> {
+        Ctx {
+            rd,
+            samples: Vec::with_capacity(256),
+            stats: BucketStats::default(),
+        }
+    }
+
+    #[inline]
+    pub fn trace(&mut self, ray: &Ray) -> Hit {
+        self.stats.rays += 1;
+        self.rd.world.trace(ray)
+    }
+
+    /// Shadow test: true when something blocks the ray.
+    #[inline]
+    pub fn occluded(&mut self, ray: &Ray) -> bool {
+        self.stats.rays += 1;
+        self.stats.shadow_rays += 1;
+        self.rd.world.occluded(ray)
+    }
+
+    /// Radiance along a camera ray through raster (rx, ry).
+    pub fn eye(&mut self, rx: f32, ry: f32, lens: (f64, f64), time: f64, qi: u32) -> EyeSample {
+        let rd = self.rd;
+        self.stats.eye_rays += 1;
+        let t = rd.camera.time(time as f32);
+        let miss = EyeSample {
+            color: Vec3::ZERO,
+            alpha: 0.0,
+            inst: NO_ID,
+            shader: NO_ID,
+            normal: Vec3::ZERO,
+        };
+        let Some(ray) = rd.camera.ray(rx, ry, rd.width, rd.height, lens.0, lens.1, t) else {
+            return miss;
+        };
+        let hit = self.trace(&ray);
+        if !hit.is_hit() {
+            return miss;
+        }
+        let mut st = ShadingState::primary(ray, hit, Vec2::new(rx, ry), qi, 4);
+        st.prepare(rd);
+        let color = self.shade(&mut st);
+        EyeSample {
+            color,
+            alpha: 1.0,
+            inst: hit.inst,
+            shader: rd.effective_shader(&st).unwrap_or(NO_ID),
+            normal: if st.has_normal { st.n } else { Vec3::ZERO },
+        }
+    }
+
+    /// Run the hit's shader (or the override); no shader gives black.
+    pub fn shade(&mut self, st: &mut ShadingState) -> Rgb {
+        let mark = self.samples.len();
+        let c = match self.rd.effective_shader(st) {
+            Some(s) => self.rd.shade(s, st, self),
+            None => Vec3::ZERO,
+        };
+        self.samples.truncate(mark);
+        if c.is_finite() {
+            c
+        } else {
+            Vec3::ZERO
+        }
+    }
+
+    pub fn trace_reflection(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
+        if prev.reflection_depth >= self.rd.depths.reflection || prev.diffuse_depth > 0 {
+            return Vec3::ZERO;
+        }
+        let hit = self.trace(&ray);
+        if !hit.is_hit() {
+            return Vec3::ZERO;
+        }
+        let mut st = prev.reflection_bounce(ray, hit, i);
+        st.prepare(self.rd);
+        self.shade(&mut st)
+    }
+
+    pub fn trace_refraction(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
+        if prev.refraction_depth >= self.rd.depths.refraction || prev.diffuse_depth > 0 {
+            return Vec3::ZERO;
+        }
+        let hit = self.trace(&ray);
+        if !hit.is_hit() {
+            return Vec3::ZERO;
+        }
+        let mut st = prev.refraction_bounce(ray, hit, i);
+        st.prepare(self.rd);
+        self.shade(&mut st)
+    }
+
+    pub fn trace_glossy(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
+        if prev.reflection_depth >= self.rd.depths.reflection || prev.diffuse_depth > 0 {
+            return Vec3::ZERO;
+        }
+        let hit = self.trace(&ray);
+        if !hit.is_hit() {
+            return Vec3::ZERO;
+        }
+        let mut st = prev.glossy_bounce(ray, hit, i);
+        st.prepare(self.rd);
+        self.shade(&mut st)
+    }
+}
