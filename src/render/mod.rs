@@ -10,3 +10,6 @@
 //! - `Tile { rect: BucketRect, pixels: Vec<[f32; 4]>, stats: BucketStats { rays, .. } }`:
 //!   linear RGBA, colour premultiplied by alpha as Sunflow's film stores it.
 //! - `Film` assembles tiles into a full image that `image_io` writes as EXR/PNG/HDR.
+
+pub mod filter;
+pub mod sampler;

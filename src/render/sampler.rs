@@ -1,0 +1,726 @@
+//! Deterministic quasi-Monte Carlo sampling, following the scheme of Sunflow's
+//! bucket renderer (`core/renderer/BucketRenderer.java`, `core/QMC.java`,
+//! `core/ShadingState.getRandom`).
+//!
+//! Every number is a pure function of integer indices (sub-pixel grid
+//! coordinates, sample instance, dimension), never of thread or timing, so a
+//! bucket rendered twice — on any worker — gives the same pixels.
+//!
+//! - [`halton`]`(d, i)`: dimension `d` of the Halton sequence. `d = 0` is the base-2
+//!   van der Corput sequence; `d ≥ 1` uses the `d`-th prime base with Faure's digit
+//!   permutations (scrambled Halton), which keeps the stratification of plain
+//!   Halton but removes the correlation between high dimensions.
+//! - [`subpixel_sample`]: the jitter offset and QMC instance of a sub-pixel sample.
+//! - [`camera_sample`]: time and lens coordinates of the k-th of `aa.samples` rays.
+//! - [`QmcState`]: per-shading-point sequences (`getRandom(j, dim[, n])`).
+//! - Warps: lens (concentric disk / regular polygon), shutter tent, cosine hemisphere,
+//!   uniform sphere and cone; [`Distribution1D`] / [`Distribution2D`] for tabulated
+//!   importance sampling (used by the sunsky and ibl lights).
+
+use glam::{Vec2, Vec3};
+use std::f32::consts::PI;
+use std::sync::OnceLock;
+
+/// Number of Halton dimensions with their own prime base; higher dimensions wrap.
+pub const HALTON_DIMENSIONS: usize = 128;
+
+/// Largest sigma order the bucket renderer uses (Sunflow's `QMC.MAX_SIGMA_ORDER`).
+pub const MAX_SIGMA_ORDER: u32 = 15;
+
+struct HaltonTables {
+    primes: Vec<u32>,
+    /// Faure permutation of the digits `0..base` for each prime base.
+    perms: Vec<Vec<u16>>,
+}
+
+fn tables() -> &'static HaltonTables {
+    static TABLES: OnceLock<HaltonTables> = OnceLock::new();
+    TABLES.get_or_init(|| {
+        let mut primes = Vec::with_capacity(HALTON_DIMENSIONS);
+        let mut n = 2u32;
+        while primes.len() < HALTON_DIMENSIONS {
+            if (2..n).take_while(|d| d * d <= n).all(|d| n % d != 0) {
+                primes.push(n);
+            }
+            n += 1;
+        }
+        let max = *primes.last().unwrap() as usize;
+        // Faure's recursive construction: sigma_2 = (0 1); for even b, sigma_b is
+        // 2·sigma_{b/2} followed by 2·sigma_{b/2}+1; for odd b, sigma_{b-1} with every
+        // value >= (b-1)/2 incremented and (b-1)/2 inserted in the middle.
+        let mut all: Vec<Vec<u16>> = vec![Vec::new(), vec![0], vec![0, 1]];
+        for b in 3..=max {
+            let next: Vec<u16> = if b % 2 == 0 {
+                let half = &all[b / 2];
+                half.iter()
+                    .map(|&v| 2 * v)
+                    .chain(half.iter().map(|&v| 2 * v + 1))
+                    .collect()
+            } else {
+                let c = ((b - 1) / 2) as u16;
+                let prev = &all[b - 1];
+                let mut p: Vec<u16> = prev
+                    .iter()
+                    .map(|&v| if v >= c { v + 1 } else { v })
+                    .collect();
+                p.insert(c as usize, c);
+                p
+            };
+            all.push(next);
+        }
+        let perms = primes.iter().map(|&p| all[p as usize].clone()).collect();
+        HaltonTables { primes, perms }
+    })
+}
+
+/// Base-2 radical inverse of `i` (bit reversal), in [0, 1).
+#[inline]
+pub fn radical_inverse_base2(i: u32) -> f64 {
+    f64::from(i.reverse_bits()) * (1.0 / 4_294_967_296.0)
+}
+
+/// Dimension `d` of the (Faure-scrambled) Halton sequence at index `i`, in [0, 1).
+/// `d` wraps modulo [`HALTON_DIMENSIONS`].
+#[inline]
+pub fn halton(d: usize, i: u32) -> f64 {
+    if d == 0 {
+        return radical_inverse_base2(i);
+    }
+    let t = tables();
+    let d = d % HALTON_DIMENSIONS;
+    let base = t.primes[d];
+    let perm = &t.perms[d];
+    let inv = 1.0 / f64::from(base);
+    let mut n = i;
+    let mut scale = inv;
+    let mut v = 0.0;
+    while n != 0 {
+        v += f64::from(perm[(n % base) as usize]) * scale;
+        n /= base;
+        scale *= inv;
+    }
+    v
+}
+
+/// The prime base of Halton dimension `d`.
+pub fn halton_base(d: usize) -> u32 {
+    tables().primes[d % HALTON_DIMENSIONS]
+}
+
+/// Fractional part of a non-negative-ish sum of sample coordinates (Sunflow `QMC.mod1`).
+#[inline]
+pub fn mod1(x: f64) -> f64 {
+    x - x.floor()
+}
+
+/// Reverse the low `order` bits of `i` (Sunflow's `QMC.sigma`), a permutation of `0..2^order`.
+#[inline]
+pub fn sigma(i: u32, order: u32) -> u32 {
+    debug_assert!(order > 0 && order < 32);
+    (i & ((1u32 << order) - 1)).reverse_bits() >> (32 - order)
+}
+
+/// The sigma order the bucket renderer uses for `aa.max` (13 + max(aa.max, 0), at most 15).
+pub fn sigma_order(aa_max: i32) -> u32 {
+    (aa_max.max(0) as u32 + 13).min(MAX_SIGMA_ORDER)
+}
+
+/// Position offset inside its sub-pixel and the QMC instance of one grid sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SubpixelSample {
+    /// Offset in [0, 1) sub-pixels along x (0.5 without jitter).
+    pub dx: f32,
+    /// Offset in [0, 1) sub-pixels along y (0.5 without jitter).
+    pub dy: f32,
+    /// QMC instance index of the sample, unique per grid cell modulo 2^order.
+    pub instance: u32,
+}
+
+/// The sample of sub-pixel grid cell (`sx`, `sy`) (absolute sub-pixel coordinates, may
+/// be negative in the filter border): `instance = (sx mod 2^o) << o + sigma(sy mod 2^o)`
+/// and, with jitter, `dx = halton(0, sy mod 2^o)`, `dy = halton(0, sx mod 2^o)`, as
+/// Sunflow's bucket renderer does. The raster position is then
+/// `((sx + dx)/subPixelSize, H − (sy + dy)/subPixelSize)`.
+#[inline]
+pub fn subpixel_sample(sx: i32, sy: i32, order: u32, jitter: bool) -> SubpixelSample {
+    let mask = (1u32 << order) - 1;
+    let j = (sx as u32) & mask;
+    let k = (sy as u32) & mask;
+    let instance = (j << order).wrapping_add(sigma(k, order));
+    let (dx, dy) = if jitter {
+        (
+            radical_inverse_base2(k) as f32,
+            radical_inverse_base2(j) as f32,
+        )
+    } else {
+        (0.5, 0.5)
+    };
+    SubpixelSample { dx, dy, instance }
+}
+
+/// Time, lens coordinates and shading instance of one camera ray.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraSample {
+    /// Shutter coordinate in [0, 1) (warp with [`shutter_time`]).
+    pub time: f64,
+    pub lens_u: f64,
+    pub lens_v: f64,
+    /// QMC instance for the shading that follows (`instance + k`).
+    pub instance: u32,
+}
+
+/// The `k`-th of `n` camera rays (`aa.samples`) for a sub-pixel sample with QMC
+/// `instance`: ray 0 uses `halton(1..=3, i)` directly, ray k > 0 rotates them by
+/// `k/n`, `halton(0, k)`, `halton(1, k)` (Cranley-Patterson), as Sunflow does.
+#[inline]
+pub fn camera_sample(instance: u32, k: u32, n: u32) -> CameraSample {
+    let q0 = halton(1, instance);
+    let q1 = halton(2, instance);
+    let q2 = halton(3, instance);
+    if k == 0 {
+        return CameraSample {
+            time: q0,
+            lens_u: q1,
+            lens_v: q2,
+            instance,
+        };
+    }
+    CameraSample {
+        time: mod1(q0 + f64::from(k) / f64::from(n.max(1))),
+        lens_u: mod1(q1 + halton(0, k)),
+        lens_v: mod1(q2 + halton(1, k)),
+        instance: instance.wrapping_add(k),
+    }
+}
+
+/// Per-shading-point QMC sequences: a sample `instance` and the first free Halton
+/// dimension `dim` (Sunflow's `ShadingState.i`/`.d`; camera rays start at `dim = 4`).
+/// Sample `j` of a set is the shading point's own Halton point shifted by a per-`j`
+/// sequence, so neighbouring pixels get decorrelated but well-stratified sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct QmcState {
+    pub instance: u32,
+    pub dim: usize,
+}
+
+impl QmcState {
+    /// First free dimension after the camera's time and lens dimensions.
+    pub const CAMERA_DIM: usize = 4;
+
+    pub fn new(instance: u32, dim: usize) -> QmcState {
+        QmcState { instance, dim }
+    }
+
+    /// Sample `j` (of an open-ended set) in dimension `dim` (Sunflow `getRandom(j, dim)`).
+    #[inline]
+    pub fn get(&self, j: u32, dim: usize) -> f64 {
+        let own = halton(self.dim + dim, self.instance);
+        mod1(own + halton(dim, j))
+    }
+
+    /// Sample `j` of a set of `n` in dimension `dim` (Sunflow `getRandom(j, dim, n)`):
+    /// dimension 0 is stratified as `j/n`, dimension 1 uses `halton(0, j)`, so a
+    /// 2D set of `n` points is a rotated Hammersley set.
+    #[inline]
+    pub fn get_n(&self, j: u32, dim: usize, n: u32) -> f64 {
+        let own = halton(self.dim + dim, self.instance);
+        let shift = match dim {
+            0 => f64::from(j) / f64::from(n.max(1)),
+            _ => halton(dim - 1, j),
+        };
+        mod1(own + shift)
+    }
+
+    /// State for a secondary ray spawned as sample `j` that used `used_dims` dimensions.
+    pub fn child(&self, j: u32, used_dims: usize) -> QmcState {
+        QmcState {
+            instance: self.instance.wrapping_add(j),
+            dim: self.dim + used_dims,
+        }
+    }
+}
+
+/// Shirley–Chiu concentric map of the unit square onto the unit disk (area-preserving).
+#[inline]
+pub fn concentric_disk(u: f32, v: f32) -> Vec2 {
+    let (r, phi) = concentric_polar(u, v);
+    Vec2::new(r * phi.cos(), r * phi.sin())
+}
+
+/// Concentric map in polar form: radius in [0, 1] and angle in [−π/4, 7π/4).
+#[inline]
+fn concentric_polar(u: f32, v: f32) -> (f32, f32) {
+    let a = 2.0 * u - 1.0;
+    let b = 2.0 * v - 1.0;
+    if a == 0.0 && b == 0.0 {
+        return (0.0, 0.0);
+    }
+    // Octant-wise mapping of squares to rings; theta in units of pi/4.
+    let (r, t) = if a > -b {
+        if a > b {
+            (a, b / a)
+        } else {
+            (b, 2.0 - a / b)
+        }
+    } else if a < b {
+        (-a, 4.0 + b / a)
+    } else {
+        (-b, 6.0 - a / b)
+    };
+    (r, t * (PI / 4.0))
+}
+
+/// A point on the lens aperture of unit radius: the concentric disk for `sides < 3`,
+/// otherwise a regular polygon with `sides` corners (inscribed in the unit circle,
+/// one corner on +x before rotation) by scaling the disk radius with the polygon's
+/// edge distance; then rotated by `rotation` radians.
+#[inline]
+pub fn lens_sample(u: f32, v: f32, sides: u32, rotation: f32) -> Vec2 {
+    let (mut r, phi) = concentric_polar(u, v);
+    if sides >= 3 {
+        let wedge = 2.0 * PI / sides as f32;
+        let local = phi.rem_euclid(wedge) - 0.5 * wedge;
+        r *= (0.5 * wedge).cos() / local.cos();
+    }
+    let a = phi + rotation;
+    Vec2::new(r * a.cos(), r * a.sin())
+}
+
+/// Tent warp of `u ∈ [0, 1]` to `[−1, 1]` with density `1 − |t|`.
+#[inline]
+pub fn tent(u: f32) -> f32 {
+    if u < 0.5 {
+        (2.0 * u).sqrt() - 1.0
+    } else {
+        1.0 - (2.0 - 2.0 * u).sqrt()
+    }
+}
+
+/// Shutter time for sample coordinate `u`: tent-weighted over `[open, close]`, so the
+/// middle of the shutter interval counts most. Returns `open` when the interval is empty.
+#[inline]
+pub fn shutter_time(u: f32, open: f32, close: f32) -> f32 {
+    if close <= open {
+        return open;
+    }
+    open + 0.5 * (tent(u) + 1.0) * (close - open)
+}
+
+/// Cosine-weighted direction about +z (local frame): `φ = 2πu1`, `sin θ = √u2`.
+/// Pdf is `cos θ / π` ([`cosine_hemisphere_pdf`]).
+#[inline]
+pub fn cosine_hemisphere(u1: f32, u2: f32) -> Vec3 {
+    let phi = 2.0 * PI * u1;
+    let sin_t = u2.sqrt();
+    let cos_t = (1.0 - u2).max(0.0).sqrt();
+    Vec3::new(phi.cos() * sin_t, phi.sin() * sin_t, cos_t)
+}
+
+#[inline]
+pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
+    cos_theta.max(0.0) / PI
+}
+
+/// Uniform direction on the unit sphere; pdf `1/(4π)`.
+#[inline]
+pub fn uniform_sphere(u1: f32, u2: f32) -> Vec3 {
+    let z = 1.0 - 2.0 * u2;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * PI * u1;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+pub const UNIFORM_SPHERE_PDF: f32 = 1.0 / (4.0 * PI);
+
+/// Uniform direction in the cone of half-angle `acos(cos_max)` about +z; pdf
+/// [`uniform_cone_pdf`]. Used for spherical lights seen from outside.
+#[inline]
+pub fn uniform_cone(u1: f32, u2: f32, cos_max: f32) -> Vec3 {
+    let cos_t = 1.0 - u2 * (1.0 - cos_max);
+    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+    let phi = 2.0 * PI * u1;
+    Vec3::new(phi.cos() * sin_t, phi.sin() * sin_t, cos_t)
+}
+
+#[inline]
+pub fn uniform_cone_pdf(cos_max: f32) -> f32 {
+    1.0 / (2.0 * PI * (1.0 - cos_max))
+}
+
+/// Express a local direction (x along `u`, y along `v`, z along `w`) in world space.
+#[inline]
+pub fn to_world(local: Vec3, u: Vec3, v: Vec3, w: Vec3) -> Vec3 {
+    u * local.x + v * local.y + w * local.z
+}
+
+/// Any orthonormal `(u, v)` completing unit `w` to a right-handed basis (Duff et al.).
+#[inline]
+pub fn basis_from_w(w: Vec3) -> (Vec3, Vec3) {
+    let sign = 1.0f32.copysign(w.z);
+    let a = -1.0 / (sign + w.z);
+    let b = w.x * w.y * a;
+    (
+        Vec3::new(1.0 + sign * w.x * w.x * a, sign * b, -sign * w.x),
+        Vec3::new(b, sign + w.y * w.y * a, -w.y),
+    )
+}
+
+/// Piecewise-constant 1D distribution over `n` equal cells of [0, 1).
+#[derive(Clone, Debug)]
+pub struct Distribution1D {
+    /// Cumulative probability, `cdf[0] = 0`, `cdf[n] = 1`.
+    cdf: Vec<f32>,
+    /// Sum of the weights it was built from (0 means it fell back to uniform).
+    total: f64,
+}
+
+impl Distribution1D {
+    /// Build from non-negative weights (negative or NaN count as 0). All-zero weights
+    /// give a uniform distribution and `total() == 0`.
+    pub fn new(weights: &[f32]) -> Distribution1D {
+        assert!(!weights.is_empty(), "distribution needs at least one cell");
+        let n = weights.len();
+        let mut cdf = Vec::with_capacity(n + 1);
+        cdf.push(0.0f32);
+        let mut sum = 0.0f64;
+        let mut acc = Vec::with_capacity(n);
+        for &w in weights {
+            sum += if w > 0.0 { f64::from(w) } else { 0.0 };
+            acc.push(sum);
+        }
+        if sum > 0.0 {
+            cdf.extend(acc.iter().map(|&c| (c / sum) as f32));
+        } else {
+            cdf.extend((1..=n).map(|i| i as f32 / n as f32));
+        }
+        cdf[n] = 1.0;
+        Distribution1D { cdf, total: sum }
+    }
+
+    pub fn len(&self) -> usize {
+        self.cdf.len() - 1
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn total(&self) -> f64 {
+        self.total
+    }
+
+    /// Probability mass of cell `i`.
+    #[inline]
+    pub fn pmf(&self, i: usize) -> f32 {
+        self.cdf[i + 1] - self.cdf[i]
+    }
+
+    /// Sample a cell with `u ∈ [0, 1)`: (cell index, position inside the cell in
+    /// [0, 1), cell probability mass). Never returns a zero-mass cell.
+    #[inline]
+    pub fn sample(&self, u: f32) -> (usize, f32, f32) {
+        let n = self.len();
+        // First cell whose upper cdf bound exceeds u (skips zero-mass cells).
+        let i = self.cdf[1..].partition_point(|&c| c <= u).min(n - 1);
+        let lo = self.cdf[i];
+        let p = self.cdf[i + 1] - lo;
+        let t = if p > 0.0 {
+            ((u - lo) / p).clamp(0.0, 0.999_999_94)
+        } else {
+            0.5
+        };
+        (i, t, p)
+    }
+}
+
+/// Piecewise-constant 2D distribution over an `nx × ny` grid: a marginal over the
+/// outer index `x` and a conditional over `y` per column (as Sunflow's ibl/sunsky
+/// histograms: columns = azimuth, rows = polar angle).
+#[derive(Clone, Debug)]
+pub struct Distribution2D {
+    marginal: Distribution1D,
+    conditional: Vec<Distribution1D>,
+}
+
+impl Distribution2D {
+    /// `weights[x * ny + y]`, `nx` columns of `ny` cells.
+    pub fn new(weights: &[f32], nx: usize, ny: usize) -> Distribution2D {
+        assert_eq!(weights.len(), nx * ny);
+        let conditional: Vec<Distribution1D> =
+            weights.chunks_exact(ny).map(Distribution1D::new).collect();
+        let col: Vec<f32> = conditional.iter().map(|c| c.total() as f32).collect();
+        Distribution2D {
+            marginal: Distribution1D::new(&col),
+            conditional,
+        }
+    }
+
+    pub fn nx(&self) -> usize {
+        self.marginal.len()
+    }
+
+    pub fn ny(&self) -> usize {
+        self.conditional[0].len()
+    }
+
+    /// Sum of all weights.
+    pub fn total(&self) -> f64 {
+        self.marginal.total()
+    }
+
+    /// Sample a cell: (x, y, continuous coordinates in [0,1)², probability mass of the cell).
+    #[inline]
+    pub fn sample(&self, u1: f32, u2: f32) -> (usize, usize, Vec2, f32) {
+        let (x, tx, px) = self.marginal.sample(u1);
+        let (y, ty, py) = self.conditional[x].sample(u2);
+        let uv = Vec2::new(
+            (x as f32 + tx) / self.nx() as f32,
+            (y as f32 + ty) / self.ny() as f32,
+        );
+        (x, y, uv, px * py)
+    }
+
+    /// Probability mass of cell (x, y).
+    #[inline]
+    pub fn pmf(&self, x: usize, y: usize) -> f32 {
+        self.marginal.pmf(x) * self.conditional[x].pmf(y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faure_permutations_are_permutations() {
+        let t = tables();
+        assert_eq!(&t.primes[..6], &[2, 3, 5, 7, 11, 13]);
+        assert_eq!(t.primes[127], 719);
+        assert_eq!(t.perms[2], vec![0, 3, 2, 1, 4]); // Faure sigma_5
+        assert_eq!(t.perms[3], vec![0, 2, 5, 3, 1, 4, 6]); // Faure sigma_7
+        for (p, perm) in t.primes.iter().zip(&t.perms) {
+            let mut s = perm.clone();
+            s.sort_unstable();
+            assert!(
+                s.iter().enumerate().all(|(i, &v)| i == v as usize),
+                "base {p}"
+            );
+            assert_eq!(perm[0], 0, "zero digit fixed so trailing zeros stay zero");
+        }
+    }
+
+    #[test]
+    fn halton_values() {
+        assert_eq!(halton(0, 0), 0.0);
+        assert_eq!(halton(0, 1), 0.5);
+        assert_eq!(halton(0, 2), 0.25);
+        assert_eq!(halton(0, 3), 0.75);
+        assert_eq!(halton(0, 5), 0.625);
+        // base 3, identity permutation: 1 -> 1/3, 5 = 12_3 -> 2/3 + 1/9
+        assert!((halton(1, 1) - 1.0 / 3.0).abs() < 1e-12);
+        assert!((halton(1, 5) - (2.0 / 3.0 + 1.0 / 9.0)).abs() < 1e-12);
+        // base 5 with sigma_5 = 0 3 2 1 4: 1 -> 3/5, 6 = 11_5 -> 3/5 + 3/25
+        assert!((halton(2, 1) - 0.6).abs() < 1e-12);
+        assert!((halton(2, 6) - (0.6 + 0.12)).abs() < 1e-12);
+        for d in 0..HALTON_DIMENSIONS {
+            for i in [0u32, 1, 7, 1000, 123_456, u32::MAX] {
+                let h = halton(d, i);
+                assert!((0.0..1.0).contains(&h), "d {d} i {i} -> {h}");
+            }
+        }
+        assert_eq!(halton(HALTON_DIMENSIONS + 5, 77), halton(5, 77));
+    }
+
+    #[test]
+    fn halton_2d_is_stratified() {
+        // First 2^a 3^b points of dims (0, 1) put exactly one point in each
+        // 2^-a x 3^-b cell; Faure digit scrambling preserves this. Same for (1, 2)
+        // with bases 3 and 5.
+        for &(d0, d1, b0, b1, k0, k1) in &[(0, 1, 2u32, 3u32, 3u32, 2u32), (1, 2, 3, 5, 2, 2)] {
+            let (n0, n1) = (b0.pow(k0), b1.pow(k1));
+            let mut seen = vec![0; (n0 * n1) as usize];
+            for i in 0..n0 * n1 {
+                let x = (halton(d0, i) * f64::from(n0) + 1e-9) as u32;
+                let y = (halton(d1, i) * f64::from(n1) + 1e-9) as u32;
+                seen[(x * n1 + y) as usize] += 1;
+            }
+            assert!(seen.iter().all(|&c| c == 1), "dims {d0},{d1}");
+        }
+    }
+
+    #[test]
+    fn sigma_is_bit_reversal_permutation() {
+        assert_eq!(sigma(1, 4), 8);
+        assert_eq!(sigma(0b0011, 4), 0b1100);
+        assert_eq!(sigma(5, 13), 5 << 10);
+        let order = 10;
+        let mut seen = vec![false; 1 << order];
+        for i in 0..(1u32 << order) {
+            let s = sigma(i, order);
+            assert!(!seen[s as usize]);
+            seen[s as usize] = true;
+            assert_eq!(sigma(s, order), i);
+        }
+        assert_eq!(sigma_order(-2), 13);
+        assert_eq!(sigma_order(2), 15);
+        assert_eq!(sigma_order(5), 15);
+    }
+
+    #[test]
+    fn subpixel_samples_deterministic_and_distinct() {
+        let order = sigma_order(2);
+        let a = subpixel_sample(-3, 17, order, true);
+        assert_eq!(a, subpixel_sample(-3, 17, order, true));
+        let plain = subpixel_sample(-3, 17, order, false);
+        assert_eq!((plain.dx, plain.dy), (0.5, 0.5));
+        assert_eq!(plain.instance, a.instance);
+        // distinct instances over a 64x64 block of sub-pixels
+        let mut ids = std::collections::HashSet::new();
+        for sy in -8..56 {
+            for sx in -8..56 {
+                let s = subpixel_sample(sx, sy, order, true);
+                assert!((0.0..1.0).contains(&s.dx) && (0.0..1.0).contains(&s.dy));
+                assert!(ids.insert(s.instance));
+            }
+        }
+    }
+
+    #[test]
+    fn camera_samples_rotate() {
+        let c0 = camera_sample(1234, 0, 4);
+        assert_eq!(c0.instance, 1234);
+        assert_eq!(c0.time, halton(1, 1234));
+        let times: Vec<f64> = (0..4).map(|k| camera_sample(1234, k, 4).time).collect();
+        // times are c0.time + k/4 mod 1: one per quarter of the shutter
+        let mut quarters: Vec<u32> = times.iter().map(|t| (t * 4.0) as u32).collect();
+        quarters.sort_unstable();
+        assert_eq!(quarters, vec![0, 1, 2, 3]);
+        assert_eq!(camera_sample(1234, 3, 4), camera_sample(1234, 3, 4));
+    }
+
+    #[test]
+    fn qmc_state_sets_are_stratified() {
+        // A set of n = 16 samples from get_n is a rotated Hammersley set: dim 0
+        // has exactly one sample per 1/16 interval, dim 1 one per 1/16 as well.
+        let st = QmcState::new(98_765, QmcState::CAMERA_DIM);
+        let n = 16;
+        let mut s0 = vec![0; 16];
+        let mut s1 = vec![0; 16];
+        for j in 0..n {
+            s0[(st.get_n(j, 0, n) * 16.0) as usize] += 1;
+            s1[(st.get_n(j, 1, n) * 16.0) as usize] += 1;
+        }
+        assert!(s0.iter().all(|&c| c == 1));
+        assert!(s1.iter().all(|&c| c == 1));
+        // different shading points differ, same one repeats
+        let other = QmcState::new(98_766, QmcState::CAMERA_DIM);
+        assert_ne!(st.get_n(0, 0, n), other.get_n(0, 0, n));
+        assert_eq!(st.get(5, 3), QmcState::new(98_765, 4).get(5, 3));
+        let c = st.child(2, 2);
+        assert_eq!(c, QmcState::new(98_767, 6));
+    }
+
+    #[test]
+    fn disk_and_lens_inside_and_area_preserving() {
+        let n = 64;
+        let mut inner = 0;
+        for i in 0..n {
+            for j in 0..n {
+                let (u, v) = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
+                let p = concentric_disk(u, v);
+                assert!(p.length() <= 1.0 + 1e-5);
+                if p.length() < 0.5 {
+                    inner += 1;
+                }
+                // hexagon: inside the circumscribed unit circle and the edge distance
+                let q = lens_sample(u, v, 6, 0.0);
+                assert!(q.length() <= 1.0 + 1e-5);
+                let ang = q.y.atan2(q.x).rem_euclid(PI / 3.0) - PI / 6.0;
+                assert!(q.length() * ang.cos() <= (PI / 6.0).cos() + 1e-5);
+            }
+        }
+        // disk area preserving: a quarter of the samples within radius 0.5
+        assert!(
+            (inner as f32 / (n * n) as f32 - 0.25).abs() < 0.01,
+            "{inner}"
+        );
+        // rotation rotates
+        let a = lens_sample(0.9, 0.6, 0, 0.0);
+        let b = lens_sample(0.9, 0.6, 0, PI / 2.0);
+        assert!((Vec2::new(-a.y, a.x) - b).length() < 1e-5);
+    }
+
+    #[test]
+    fn tent_and_shutter() {
+        assert_eq!(tent(0.0), -1.0);
+        assert_eq!(tent(0.5), 0.0);
+        assert_eq!(tent(1.0), 1.0);
+        // CDF of the tent at t = -0.5 is 0.125
+        assert!((tent(0.125) + 0.5).abs() < 1e-6);
+        assert_eq!(shutter_time(0.5, 1.0, 3.0), 2.0);
+        assert_eq!(shutter_time(0.0, 1.0, 3.0), 1.0);
+        assert_eq!(shutter_time(0.7, 2.0, 2.0), 2.0);
+    }
+
+    #[test]
+    fn hemisphere_sphere_cone() {
+        // Monte Carlo check: E[cos θ] under the cosine pdf is 2/3; uniform sphere mean ~0.
+        let n = 4096;
+        let (mut cos_mean, mut sph) = (0.0f64, Vec3::ZERO);
+        for i in 0..n {
+            let (u1, u2) = (halton(0, i) as f32, halton(1, i) as f32);
+            let d = cosine_hemisphere(u1, u2);
+            assert!((d.length() - 1.0).abs() < 1e-5 && d.z >= 0.0);
+            cos_mean += f64::from(d.z);
+            let s = uniform_sphere(u1, u2);
+            assert!((s.length() - 1.0).abs() < 1e-5);
+            sph += s;
+            let c = uniform_cone(u1, u2, 0.8);
+            assert!(c.z >= 0.8 - 1e-6);
+        }
+        assert!((cos_mean / f64::from(n) - 2.0 / 3.0).abs() < 2e-3);
+        assert!((sph / n as f32).length() < 5e-3);
+        assert!((uniform_cone_pdf(-1.0) - UNIFORM_SPHERE_PDF).abs() < 1e-7);
+        let w = Vec3::new(0.3, -0.5, 0.81).normalize();
+        let (u, v) = basis_from_w(w);
+        assert!(u.dot(v).abs() < 1e-6 && u.dot(w).abs() < 1e-6 && v.dot(w).abs() < 1e-6);
+        assert!((u.cross(v) - w).length() < 1e-5);
+        assert!((to_world(Vec3::Z, u, v, w) - w).length() < 1e-6);
+    }
+
+    #[test]
+    fn distributions_sample_in_proportion() {
+        let d = Distribution1D::new(&[1.0, 0.0, 3.0, 0.0]);
+        assert_eq!(d.pmf(0), 0.25);
+        assert_eq!(d.pmf(1), 0.0);
+        assert_eq!(d.sample(0.0).0, 0);
+        assert_eq!(d.sample(0.2499).0, 0);
+        assert_eq!(d.sample(0.25).0, 2, "zero-mass cells are skipped");
+        let (i, t, p) = d.sample(0.625);
+        assert_eq!((i, p), (2, 0.75));
+        assert!((t - 0.5).abs() < 1e-6);
+        assert_eq!(d.sample(0.99999).0, 2);
+        let z = Distribution1D::new(&[0.0, 0.0]);
+        assert_eq!(z.total(), 0.0);
+        assert_eq!(z.pmf(1), 0.5);
+
+        let w = [1.0, 2.0, 0.0, 0.0, 3.0, 4.0]; // 3 columns of 2
+        let d2 = Distribution2D::new(&w, 3, 2);
+        let mut hist = [0u32; 6];
+        let n = 6000;
+        for i in 0..n {
+            let (x, y, uv, p) = d2.sample(halton(0, i) as f32, halton(1, i) as f32);
+            assert!((p - d2.pmf(x, y)).abs() < 1e-6);
+            assert_eq!((uv.x * 3.0) as usize, x);
+            assert_eq!((uv.y * 2.0) as usize, y);
+            hist[x * 2 + y] += 1;
+        }
+        for (k, &c) in hist.iter().enumerate() {
+            let expect = w[k] / 10.0 * n as f32;
+            assert!(
+                (c as f32 - expect).abs() < 0.01 * n as f32,
+                "cell {k}: {c} vs {expect}"
+            );
+        }
+    }
+}
