@@ -13,3 +13,4 @@
 
 pub mod filter;
 pub mod sampler;
+pub mod textures;

@@ -39,7 +39,10 @@ fn tables() -> &'static HaltonTables {
         let mut primes = Vec::with_capacity(HALTON_DIMENSIONS);
         let mut n = 2u32;
         while primes.len() < HALTON_DIMENSIONS {
-            if (2..n).take_while(|d| d * d <= n).all(|d| n % d != 0) {
+            if (2..n)
+                .take_while(|d| d * d <= n)
+                .all(|d| !n.is_multiple_of(d))
+            {
                 primes.push(n);
             }
             n += 1;
