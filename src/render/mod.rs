@@ -27,12 +27,15 @@ mod bucket;
 mod build;
 mod camera;
 mod film;
+pub mod filter;
 mod geometry;
 mod lights;
 mod math;
 mod qmc;
+pub mod sampler;
 mod shaders;
 mod state;
+pub mod textures;
 mod trace;
 
 pub use bucket::order::bucket_sequence;
