@@ -1,10 +1,125 @@
+//! `sunfarm render SCENE -o OUT [--threads N] [--resolution WxH] [--quiet]`.
 use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Instant;
+
+use crate::image_io;
+use crate::render::{build, BucketStats, BuildOptions, Film, Tile};
+use crate::scene;
 
 #[derive(Args, Debug)]
-pub struct RenderArgs {}
+pub struct RenderArgs {
+    /// Scene file (.sc or .sca).
+    pub scene: PathBuf,
+    /// Output image; the extension picks the format: .exr, .png or .hdr.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Override the scene's resolution, e.g. 320x240 (keep the aspect ratio).
+    #[arg(long, value_parser = parse_resolution)]
+    pub resolution: Option<(u32, u32)>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
 
-pub fn run(_args: RenderArgs) -> ExitCode {
-    eprintln!("sunfarm render: not built yet");
-    ExitCode::from(2)
+fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("expected WxH, got {s:?}"))?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("bad width in {s:?}"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("bad height in {s:?}"))?;
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        return Err(format!("resolution {s:?} out of range 1..16384"));
+    }
+    Ok((w, h))
+}
+
+pub fn run(args: RenderArgs) -> ExitCode {
+    if let Err(e) = image_io::OutputFormat::from_path(&args.output) {
+        eprintln!("sunfarm render: {e}");
+        return ExitCode::from(2);
+    }
+    let scene = match scene::parse_file(&args.scene) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("{e}");
+            return ExitCode::from(1);
+        }
+    };
+    for w in &scene.warnings {
+        eprintln!("{w}");
+    }
+    let opts = BuildOptions {
+        resolution: args.resolution,
+    };
+    let built = match build(&scene, &opts) {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("sunfarm render: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    for w in built.warnings() {
+        eprintln!("warning: {w}");
+    }
+    let pool = match rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+    {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("sunfarm render: cannot start threads: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let n = built.buckets().len();
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(n as u64);
+        b.set_style(
+            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} buckets ({eta})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let t0 = Instant::now();
+    let tiles: Vec<Tile> = pool.install(|| {
+        (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let t = built.render_bucket(k);
+                bar.inc(1);
+                t
+            })
+            .collect()
+    });
+    let secs = t0.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    let mut film = Film::new(built.width(), built.height());
+    let mut stats = BucketStats::default();
+    for t in &tiles {
+        film.put(t);
+        stats += t.stats;
+    }
+    if let Err(e) = image_io::write(&film, &args.output) {
+        eprintln!("sunfarm render: cannot write {}: {e}", args.output.display());
+        return ExitCode::from(1);
+    }
+    println!(
+        "rays {} (eye {}, shadow {}) in {:.3} s render ({:.3} s build): {:.2} Mrays/s",
+        stats.rays,
+        stats.eye_rays,
+        stats.shadow_rays,
+        secs,
+        built.build_time.as_secs_f64(),
+        stats.rays as f64 / secs.max(1e-9) / 1e6
+    );
+    ExitCode::SUCCESS
 }

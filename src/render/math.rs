@@ -101,6 +101,15 @@ impl Xform {
             self.w2o.transform_vector3(v)
         }
     }
+    /// World-space normal to object space (not normalised).
+    #[inline]
+    pub fn normal_to_object(&self, n: Vec3) -> Vec3 {
+        if self.identity {
+            n
+        } else {
+            glam::Mat3::from_mat4(self.o2w).transpose() * n
+        }
+    }
     /// Object-space normal to world (not normalised).
     #[inline]
     pub fn normal_to_world(&self, n: Vec3) -> Vec3 {

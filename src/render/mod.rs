@@ -31,7 +31,6 @@ pub mod filter;
 mod geometry;
 mod lights;
 mod math;
-mod qmc;
 pub mod sampler;
 mod shaders;
 mod state;
@@ -148,6 +147,11 @@ impl BuiltScene {
             stats += t.stats;
         }
         (film, stats)
+    }
+    /// Things in the scene this build does not render (or renders
+    /// differently), one line each; callers should show them.
+    pub fn warnings(&self) -> &[String] {
+        &self.data.warnings
     }
     /// Number of triangles in the acceleration structures (each geometry once).
     pub fn triangle_count(&self) -> u64 {

@@ -5,7 +5,7 @@
 use super::build::RenderData;
 use super::geometry::Hit;
 use super::math::{Onb, Rgb, Ray};
-use super::qmc;
+use super::sampler as qmc;
 use super::trace::Ctx;
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
@@ -91,8 +91,8 @@ impl ShadingState {
             bias: 0.001,
             qi,
             qd,
-            q0: qmc::halton(qd, qi),
-            q1: qmc::halton(qd + 1, qi),
+            q0: qmc::halton(qd as usize, qi),
+            q1: qmc::halton(qd as usize + 1, qi),
             samples: (0, 0),
             raster,
         }
@@ -184,7 +184,7 @@ impl ShadingState {
         match i {
             0 => qmc::mod1(self.q0 + j as f64 / n as f64),
             1 => qmc::mod1(self.q1 + qmc::halton(0, j)),
-            _ => qmc::mod1(qmc::halton(self.qd + i, self.qi) + qmc::halton(self.qd + i - 1, j)),
+            _ => qmc::mod1(qmc::halton((self.qd + i) as usize, self.qi) + qmc::halton((self.qd + i - 1) as usize, j)),
         }
     }
 

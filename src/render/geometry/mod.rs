@@ -58,6 +58,8 @@ pub enum Shape {
     Torus { ri: f32, ro: f32 },
     Box { lo: Vec3, hi: Vec3 },
     Plane(PlaneShape),
+    /// Interior of the cornell box light.
+    Cornell { lo: Vec3, hi: Vec3 },
     /// Background, sun/sky, IBL: hit by any ray with unbounded `tmax` that
     /// hits nothing else.
     Infinite,
@@ -76,6 +78,7 @@ impl Shape {
             }
             Shape::Box { lo, hi } => Some((*lo, *hi)),
             Shape::Plane(_) | Shape::Infinite => None,
+            Shape::Cornell { lo, hi } => Some((*lo, *hi)),
         }
     }
 
@@ -91,6 +94,15 @@ impl Shape {
             Shape::Torus { ri, ro } => analytic::torus_intersect(o, d, r.tmin, r.tmax, *ri, *ro),
             Shape::Box { lo, hi } => analytic::box_intersect(o, d, r.tmin, r.tmax, *lo, *hi, hit),
             Shape::Plane(p) => p.intersect(o, d, r.tmin, r.tmax),
+            Shape::Cornell { lo, hi } => {
+                match crate::render::lights::CornellBox::intersect(*lo, *hi, o, d, r.tmin, r.tmax) {
+                    Some((t, side)) => {
+                        hit.prim = side;
+                        t
+                    }
+                    None => f32::INFINITY,
+                }
+            }
             Shape::Infinite => f32::INFINITY,
         }
     }
@@ -293,6 +305,16 @@ impl World {
             Shape::Torus { ri, ro } => analytic::torus_surface(xf, p, *ri, *ro),
             Shape::Box { .. } => analytic::box_surface(xf, hit.prim),
             Shape::Plane(pl) => pl.surface(xf, p),
+            Shape::Cornell { .. } => {
+                let n = crate::render::lights::CornellBox::normal(hit.prim);
+                Surface {
+                    n,
+                    ng: n,
+                    uv: Vec2::ZERO,
+                    basis: Onb::from_w(n),
+                    slot: 0,
+                }
+            }
             Shape::Infinite => Surface {
                 n: Vec3::ZERO,
                 ng: Vec3::ZERO,
@@ -300,6 +322,15 @@ impl World {
                 basis: Onb::from_w(Vec3::Z),
                 slot: 0,
             },
+        }
+    }
+
+    /// World-space corners of a hit mesh triangle (for the wireframe shader).
+    pub fn triangle_world_points(&self, hit: &Hit) -> Option<[Vec3; 3]> {
+        let inst = &self.instances[hit.inst as usize];
+        match &self.shapes[inst.shape as usize] {
+            Shape::Mesh(m) => Some(m.triangle_points(hit.prim).map(|p| inst.xform.point_to_world(p))),
+            _ => None,
         }
     }
 

@@ -2,8 +2,10 @@
 //! point, with Sunflow's sampling rules (one sample per area-light triangle
 //! after a diffuse bounce, one-sided mesh lights, hemisphere culling).
 mod area;
+mod cornell;
 
 pub use area::TriangleLight;
+pub use cornell::CornellBox;
 
 use super::build::RenderData;
 use super::math::{Onb, Ray, Rgb};
@@ -31,6 +33,7 @@ pub enum Light {
         samples: u32,
     },
     Triangles(TriangleLight),
+    Cornell(CornellBox),
 }
 
 impl Light {
@@ -84,6 +87,7 @@ impl Light {
                 samples,
             } => sphere_samples(*center, *radius, *radiance, *samples, st, ctx),
             Light::Triangles(t) => t.sample(st, ctx),
+            Light::Cornell(c) => c.sample(st, ctx),
         }
     }
 }

@@ -1,0 +1,283 @@
+//! Sunflow's bucket renderer (§7): a sub-pixel sample grid per bucket with a
+//! filter border, adaptive refinement by contrast, bilinear fill of the
+//! samples it skips, then reconstruction filtering into pixels.
+pub mod order;
+
+use super::build::RenderData;
+use super::math::{has_contrast, Rgb};
+use super::sampler;
+use super::trace::{Ctx, EyeSample, NO_ID};
+use super::{BucketRect, Tile};
+use glam::Vec3;
+
+/// The anti-aliasing plan derived from `aa min max`, `samples`, `contrast`,
+/// `jitter` and the filter.
+#[derive(Clone, Debug)]
+pub struct AaPlan {
+    pub sub_pixel_size: i32,
+    pub min_step: i32,
+    pub max_step: i32,
+    /// Filter border in sub-pixels.
+    pub fs: i32,
+    /// Half the filter width, pixels.
+    pub fhs: f32,
+    pub thresh: f32,
+    pub samples: u32,
+    pub jitter: bool,
+    pub sigma_order: u32,
+    pub filter: super::filter::Filter,
+}
+
+impl AaPlan {
+    pub fn new(aa_min: i32, aa_max: i32, samples: u32, contrast: f32, jitter: bool, filter: super::filter::Filter) -> AaPlan {
+        let sub_pixel_size = if aa_max > 0 { 1 << aa_max } else { 1 };
+        let min_step = if aa_max >= 0 { 1 } else { 1 << (-aa_max) };
+        // Quirk kept from Sunflow (§7.2): for 0 < min < max the first pass
+        // steps 2^min sub-pixels, not 2^(max−min).
+        let max_step = if aa_min == aa_max {
+            min_step
+        } else if aa_min > 0 {
+            1 << aa_min
+        } else {
+            sub_pixel_size << (-aa_min)
+        };
+        let size = filter.size();
+        let fs = ((sub_pixel_size as f32) * (size * 0.5 - 0.5)).ceil().max(0.0) as i32;
+        AaPlan {
+            sub_pixel_size,
+            min_step,
+            max_step,
+            fs,
+            fhs: size * 0.5,
+            thresh: contrast * 2f32.powi(aa_min),
+            samples: samples.max(1),
+            jitter: jitter && aa_max > 0,
+            sigma_order: sampler::sigma_order(aa_max),
+            filter,
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct GridSample {
+    rx: f32,
+    ry: f32,
+    qi: u32,
+    c: Rgb,
+    alpha: f32,
+    inst: u32,
+    shader: u32,
+    n: Vec3,
+    sampled: bool,
+    processed: bool,
+}
+
+impl GridSample {
+    /// Sunflow's `ImageSample.isDifferent`: another object or shader, colour
+    /// or alpha contrast, or normals more than ~25° apart (a sample without
+    /// a normal — a miss, or an average of several rays — always differs).
+    fn differs(&self, o: &GridSample, thresh: f32) -> bool {
+        self.inst != o.inst
+            || self.shader != o.shader
+            || has_contrast(self.c, o.c, thresh)
+            || (self.alpha - o.alpha).abs() / (self.alpha + o.alpha) > thresh
+            || self.n.dot(o.n) < 0.9
+    }
+}
+
+struct Grid<'a, 'b> {
+    s: Vec<GridSample>,
+    w: usize,
+    plan: &'a AaPlan,
+    ctx: &'a mut Ctx<'b>,
+}
+
+impl Grid<'_, '_> {
+    fn compute(&mut self, idx: usize) {
+        let g = self.s[idx];
+        let n = self.plan.samples;
+        if n > 1 {
+            let mut c = Vec3::ZERO;
+            let mut a = 0.0;
+            for k in 0..n {
+                let cs = sampler::camera_sample(g.qi, k, n);
+                let e = self.ctx.eye(g.rx, g.ry, (cs.lens_u, cs.lens_v), cs.time, cs.instance);
+                c += e.color;
+                a += e.alpha;
+            }
+            let inv = 1.0 / n as f32;
+            let s = &mut self.s[idx];
+            s.c = c * inv;
+            s.alpha = a * inv;
+            s.inst = NO_ID;
+            s.shader = NO_ID;
+            s.n = Vec3::ZERO;
+        } else {
+            let cs = sampler::camera_sample(g.qi, 0, 1);
+            let e: EyeSample = self.ctx.eye(g.rx, g.ry, (cs.lens_u, cs.lens_v), cs.time, g.qi);
+            let s = &mut self.s[idx];
+            s.c = e.color;
+            s.alpha = e.alpha;
+            s.inst = e.inst;
+            s.shader = e.shader;
+            s.n = e.normal;
+        }
+        let s = &mut self.s[idx];
+        s.sampled = true;
+        s.processed = true;
+    }
+
+    fn refine(&mut self, x: usize, y: usize, step: usize, thresh: f32) {
+        let w = self.w;
+        let i00 = x + y * w;
+        let i10 = i00 + step;
+        let i01 = i00 + step * w;
+        let i11 = i01 + step;
+        for i in [i00, i01, i10, i11] {
+            if !self.s[i].sampled {
+                self.compute(i);
+            }
+        }
+        if step > self.plan.min_step as usize {
+            let (s00, s01, s10, s11) = (self.s[i00], self.s[i01], self.s[i10], self.s[i11]);
+            if s00.differs(&s01, thresh)
+                || s00.differs(&s10, thresh)
+                || s00.differs(&s11, thresh)
+                || s01.differs(&s11, thresh)
+                || s10.differs(&s11, thresh)
+                || s01.differs(&s10, thresh)
+            {
+                let h = step / 2;
+                let t = thresh * 2.0;
+                self.refine(x, y, h, t);
+                self.refine(x + h, y, h, t);
+                self.refine(x, y + h, h, t);
+                self.refine(x + h, y + h, h, t);
+                return;
+            }
+        }
+        // Fill the block's untouched samples bilinearly from its corners.
+        let (s00, s01, s10, s11) = (self.s[i00], self.s[i01], self.s[i10], self.s[i11]);
+        let ds = 1.0 / step as f32;
+        for i in 0..=step {
+            for j in 0..=step {
+                let k = x + i + (y + j) * w;
+                if !self.s[k].processed {
+                    let dx = i as f32 * ds;
+                    let dy = j as f32 * ds;
+                    let k00 = (1.0 - dx) * (1.0 - dy);
+                    let k01 = (1.0 - dx) * dy;
+                    let k10 = dx * (1.0 - dy);
+                    let k11 = dx * dy;
+                    let s = &mut self.s[k];
+                    s.c = s00.c * k00 + s01.c * k01 + s10.c * k10 + s11.c * k11;
+                    s.alpha = s00.alpha * k00 + s01.alpha * k01 + s10.alpha * k10 + s11.alpha * k11;
+                    s.processed = true;
+                }
+            }
+        }
+    }
+}
+
+/// Render one bucket: pure function of the scene and the rectangle.
+pub fn render_bucket(rd: &RenderData, rect: BucketRect) -> Tile {
+    let plan = &rd.aa;
+    let mut ctx = Ctx::new(rd);
+    let sub = plan.sub_pixel_size;
+    let fs = plan.fs;
+    let (x0, y0) = (rect.x0 as i32, rect.y0 as i32);
+    let (bw, bh) = (rect.width as i32, rect.height as i32);
+    let sx0 = x0 * sub - fs;
+    let sy0 = y0 * sub - fs;
+    let ms = plan.max_step;
+    let mut sbw = bw * sub + fs * 2;
+    let mut sbh = bh * sub + fs * 2;
+    sbw = (sbw + ms - 1) / ms * ms;
+    sbh = (sbh + ms - 1) / ms * ms;
+    if ms > 1 {
+        sbw += 1;
+        sbh += 1;
+    }
+    let inv_sub = 1.0 / sub as f32;
+    let hf = rd.height as f32;
+    let mut s = Vec::with_capacity((sbw * sbh) as usize);
+    for y in 0..sbh {
+        for x in 0..sbw {
+            let (sx, sy) = (sx0 + x, sy0 + y);
+            let sp = sampler::subpixel_sample(sx, sy, plan.sigma_order, plan.jitter);
+            s.push(GridSample {
+                rx: (sx as f32 + sp.dx) * inv_sub,
+                ry: hf - (sy as f32 + sp.dy) * inv_sub,
+                qi: sp.instance,
+                c: Vec3::ZERO,
+                alpha: 0.0,
+                inst: NO_ID,
+                shader: NO_ID,
+                n: Vec3::ZERO,
+                sampled: false,
+                processed: false,
+            });
+        }
+    }
+    let mut grid = Grid {
+        s,
+        w: sbw as usize,
+        plan,
+        ctx: &mut ctx,
+    };
+    let msu = ms as usize;
+    let mut x = 0;
+    while x + 1 < sbw as usize {
+        let mut y = 0;
+        while y + 1 < sbh as usize {
+            grid.refine(x, y, msu, plan.thresh);
+            y += msu;
+        }
+        x += msu;
+    }
+    // Reconstruction. Quirk kept from Sunflow (§7.5): the window starts fs
+    // sub-pixels before the pixel's first sub-pixel and has 2·fs+1 taps, so
+    // with supersampling it is asymmetric (it misses the last sub−1 samples
+    // right and below). We match it for pixel-level agreement with Sunflow.
+    let samples = &grid.s;
+    let w = grid.w;
+    let mut pixels = Vec::with_capacity((bw * bh) as usize);
+    for y in 0..bh {
+        let cy = hf - (y0 + y) as f32 - 0.5;
+        for x in 0..bw {
+            let cx = (x0 + x) as f32 + 0.5;
+            let mut c = Vec3::ZERO;
+            let mut a = 0.0;
+            let mut wsum = 0.0;
+            for j in 0..=(2 * fs) {
+                let row = (y * sub + j) as usize * w;
+                for i in 0..=(2 * fs) {
+                    let smp = &samples[row + (x * sub + i) as usize];
+                    let dx = smp.rx - cx;
+                    if dx.abs() > plan.fhs {
+                        continue;
+                    }
+                    let dy = smp.ry - cy;
+                    if dy.abs() > plan.fhs {
+                        continue;
+                    }
+                    let f = plan.filter.eval(dx, dy);
+                    c += smp.c * f;
+                    a += smp.alpha * f;
+                    wsum += f;
+                }
+            }
+            if wsum != 0.0 {
+                let inv = 1.0 / wsum;
+                c *= inv;
+                a *= inv;
+            }
+            pixels.push([c.x, c.y, c.z, a]);
+        }
+    }
+    Tile {
+        rect,
+        pixels,
+        stats: ctx.stats,
+    }
+}

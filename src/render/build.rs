@@ -1,0 +1,604 @@
+//! Scene description → render objects: shapes (meshes with BVHs, analytic
+//! primitives, tessellated patches), instances, lights, shaders with their
+//! textures, modifiers, camera and the sampling plan.
+use super::bucket::{order::bucket_sequence, AaPlan};
+use super::camera::Camera;
+use super::filter::Filter;
+use super::geometry::analytic::PlaneShape;
+use super::geometry::mesh::Mesh;
+use super::geometry::{bezier, Instance, Shape, World};
+use super::lights::{CornellBox, Light, TriangleLight};
+use super::math::{Onb, Rgb, Xform};
+use super::shaders::{Shader, Tex};
+use super::state::ShadingState;
+use super::textures::{self, Texture, TextureCache, TextureMode};
+use super::trace::Ctx;
+use super::{BucketRect, BuildOptions, BuiltScene, RenderError};
+use crate::scene::{self, GeometryKind, LightKind, MeshAttr, PlaneDesc, Scene, ShaderKind};
+use glam::{Mat3, Mat4, Vec3};
+use std::sync::Arc;
+use std::time::Instant;
+
+pub enum Modifier {
+    Bump { tex: Arc<Texture>, scale: f32 },
+    NormalMap { tex: Arc<Texture> },
+    Perlin { function: i32, size: f32, scale: f32 },
+}
+
+pub struct Depths {
+    pub diffuse: u32,
+    pub reflection: u32,
+    pub refraction: u32,
+}
+
+/// Everything a bucket needs, immutable while rendering.
+pub struct RenderData {
+    pub width: u32,
+    pub height: u32,
+    pub world: World,
+    pub camera: Camera,
+    pub lights: Vec<Light>,
+    pub shaders: Vec<Shader>,
+    pub modifiers: Vec<Modifier>,
+    pub depths: Depths,
+    pub override_shader: Option<u32>,
+    pub aa: AaPlan,
+    /// What the infinite instance is: visible only at depth 0 (background)
+    /// or wherever emitters are included (sky, image light).
+    pub infinite_kind: InfiniteKind,
+    pub warnings: Vec<String>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum InfiniteKind {
+    None,
+    Background,
+    Sky,
+}
+
+impl RenderData {
+    pub fn triangle_count(&self) -> u64 {
+        self.world.triangle_count()
+    }
+
+    pub fn infinite_shader(&self, st: &ShadingState) -> Option<u32> {
+        let inst = &self.world.instances[st.hit.inst as usize];
+        match self.infinite_kind {
+            InfiniteKind::Background if st.depth() == 0 => inst.shader(0),
+            InfiniteKind::Sky if st.include_lights => inst.shader(0),
+            _ => None,
+        }
+    }
+
+    #[inline]
+    pub fn effective_shader(&self, st: &ShadingState) -> Option<u32> {
+        self.override_shader.or(st.shader)
+    }
+
+    #[inline]
+    pub fn shade(&self, s: u32, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
+        self.shaders[s as usize].radiance(st, ctx)
+    }
+
+    /// Replace the shading normal (and rebuild the basis around it).
+    pub fn apply_modifier(&self, m: u32, st: &mut ShadingState) {
+        let b = Mat3::from_cols(st.basis.u, st.basis.v, st.basis.w);
+        let n = match &self.modifiers[m as usize] {
+            Modifier::Bump { tex, scale } => textures::bump_normal(tex, st.uv, *scale, b),
+            Modifier::NormalMap { tex } => textures::normal_map_normal(tex, st.uv, b),
+            Modifier::Perlin {
+                function,
+                size,
+                scale,
+            } => {
+                let xf = &self.world.instances[st.hit.inst as usize].xform;
+                let p = xf.point_to_object(st.p);
+                let n_obj = xf.normal_to_object(st.n);
+                let n = textures::perlin_normal(*function, *size, *scale, p, n_obj);
+                xf.normal_to_world(n).normalize()
+            }
+        };
+        if n.is_finite() {
+            st.n = n;
+            st.basis = Onb::from_w(n);
+        }
+    }
+
+    pub fn cornell_radiance(&self, light: u32, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
+        match &self.lights[light as usize] {
+            Light::Cornell(cb) => cb.radiance(st, ctx),
+            _ => Vec3::ZERO,
+        }
+    }
+}
+
+fn rgb(c: scene::Color) -> Rgb {
+    Vec3::new(c.r, c.g, c.b)
+}
+
+struct Builder<'a> {
+    scene: &'a Scene,
+    cache: TextureCache,
+    shapes: Vec<Shape>,
+    instances: Vec<Instance>,
+    shaders: Vec<Shader>,
+    lights: Vec<Light>,
+    warnings: Vec<String>,
+}
+
+impl Builder<'_> {
+    fn texture(&self, path: &scene::AssetPath, mode: TextureMode) -> Result<Arc<Texture>, RenderError> {
+        self.cache
+            .get(&self.scene.resolve(path), mode)
+            .map_err(|e| RenderError::Asset {
+                path: path.to_string(),
+                message: e.to_string(),
+            })
+    }
+
+    fn opt_texture(&self, path: &Option<scene::AssetPath>) -> Result<Tex, RenderError> {
+        path.as_ref()
+            .map(|p| self.texture(p, TextureMode::Color))
+            .transpose()
+    }
+
+    fn shader(&self, kind: &ShaderKind) -> Result<Shader, RenderError> {
+        Ok(match kind {
+            ShaderKind::Diffuse { diffuse, texture } => Shader::Diffuse {
+                color: rgb(*diffuse),
+                tex: self.opt_texture(texture)?,
+            },
+            ShaderKind::Phong {
+                diffuse,
+                texture,
+                specular,
+                power,
+                samples,
+            } => Shader::Phong {
+                diffuse: rgb(*diffuse),
+                tex: self.opt_texture(texture)?,
+                specular: rgb(*specular),
+                power: *power,
+                samples: *samples,
+            },
+            ShaderKind::AmbientOcclusion {
+                bright,
+                texture,
+                dark,
+                samples,
+                max_dist,
+            } => Shader::AmbientOcclusion {
+                bright: rgb(*bright),
+                tex: self.opt_texture(texture)?,
+                dark: rgb(*dark),
+                samples: *samples,
+                max_dist: if *max_dist <= 0.0 {
+                    f32::INFINITY
+                } else {
+                    *max_dist
+                },
+            },
+            ShaderKind::Mirror { color } => Shader::Mirror { color: rgb(*color) },
+            ShaderKind::Glass {
+                eta,
+                color,
+                absorption_distance,
+                absorption_color,
+            } => Shader::Glass {
+                eta: *eta,
+                color: rgb(*color),
+                absorption_distance: *absorption_distance,
+                absorption_color: rgb(*absorption_color),
+            },
+            ShaderKind::Shiny {
+                diffuse,
+                texture,
+                shiny,
+            } => Shader::Shiny {
+                diffuse: rgb(*diffuse),
+                tex: self.opt_texture(texture)?,
+                shiny: *shiny,
+            },
+            ShaderKind::Ward {
+                diffuse,
+                texture,
+                specular,
+                roughness_x,
+                roughness_y,
+                samples,
+            } => Shader::Ward {
+                diffuse: rgb(*diffuse),
+                tex: self.opt_texture(texture)?,
+                specular: rgb(*specular),
+                ax: *roughness_x,
+                ay: *roughness_y,
+                samples: *samples,
+            },
+            ShaderKind::Constant { color } => Shader::Constant { color: rgb(*color) },
+            ShaderKind::Uber {
+                diffuse,
+                diffuse_texture,
+                diffuse_blend,
+                specular,
+                specular_texture,
+                specular_blend,
+                glossyness,
+                samples,
+            } => Shader::Uber {
+                diffuse: rgb(*diffuse),
+                diffuse_tex: self.opt_texture(diffuse_texture)?,
+                diffuse_blend: *diffuse_blend,
+                specular: rgb(*specular),
+                specular_tex: self.opt_texture(specular_texture)?,
+                specular_blend: *specular_blend,
+                glossyness: *glossyness,
+                samples: *samples,
+            },
+            ShaderKind::Wireframe { line, fill, width } => Shader::Wireframe {
+                line: rgb(*line),
+                fill: rgb(*fill),
+                cos_width: width.cos(),
+            },
+            ShaderKind::ViewCaustics | ShaderKind::ViewIrradiance | ShaderKind::ViewGlobal => {
+                Shader::ViewBlack
+            }
+            ShaderKind::ShowInstanceId => Shader::ShowInstanceId,
+            ShaderKind::ShowNormals => Shader::ShowNormals,
+            ShaderKind::ShowUvs => Shader::ShowUvs,
+            ShaderKind::ShowPrimitiveId => Shader::ShowPrimitiveId,
+            ShaderKind::QuickGray => Shader::QuickGray,
+            ShaderKind::Simple => Shader::Simple,
+        })
+    }
+
+    /// The render shape for a geometry, or `None` (with a warning) for kinds
+    /// this core does not render.
+    fn shape(&mut self, g: &scene::GeometryDesc) -> Result<Option<Shape>, RenderError> {
+        Ok(Some(match &g.kind {
+            GeometryKind::Mesh(m) => Shape::Mesh(Mesh::new(m)),
+            GeometryKind::Sphere => Shape::Sphere,
+            GeometryKind::Cylinder => Shape::Cylinder,
+            GeometryKind::Torus {
+                radius_inner,
+                radius_outer,
+            } => Shape::Torus {
+                ri: *radius_inner,
+                ro: *radius_outer,
+            },
+            GeometryKind::Box { min, max } => Shape::Box { lo: *min, hi: *max },
+            GeometryKind::Plane(p) => Shape::Plane(plane(p)),
+            GeometryKind::Teapot { subdivs, smooth } => {
+                patch_mesh(&bezier::teapot_patches(), *subdivs, *smooth)
+            }
+            GeometryKind::Gumbo { subdivs, smooth } => {
+                patch_mesh(&bezier::gumbo_patches(), *subdivs, *smooth)
+            }
+            GeometryKind::BezierMesh {
+                nu,
+                nv,
+                uwrap,
+                vwrap,
+                points,
+                subdivs,
+                smooth,
+            } => {
+                let patches = bezier::grid_patches(*nu, *nv, *uwrap, *vwrap, points);
+                if patches.is_empty() {
+                    self.warnings
+                        .push(format!("bezier-mesh {:?}: too few control points, skipped", g.name));
+                    return Ok(None);
+                }
+                patch_mesh(&patches, *subdivs, *smooth)
+            }
+            other => {
+                let kind = format!("{other:?}");
+                let kind = kind.split([' ', '{', '(']).next().unwrap_or("?").to_string();
+                self.warnings.push(format!(
+                    "geometry {:?} of type {kind} is not rendered by this version (skipped)",
+                    g.name
+                ));
+                return Ok(None);
+            }
+        }))
+    }
+
+    fn add_instance(&mut self, shape: Shape, o2w: Mat4, shaders: Vec<Option<u32>>, light: Option<u32>) {
+        self.shapes.push(shape);
+        self.instances.push(Instance {
+            shape: self.shapes.len() as u32 - 1,
+            xform: Xform::new(o2w),
+            shaders,
+            modifiers: Vec::new(),
+            light,
+        });
+    }
+
+    fn push_shader(&mut self, s: Shader) -> u32 {
+        self.shaders.push(s);
+        self.shaders.len() as u32 - 1
+    }
+
+    fn light(&mut self, l: &scene::LightDesc) -> Result<(), RenderError> {
+        match &l.kind {
+            LightKind::Point { center, power } => self.lights.push(Light::Point {
+                pos: *center,
+                power: rgb(*power),
+            }),
+            LightKind::Directional {
+                source,
+                dir,
+                radius,
+                radiance,
+            } => self.lights.push(Light::Directional {
+                src: *source,
+                dir: dir.normalize(),
+                r2: radius * radius,
+                radiance: rgb(*radiance),
+            }),
+            LightKind::Spherical {
+                radiance,
+                center,
+                radius,
+                samples,
+            } => {
+                let li = self.lights.len() as u32;
+                self.lights.push(Light::Sphere {
+                    center: *center,
+                    radius: *radius,
+                    radiance: rgb(*radiance),
+                    samples: *samples,
+                });
+                let s = self.push_shader(Shader::Emitter {
+                    radiance: rgb(*radiance),
+                });
+                let m = Mat4::from_translation(*center) * Mat4::from_scale(Vec3::splat(*radius));
+                self.add_instance(Shape::Sphere, m, vec![Some(s)], Some(li));
+            }
+            LightKind::Mesh {
+                radiance,
+                samples,
+                points,
+                triangles,
+            } => {
+                let li = self.lights.len() as u32;
+                self.lights.push(Light::Triangles(TriangleLight::new(
+                    points.clone(),
+                    triangles.clone(),
+                    rgb(*radiance),
+                    *samples,
+                )));
+                let s = self.push_shader(Shader::Emitter {
+                    radiance: rgb(*radiance),
+                });
+                let mesh = Mesh::from_parts(
+                    points.clone(),
+                    triangles.clone(),
+                    MeshAttr::None,
+                    MeshAttr::None,
+                    None,
+                );
+                self.add_instance(Shape::Mesh(mesh), Mat4::IDENTITY, vec![Some(s)], Some(li));
+            }
+            LightKind::CornellBox {
+                corner0,
+                corner1,
+                left,
+                right,
+                top,
+                bottom,
+                back,
+                radiance,
+                samples,
+            } => {
+                let li = self.lights.len() as u32;
+                let cb = CornellBox::new(
+                    *corner0,
+                    *corner1,
+                    rgb(*left),
+                    rgb(*right),
+                    rgb(*top),
+                    rgb(*bottom),
+                    rgb(*back),
+                    rgb(*radiance),
+                    *samples,
+                );
+                let (lo, hi) = (cb.lo, cb.hi);
+                self.lights.push(Light::Cornell(cb));
+                let s = self.push_shader(Shader::CornellBox { light: li });
+                self.add_instance(Shape::Cornell { lo, hi }, Mat4::IDENTITY, vec![Some(s)], Some(li));
+            }
+            LightKind::Sunsky { .. } | LightKind::Ibl { .. } => {
+                self.warnings
+                    .push(format!("light {:?}: this light type is not rendered yet (skipped)", l.name));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn plane(p: &PlaneDesc) -> PlaneShape {
+    match *p {
+        PlaneDesc::Normal { center, normal } => PlaneShape {
+            center,
+            normal: normal.normalize(),
+            uv_axes: None,
+        },
+        PlaneDesc::Points { center, p1, p2 } => {
+            let (a, b) = (p1 - center, p2 - center);
+            let n = a.cross(b).normalize();
+            let bu = n.cross(b);
+            let bv = a.cross(n);
+            PlaneShape {
+                center,
+                normal: n,
+                uv_axes: Some((bu / bu.dot(a), bv / bv.dot(b))),
+            }
+        }
+    }
+}
+
+fn patch_mesh(patches: &[bezier::Patch], subdivs: u32, smooth: bool) -> Shape {
+    let t = bezier::tessellate(patches, subdivs, smooth);
+    Shape::Mesh(Mesh::from_parts(t.points, t.triangles, t.normals, t.uvs, None))
+}
+
+fn filter_of(f: scene::Filter) -> Filter {
+    match f {
+        scene::Filter::Box => Filter::Box,
+        scene::Filter::Triangle => Filter::Triangle,
+        scene::Filter::Gaussian => Filter::Gaussian,
+        scene::Filter::Mitchell => Filter::Mitchell,
+        scene::Filter::CatmullRom => Filter::CatmullRom,
+        scene::Filter::Lanczos => Filter::Lanczos,
+        scene::Filter::BlackmanHarris => Filter::BlackmanHarris,
+        scene::Filter::Sinc => Filter::Sinc,
+        scene::Filter::Bspline => Filter::BSpline,
+    }
+}
+
+/// Build a scene for rendering.
+pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderError> {
+    let t0 = Instant::now();
+    let cam_desc = scene.camera.as_ref().ok_or(RenderError::NoCamera)?;
+    let (width, height) = opts
+        .resolution
+        .unwrap_or((scene.image.width, scene.image.height));
+    if width == 0 || height == 0 {
+        return Err(RenderError::Invalid("resolution must be at least 1x1".into()));
+    }
+    let mut b = Builder {
+        scene,
+        cache: TextureCache::new(),
+        shapes: Vec::new(),
+        instances: Vec::new(),
+        shaders: Vec::new(),
+        lights: Vec::new(),
+        warnings: Vec::new(),
+    };
+    for s in &scene.shaders {
+        let sh = b.shader(&s.kind)?;
+        b.shaders.push(sh);
+    }
+    let mut modifiers = Vec::new();
+    for m in &scene.modifiers {
+        modifiers.push(match &m.kind {
+            scene::ModifierKind::Bump { texture, scale } => Modifier::Bump {
+                tex: b.texture(texture, TextureMode::Linear)?,
+                scale: *scale,
+            },
+            scene::ModifierKind::NormalMap { texture } => Modifier::NormalMap {
+                tex: b.texture(texture, TextureMode::Linear)?,
+            },
+            scene::ModifierKind::Perlin {
+                function,
+                size,
+                scale,
+            } => Modifier::Perlin {
+                function: *function,
+                size: *size,
+                scale: *scale,
+            },
+        });
+    }
+    // Geometry is shared between instances: one shape per geometry.
+    let mut shape_of: Vec<Option<u32>> = vec![None; scene.geometries.len()];
+    let used: std::collections::HashSet<usize> = scene.instances.iter().map(|i| i.geometry).collect();
+    for (gi, g) in scene.geometries.iter().enumerate() {
+        if !used.contains(&gi) {
+            continue;
+        }
+        if let Some(s) = b.shape(g)? {
+            b.shapes.push(s);
+            shape_of[gi] = Some(b.shapes.len() as u32 - 1);
+        }
+    }
+    for inst in &scene.instances {
+        let Some(shape) = shape_of[inst.geometry] else {
+            continue;
+        };
+        if inst.transform.is_motion() && cam_desc.shutter.0 < cam_desc.shutter.1 {
+            b.warnings.push(format!(
+                "instance {:?}: motion blur is not rendered yet (first transform step used)",
+                inst.name
+            ));
+        }
+        b.instances.push(Instance {
+            shape,
+            xform: Xform::new(inst.transform.first()),
+            shaders: inst.shaders.iter().map(|s| s.map(|i| i as u32)).collect(),
+            modifiers: inst.modifiers.iter().map(|m| m.map(|i| i as u32)).collect(),
+            light: None,
+        });
+    }
+    for l in &scene.lights {
+        b.light(l)?;
+    }
+    let mut infinite_kind = InfiniteKind::None;
+    if let Some(bg) = scene.background {
+        let s = b.push_shader(Shader::Background { color: rgb(bg) });
+        b.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)], None);
+        infinite_kind = InfiniteKind::Background;
+    }
+    if !matches!(scene.gi, scene::GiSettings::None) && scene.trace_depths.diffuse > 0 {
+        b.warnings.push(
+            "global illumination is not rendered by this version: direct lighting only".into(),
+        );
+    }
+    if scene.photons.caustics != scene::CausticMap::None {
+        b.warnings
+            .push("caustic photons are not rendered by this version".into());
+    }
+    if scene.image.sampler != scene::Sampler::Bucket {
+        b.warnings.push(format!(
+            "sampler {:?} is rendered with the bucket sampler",
+            scene.image.sampler
+        ));
+    }
+    let img = &scene.image;
+    let aa = AaPlan::new(
+        img.aa_min,
+        img.aa_max,
+        img.samples,
+        img.contrast,
+        img.jitter,
+        filter_of(img.filter),
+    );
+    let world = World::new(b.shapes, b.instances);
+    let data = RenderData {
+        width,
+        height,
+        world,
+        camera: Camera::new(cam_desc),
+        lights: b.lights,
+        shaders: b.shaders,
+        modifiers,
+        depths: Depths {
+            diffuse: scene.trace_depths.diffuse,
+            reflection: scene.trace_depths.reflection,
+            refraction: scene.trace_depths.refraction,
+        },
+        override_shader: scene.override_shader.as_ref().map(|o| o.shader as u32),
+        aa,
+        infinite_kind,
+        warnings: b.warnings,
+    };
+    let size = scene.bucket.size.clamp(16, 512);
+    let (nbw, nbh) = (width.div_ceil(size), height.div_ceil(size));
+    let buckets = bucket_sequence(scene.bucket.order, scene.bucket.reverse, nbw, nbh)
+        .into_iter()
+        .map(|(bx, by)| {
+            let (x0, y0) = (bx * size, by * size);
+            BucketRect {
+                x0,
+                y0,
+                width: size.min(width - x0),
+                height: size.min(height - y0),
+            }
+        })
+        .collect();
+    Ok(BuiltScene {
+        data,
+        buckets,
+        build_time: t0.elapsed(),
+    })
+}

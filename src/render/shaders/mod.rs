@@ -1,0 +1,220 @@
+//! Surface shaders, one enum variant per Sunflow shader plugin, plus the
+//! emitters of primitive lights. `shade` is the single dispatch point.
+mod debug;
+mod specular;
+
+use super::math::Rgb;
+use super::state::ShadingState;
+use super::textures::Texture;
+use super::trace::Ctx;
+use glam::Vec3;
+use std::sync::Arc;
+
+pub type Tex = Option<Arc<Texture>>;
+
+pub enum Shader {
+    Diffuse {
+        color: Rgb,
+        tex: Tex,
+    },
+    Phong {
+        diffuse: Rgb,
+        tex: Tex,
+        specular: Rgb,
+        power: f32,
+        samples: u32,
+    },
+    AmbientOcclusion {
+        bright: Rgb,
+        tex: Tex,
+        dark: Rgb,
+        samples: u32,
+        /// ∞ when unlimited (see [`World::occluded`](super::geometry::World::occluded)).
+        max_dist: f32,
+    },
+    Mirror {
+        color: Rgb,
+    },
+    Glass {
+        eta: f32,
+        color: Rgb,
+        absorption_distance: f32,
+        absorption_color: Rgb,
+    },
+    Shiny {
+        diffuse: Rgb,
+        tex: Tex,
+        shiny: f32,
+    },
+    Ward {
+        diffuse: Rgb,
+        tex: Tex,
+        specular: Rgb,
+        ax: f32,
+        ay: f32,
+        samples: u32,
+    },
+    Constant {
+        color: Rgb,
+    },
+    Uber {
+        diffuse: Rgb,
+        diffuse_tex: Tex,
+        diffuse_blend: f32,
+        specular: Rgb,
+        specular_tex: Tex,
+        specular_blend: f32,
+        glossyness: f32,
+        samples: u32,
+    },
+    Wireframe {
+        line: Rgb,
+        fill: Rgb,
+        cos_width: f32,
+    },
+    /// Photon-map / GI views: black without a GI engine or caustics.
+    ViewBlack,
+    ShowInstanceId,
+    ShowNormals,
+    ShowUvs,
+    ShowPrimitiveId,
+    QuickGray,
+    Simple,
+    /// One-sided area-light emitter (mesh light, sphere light).
+    Emitter {
+        radiance: Rgb,
+    },
+    /// The cornell box walls (diffuse) and its emitting ceiling patch.
+    CornellBox {
+        light: u32,
+    },
+    /// `background { color }`, seen by camera rays only.
+    Background {
+        color: Rgb,
+    },
+}
+
+impl Shader {
+    pub fn radiance(&self, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
+        match self {
+            Shader::Diffuse { color, tex } => {
+                let d = tex_or(tex, *color, st);
+                st.faceforward();
+                st.init_light_samples(ctx);
+                st.diffuse(ctx, d)
+            }
+            Shader::Phong {
+                diffuse,
+                tex,
+                specular,
+                power,
+                samples,
+            } => {
+                let d = tex_or(tex, *diffuse, st);
+                st.faceforward();
+                st.init_light_samples(ctx);
+                st.diffuse(ctx, d) + st.specular_phong(ctx, *specular, *power, *samples)
+            }
+            Shader::AmbientOcclusion {
+                bright,
+                tex,
+                dark,
+                samples,
+                max_dist,
+            } => {
+                let b = tex_or(tex, *bright, st);
+                st.occlusion(ctx, *samples, *max_dist, b, *dark)
+            }
+            Shader::Mirror { color } => specular::mirror(*color, st, ctx),
+            Shader::Glass {
+                eta,
+                color,
+                absorption_distance,
+                absorption_color,
+            } => specular::glass(*eta, *color, *absorption_distance, *absorption_color, st, ctx),
+            Shader::Shiny { diffuse, tex, shiny } => {
+                let d = tex_or(tex, *diffuse, st);
+                specular::shiny(d, *shiny, st, ctx)
+            }
+            Shader::Ward {
+                diffuse,
+                tex,
+                specular,
+                ax,
+                ay,
+                samples,
+            } => {
+                let d = tex_or(tex, *diffuse, st);
+                specular::ward(d, *specular, *ax, *ay, *samples, st, ctx)
+            }
+            Shader::Constant { color } => *color,
+            Shader::Uber {
+                diffuse,
+                diffuse_tex,
+                diffuse_blend,
+                specular,
+                specular_tex,
+                specular_blend,
+                glossyness,
+                samples,
+            } => {
+                let d = blend_tex(diffuse_tex, *diffuse, *diffuse_blend, st);
+                let s = blend_tex(specular_tex, *specular, *specular_blend, st);
+                specular::uber(d, s, *glossyness, *samples, st, ctx)
+            }
+            Shader::Wireframe {
+                line,
+                fill,
+                cos_width,
+            } => debug::wireframe(*line, *fill, *cos_width, st, ctx),
+            Shader::ViewBlack => Vec3::ZERO,
+            Shader::ShowInstanceId => debug::instance_id(st),
+            Shader::ShowNormals => debug::normals(st),
+            Shader::ShowUvs => debug::uvs(st),
+            Shader::ShowPrimitiveId => debug::primitive_id(st),
+            Shader::QuickGray => {
+                if !st.has_normal {
+                    return Vec3::ZERO;
+                }
+                st.faceforward();
+                st.init_light_samples(ctx);
+                st.diffuse(ctx, Vec3::splat(0.5))
+            }
+            Shader::Simple => {
+                if !st.has_normal {
+                    return Vec3::ZERO;
+                }
+                Vec3::splat(st.ray.d.dot(st.n).abs())
+            }
+            Shader::Emitter { radiance } => {
+                if !st.include_lights {
+                    return Vec3::ZERO;
+                }
+                st.faceforward();
+                if st.behind {
+                    Vec3::ZERO
+                } else {
+                    *radiance
+                }
+            }
+            Shader::CornellBox { light } => ctx.rd.cornell_radiance(*light, st, ctx),
+            Shader::Background { color } => *color,
+        }
+    }
+}
+
+#[inline]
+fn tex_or(tex: &Tex, color: Rgb, st: &ShadingState) -> Rgb {
+    match tex {
+        Some(t) => t.lookup(st.uv.x, st.uv.y),
+        None => color,
+    }
+}
+
+#[inline]
+fn blend_tex(tex: &Tex, color: Rgb, blend: f32, st: &ShadingState) -> Rgb {
+    match tex {
+        Some(t) => color.lerp(t.lookup(st.uv.x, st.uv.y), blend),
+        None => color,
+    }
+}
