@@ -141,3 +141,51 @@ pub fn write_srgb_opaque(film: &Film, path: &Path) -> Result<(), ImageIoError> {
     img.save_with_format(path, ImageFormat::Png)?;
     Ok(())
 }
+
+/// Box-downscale by an integer factor (partial blocks at the edges are
+/// averaged over the pixels they have).
+pub fn downscale_box(film: &Film, k: u32) -> Film {
+    let k = k.max(1);
+    let (w, h) = (film.width().div_ceil(k), film.height().div_ceil(k));
+    let mut out = Vec::with_capacity((w * h) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            let mut s = [0.0f64; 4];
+            let mut n = 0.0;
+            for yy in y * k..((y + 1) * k).min(film.height()) {
+                for xx in x * k..((x + 1) * k).min(film.width()) {
+                    let p = film.pixel(xx, yy);
+                    for c in 0..4 {
+                        s[c] += p[c] as f64;
+                    }
+                    n += 1.0;
+                }
+            }
+            out.push(s.map(|v| (v / n) as f32));
+        }
+    }
+    Film::from_pixels(w, h, out)
+}
+
+/// PSNR in dB between the sRGB encodings (clamped to [0, 1]) of the RGB
+/// channels of two same-sized images. Identical images give +∞.
+pub fn srgb_psnr(a: &Film, b: &Film) -> f64 {
+    assert_eq!(
+        (a.width(), a.height()),
+        (b.width(), b.height()),
+        "image sizes differ"
+    );
+    let mut se = 0.0f64;
+    for (p, q) in a.pixels().iter().zip(b.pixels()) {
+        for c in 0..3 {
+            let d = (srgb_encode(p[c]) - srgb_encode(q[c])) as f64;
+            se += d * d;
+        }
+    }
+    let mse = se / (a.pixels().len() as f64 * 3.0);
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (1.0 / mse).log10()
+    }
+}

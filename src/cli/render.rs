@@ -32,8 +32,14 @@ fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("expected WxH, got {s:?}"))?;
-    let w: u32 = w.trim().parse().map_err(|_| format!("bad width in {s:?}"))?;
-    let h: u32 = h.trim().parse().map_err(|_| format!("bad height in {s:?}"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .map_err(|_| format!("bad width in {s:?}"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .map_err(|_| format!("bad height in {s:?}"))?;
     if w == 0 || h == 0 || w > 16384 || h > 16384 {
         return Err(format!("resolution {s:?} out of range 1..16384"));
     }
@@ -84,8 +90,10 @@ pub fn run(args: RenderArgs) -> ExitCode {
     } else {
         let b = ProgressBar::new(n as u64);
         b.set_style(
-            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} buckets ({eta})")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} buckets ({eta})",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         b
     };
@@ -109,7 +117,10 @@ pub fn run(args: RenderArgs) -> ExitCode {
         stats += t.stats;
     }
     if let Err(e) = image_io::write(&film, &args.output) {
-        eprintln!("sunfarm render: cannot write {}: {e}", args.output.display());
+        eprintln!(
+            "sunfarm render: cannot write {}: {e}",
+            args.output.display()
+        );
         return ExitCode::from(1);
     }
     println!(

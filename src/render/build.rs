@@ -20,9 +20,18 @@ use std::sync::Arc;
 use std::time::Instant;
 
 pub enum Modifier {
-    Bump { tex: Arc<Texture>, scale: f32 },
-    NormalMap { tex: Arc<Texture> },
-    Perlin { function: i32, size: f32, scale: f32 },
+    Bump {
+        tex: Arc<Texture>,
+        scale: f32,
+    },
+    NormalMap {
+        tex: Arc<Texture>,
+    },
+    Perlin {
+        function: i32,
+        size: f32,
+        scale: f32,
+    },
 }
 
 pub struct Depths {
@@ -127,7 +136,11 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
-    fn texture(&self, path: &scene::AssetPath, mode: TextureMode) -> Result<Arc<Texture>, RenderError> {
+    fn texture(
+        &self,
+        path: &scene::AssetPath,
+        mode: TextureMode,
+    ) -> Result<Arc<Texture>, RenderError> {
         self.cache
             .get(&self.scene.resolve(path), mode)
             .map_err(|e| RenderError::Asset {
@@ -284,15 +297,21 @@ impl Builder<'_> {
             } => {
                 let patches = bezier::grid_patches(*nu, *nv, *uwrap, *vwrap, points);
                 if patches.is_empty() {
-                    self.warnings
-                        .push(format!("bezier-mesh {:?}: too few control points, skipped", g.name));
+                    self.warnings.push(format!(
+                        "bezier-mesh {:?}: too few control points, skipped",
+                        g.name
+                    ));
                     return Ok(None);
                 }
                 patch_mesh(&patches, *subdivs, *smooth)
             }
             other => {
                 let kind = format!("{other:?}");
-                let kind = kind.split([' ', '{', '(']).next().unwrap_or("?").to_string();
+                let kind = kind
+                    .split([' ', '{', '('])
+                    .next()
+                    .unwrap_or("?")
+                    .to_string();
                 self.warnings.push(format!(
                     "geometry {:?} of type {kind} is not rendered by this version (skipped)",
                     g.name
@@ -302,7 +321,13 @@ impl Builder<'_> {
         }))
     }
 
-    fn add_instance(&mut self, shape: Shape, o2w: Mat4, shaders: Vec<Option<u32>>, light: Option<u32>) {
+    fn add_instance(
+        &mut self,
+        shape: Shape,
+        o2w: Mat4,
+        shaders: Vec<Option<u32>>,
+        light: Option<u32>,
+    ) {
         self.shapes.push(shape);
         self.instances.push(Instance {
             shape: self.shapes.len() as u32 - 1,
@@ -405,11 +430,18 @@ impl Builder<'_> {
                 let (lo, hi) = (cb.lo, cb.hi);
                 self.lights.push(Light::Cornell(cb));
                 let s = self.push_shader(Shader::CornellBox { light: li });
-                self.add_instance(Shape::Cornell { lo, hi }, Mat4::IDENTITY, vec![Some(s)], Some(li));
+                self.add_instance(
+                    Shape::Cornell { lo, hi },
+                    Mat4::IDENTITY,
+                    vec![Some(s)],
+                    Some(li),
+                );
             }
             LightKind::Sunsky { .. } | LightKind::Ibl { .. } => {
-                self.warnings
-                    .push(format!("light {:?}: this light type is not rendered yet (skipped)", l.name));
+                self.warnings.push(format!(
+                    "light {:?}: this light type is not rendered yet (skipped)",
+                    l.name
+                ));
             }
         }
         Ok(())
@@ -439,7 +471,13 @@ fn plane(p: &PlaneDesc) -> PlaneShape {
 
 fn patch_mesh(patches: &[bezier::Patch], subdivs: u32, smooth: bool) -> Shape {
     let t = bezier::tessellate(patches, subdivs, smooth);
-    Shape::Mesh(Mesh::from_parts(t.points, t.triangles, t.normals, t.uvs, None))
+    Shape::Mesh(Mesh::from_parts(
+        t.points,
+        t.triangles,
+        t.normals,
+        t.uvs,
+        None,
+    ))
 }
 
 fn filter_of(f: scene::Filter) -> Filter {
@@ -464,7 +502,9 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         .resolution
         .unwrap_or((scene.image.width, scene.image.height));
     if width == 0 || height == 0 {
-        return Err(RenderError::Invalid("resolution must be at least 1x1".into()));
+        return Err(RenderError::Invalid(
+            "resolution must be at least 1x1".into(),
+        ));
     }
     let mut b = Builder {
         scene,
@@ -502,7 +542,8 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
     }
     // Geometry is shared between instances: one shape per geometry.
     let mut shape_of: Vec<Option<u32>> = vec![None; scene.geometries.len()];
-    let used: std::collections::HashSet<usize> = scene.instances.iter().map(|i| i.geometry).collect();
+    let used: std::collections::HashSet<usize> =
+        scene.instances.iter().map(|i| i.geometry).collect();
     for (gi, g) in scene.geometries.iter().enumerate() {
         if !used.contains(&gi) {
             continue;

@@ -109,7 +109,16 @@ impl Camera {
     /// (W−1) and (H−1) while the bucket renderer samples pixel centres, so
     /// the frustum sits half a pixel toward +x/+y. Fisheye and spherical
     /// divide by W and H.
-    pub fn ray(&self, x: f32, y: f32, w: u32, h: u32, lens_u: f64, lens_v: f64, time: f32) -> Option<Ray> {
+    pub fn ray(
+        &self,
+        x: f32,
+        y: f32,
+        w: u32,
+        h: u32,
+        lens_u: f64,
+        lens_v: f64,
+        time: f32,
+    ) -> Option<Ray> {
         let (wf, hf) = (w as f32, h as f32);
         let (o, d) = match self.lens {
             LensModel::Pinhole {
@@ -187,7 +196,14 @@ fn concentric_disk(lx: f64, ly: f64, radius: f32) -> (f32, f32) {
     } else if r1 < r2 {
         (-r1, 0.25 * PI * (4.0 + r2 / r1))
     } else {
-        (-r2, if r2 != 0.0 { 0.25 * PI * (6.0 - r1 / r2) } else { 0.0 })
+        (
+            -r2,
+            if r2 != 0.0 {
+                0.25 * PI * (6.0 - r1 / r2)
+            } else {
+                0.0
+            },
+        )
     };
     let r = r * radius as f64;
     ((angle.cos() * r) as f32, (angle.sin() * r) as f32)

@@ -158,7 +158,12 @@ impl Ray {
     }
     #[inline]
     pub fn to_obvhs(&self) -> obvhs::ray::Ray {
-        obvhs::ray::Ray::new(Vec3A::from(self.o), Vec3A::from(self.d), self.tmin, self.tmax)
+        obvhs::ray::Ray::new(
+            Vec3A::from(self.o),
+            Vec3A::from(self.d),
+            self.tmin,
+            self.tmax,
+        )
     }
 }
 

@@ -4,7 +4,7 @@
 //! `occlusion`) live here so every shader integrates lights the same way.
 use super::build::RenderData;
 use super::geometry::Hit;
-use super::math::{Onb, Rgb, Ray};
+use super::math::{Onb, Ray, Rgb};
 use super::sampler as qmc;
 use super::trace::Ctx;
 use glam::{Vec2, Vec3};
@@ -57,7 +57,14 @@ impl ShadingState {
         ShadingState::make(None, ray, hit, raster, qi, qd)
     }
 
-    fn make(prev: Option<&ShadingState>, ray: Ray, hit: Hit, raster: Vec2, qi: u32, qd: u32) -> ShadingState {
+    fn make(
+        prev: Option<&ShadingState>,
+        ray: Ray,
+        hit: Hit,
+        raster: Vec2,
+        qi: u32,
+        qd: u32,
+    ) -> ShadingState {
         let (dd, rd, fd, qi, qd) = match prev {
             Some(p) => (
                 p.diffuse_depth,
@@ -184,7 +191,10 @@ impl ShadingState {
         match i {
             0 => qmc::mod1(self.q0 + j as f64 / n as f64),
             1 => qmc::mod1(self.q1 + qmc::halton(0, j)),
-            _ => qmc::mod1(qmc::halton((self.qd + i) as usize, self.qi) + qmc::halton((self.qd + i - 1) as usize, j)),
+            _ => qmc::mod1(
+                qmc::halton((self.qd + i) as usize, self.qi)
+                    + qmc::halton((self.qd + i - 1) as usize, j),
+            ),
         }
     }
 
@@ -247,7 +257,14 @@ impl ShadingState {
     }
 
     /// Ambient occlusion: blend(bright, dark, occluded) over cosine rays.
-    pub fn occlusion(&mut self, ctx: &mut Ctx, samples: u32, max_dist: f32, bright: Rgb, dark: Rgb) -> Rgb {
+    pub fn occlusion(
+        &mut self,
+        ctx: &mut Ctx,
+        samples: u32,
+        max_dist: f32,
+        bright: Rgb,
+        dark: Rgb,
+    ) -> Rgb {
         if !self.has_normal {
             return bright;
         }

@@ -62,7 +62,10 @@ impl<'a> Ctx<'a> {
             shader: NO_ID,
             normal: Vec3::ZERO,
         };
-        let Some(ray) = rd.camera.ray(rx, ry, rd.width, rd.height, lens.0, lens.1, t) else {
+        let Some(ray) = rd
+            .camera
+            .ray(rx, ry, rd.width, rd.height, lens.0, lens.1, t)
+        else {
             return miss;
         };
         let hit = self.trace(&ray);

@@ -29,7 +29,14 @@ pub struct AaPlan {
 }
 
 impl AaPlan {
-    pub fn new(aa_min: i32, aa_max: i32, samples: u32, contrast: f32, jitter: bool, filter: super::filter::Filter) -> AaPlan {
+    pub fn new(
+        aa_min: i32,
+        aa_max: i32,
+        samples: u32,
+        contrast: f32,
+        jitter: bool,
+        filter: super::filter::Filter,
+    ) -> AaPlan {
         let sub_pixel_size = if aa_max > 0 { 1 << aa_max } else { 1 };
         let min_step = if aa_max >= 0 { 1 } else { 1 << (-aa_max) };
         // Quirk kept from Sunflow (§7.2): for 0 < min < max the first pass
@@ -42,7 +49,9 @@ impl AaPlan {
             sub_pixel_size << (-aa_min)
         };
         let size = filter.size();
-        let fs = ((sub_pixel_size as f32) * (size * 0.5 - 0.5)).ceil().max(0.0) as i32;
+        let fs = ((sub_pixel_size as f32) * (size * 0.5 - 0.5))
+            .ceil()
+            .max(0.0) as i32;
         AaPlan {
             sub_pixel_size,
             min_step,
@@ -101,7 +110,9 @@ impl Grid<'_, '_> {
             let mut a = 0.0;
             for k in 0..n {
                 let cs = sampler::camera_sample(g.qi, k, n);
-                let e = self.ctx.eye(g.rx, g.ry, (cs.lens_u, cs.lens_v), cs.time, cs.instance);
+                let e = self
+                    .ctx
+                    .eye(g.rx, g.ry, (cs.lens_u, cs.lens_v), cs.time, cs.instance);
                 c += e.color;
                 a += e.alpha;
             }
@@ -114,7 +125,9 @@ impl Grid<'_, '_> {
             s.n = Vec3::ZERO;
         } else {
             let cs = sampler::camera_sample(g.qi, 0, 1);
-            let e: EyeSample = self.ctx.eye(g.rx, g.ry, (cs.lens_u, cs.lens_v), cs.time, g.qi);
+            let e: EyeSample = self
+                .ctx
+                .eye(g.rx, g.ry, (cs.lens_u, cs.lens_v), cs.time, g.qi);
             let s = &mut self.s[idx];
             s.c = e.color;
             s.alpha = e.alpha;

@@ -14,7 +14,11 @@ pub fn solve_quadratic(a: f64, b: f64, c: f64) -> Option<(f64, f64)> {
         return None;
     }
     let s = disc.sqrt();
-    let q = if b < 0.0 { -0.5 * (b - s) } else { -0.5 * (b + s) };
+    let q = if b < 0.0 {
+        -0.5 * (b - s)
+    } else {
+        -0.5 * (b + s)
+    };
     let t0 = q / a;
     let t1 = if q != 0.0 { c / q } else { t0 };
     Some(if t0 < t1 { (t0, t1) } else { (t1, t0) })
@@ -243,7 +247,15 @@ fn largest_cubic_root(a: f64, b: f64, c: f64) -> f64 {
 }
 
 /// Axis-aligned box; `prim` records the face (0..6: −x, +x, −y, +y, −z, +z).
-pub fn box_intersect(o: Vec3, d: Vec3, tmin: f32, tmax: f32, lo: Vec3, hi: Vec3, hit: &mut Hit) -> f32 {
+pub fn box_intersect(
+    o: Vec3,
+    d: Vec3,
+    tmin: f32,
+    tmax: f32,
+    lo: Vec3,
+    hi: Vec3,
+    hit: &mut Hit,
+) -> f32 {
     let inv = d.recip();
     let t0 = (lo - o) * inv;
     let t1 = (hi - o) * inv;
@@ -381,7 +393,12 @@ mod tests {
 
     #[test]
     fn sphere_from_inside_and_outside() {
-        let t = sphere_intersect(Vec3::new(0.0, 0.0, 3.0), Vec3::new(0.0, 0.0, -1.0), 0.0, 1e30);
+        let t = sphere_intersect(
+            Vec3::new(0.0, 0.0, 3.0),
+            Vec3::new(0.0, 0.0, -1.0),
+            0.0,
+            1e30,
+        );
         assert!((t - 2.0).abs() < 1e-6);
         let t = sphere_intersect(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0), 0.0, 1e30);
         assert!((t - 1.0).abs() < 1e-6);

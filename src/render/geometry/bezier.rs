@@ -65,7 +65,12 @@ pub fn grid_patches(nu: u32, nv: u32, uwrap: bool, vwrap: bool, points: &[Vec3])
 
 fn basis(t: f32) -> [f32; 4] {
     let m = 1.0 - t;
-    [(m * m) * m, ((3.0 * t) * m) * m, ((3.0 * t) * t) * m, (t * t) * t]
+    [
+        (m * m) * m,
+        ((3.0 * t) * m) * m,
+        ((3.0 * t) * t) * m,
+        (t * t) * t,
+    ]
 }
 
 fn dbasis(t: f32) -> [f32; 4] {

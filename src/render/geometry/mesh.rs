@@ -140,17 +140,18 @@ impl Mesh {
         let tmin = ray.tmin;
         let mut rec = (0u32, 0f32, 0f32);
         let tris = &self.tris;
-        self.bvh.ray_traverse(*ray, &mut obvhs::ray::RayHit::none(), |r, id| {
-            let tri = &tris[id];
-            match intersect_tri(tri, o, d, tmin, r.tmax) {
-                Some((t, u, v)) => {
-                    best = t;
-                    rec = (tri.index, u, v);
-                    t
+        self.bvh
+            .ray_traverse(*ray, &mut obvhs::ray::RayHit::none(), |r, id| {
+                let tri = &tris[id];
+                match intersect_tri(tri, o, d, tmin, r.tmax) {
+                    Some((t, u, v)) => {
+                        best = t;
+                        rec = (tri.index, u, v);
+                        t
+                    }
+                    None => f32::INFINITY,
                 }
-                None => f32::INFINITY,
-            }
-        });
+            });
         if best < f32::INFINITY {
             hit.prim = rec.0;
             hit.u = rec.1;

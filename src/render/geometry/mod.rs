@@ -55,11 +55,20 @@ pub enum Shape {
     Mesh(Mesh),
     Sphere,
     Cylinder,
-    Torus { ri: f32, ro: f32 },
-    Box { lo: Vec3, hi: Vec3 },
+    Torus {
+        ri: f32,
+        ro: f32,
+    },
+    Box {
+        lo: Vec3,
+        hi: Vec3,
+    },
     Plane(PlaneShape),
     /// Interior of the cornell box light.
-    Cornell { lo: Vec3, hi: Vec3 },
+    Cornell {
+        lo: Vec3,
+        hi: Vec3,
+    },
     /// Background, sun/sky, IBL: hit by any ray with unbounded `tmax` that
     /// hits nothing else.
     Infinite,
@@ -196,7 +205,11 @@ impl World {
                 BvhBuildParams::medium_build(),
                 &mut Duration::default(),
             );
-            let order = bvh.primitive_indices.iter().map(|&k| ids[k as usize]).collect();
+            let order = bvh
+                .primitive_indices
+                .iter()
+                .map(|&k| ids[k as usize])
+                .collect();
             (Some(bvh), order)
         };
         World {
@@ -329,7 +342,10 @@ impl World {
     pub fn triangle_world_points(&self, hit: &Hit) -> Option<[Vec3; 3]> {
         let inst = &self.instances[hit.inst as usize];
         match &self.shapes[inst.shape as usize] {
-            Shape::Mesh(m) => Some(m.triangle_points(hit.prim).map(|p| inst.xform.point_to_world(p))),
+            Shape::Mesh(m) => Some(
+                m.triangle_points(hit.prim)
+                    .map(|p| inst.xform.point_to_world(p)),
+            ),
             _ => None,
         }
     }

@@ -17,7 +17,12 @@ pub struct TriangleLight {
 }
 
 impl TriangleLight {
-    pub fn new(points: Vec<Vec3>, triangles: Vec<[u32; 3]>, radiance: Rgb, samples: u32) -> TriangleLight {
+    pub fn new(
+        points: Vec<Vec3>,
+        triangles: Vec<[u32; 3]>,
+        radiance: Rgb,
+        samples: u32,
+    ) -> TriangleLight {
         let normals = triangles
             .iter()
             .map(|t| {
@@ -67,9 +72,15 @@ impl TriangleLight {
                 continue;
             }
             let h = h / hlen;
-            let Some(n0) = unit(p0.cross(p1)) else { continue };
-            let Some(n1) = unit(p1.cross(p2)) else { continue };
-            let Some(n2) = unit(p2.cross(p0)) else { continue };
+            let Some(n0) = unit(p0.cross(p1)) else {
+                continue;
+            };
+            let Some(n1) = unit(p1.cross(p2)) else {
+                continue;
+            };
+            let Some(n2) = unit(p2.cross(p0)) else {
+                continue;
+            };
             let cos_a = (-n2.dot(n0)).clamp(-1.0, 1.0);
             let cos_b = (-n0.dot(n1)).clamp(-1.0, 1.0);
             let cos_g = (-n1.dot(n2)).clamp(-1.0, 1.0);
@@ -80,7 +91,11 @@ impl TriangleLight {
             let cos_c = p0.dot(p1).clamp(-1.0, 1.0);
             let sin_a = alpha.sin();
             let product = sin_a * cos_c;
-            let count = if st.diffuse_depth > 0 { 1 } else { self.samples };
+            let count = if st.diffuse_depth > 0 {
+                1
+            } else {
+                self.samples
+            };
             let c = self.radiance * (area / count as f32);
             for j in 0..count {
                 let rx = st.random(j, 0, count);
@@ -89,7 +104,8 @@ impl TriangleLight {
                 let (sin_phi, cos_phi) = phi.sin_cos();
                 let u = cos_phi + cos_a;
                 let v = sin_phi - product;
-                let q = (-v + cos_a * (cos_phi * -v + sin_phi * u)) / (sin_a * (sin_phi * -v - cos_phi * u));
+                let q = (-v + cos_a * (cos_phi * -v + sin_phi * u))
+                    / (sin_a * (sin_phi * -v - cos_phi * u));
                 let sq = (1.0 - q * q).max(0.0).sqrt();
                 let nc = p0 * q + h * sq;
                 let d = p1.dot(nc);
@@ -98,7 +114,9 @@ impl TriangleLight {
                 let nd = (nc - p1 * d).normalize_or_zero();
                 let dir = p1 * z + nd * sz;
                 if dir.dot(n) > 0.0 && dir.dot(st.ng) > 0.0 && dir.dot(ng) < 0.0 {
-                    let Some(t) = self.hit_triangle(ti, p, dir) else { continue };
+                    let Some(t) = self.hit_triangle(ti, p, dir) else {
+                        continue;
+                    };
                     let mut ray = Ray::new(p, dir);
                     // Stop just short of the emitter so it cannot shadow itself.
                     ray.tmax = t * (1.0 - 1e-4);

@@ -24,7 +24,17 @@ pub struct CornellBox {
 
 impl CornellBox {
     #[allow(clippy::too_many_arguments)]
-    pub fn new(c0: Vec3, c1: Vec3, left: Rgb, right: Rgb, top: Rgb, bottom: Rgb, back: Rgb, radiance: Rgb, samples: u32) -> CornellBox {
+    pub fn new(
+        c0: Vec3,
+        c1: Vec3,
+        left: Rgb,
+        right: Rgb,
+        top: Rgb,
+        bottom: Rgb,
+        back: Rgb,
+        radiance: Rgb,
+        samples: u32,
+    ) -> CornellBox {
         let (lo, hi) = (c0.min(c1), c0.max(c1));
         let lx = ((2.0 * lo.x + hi.x) / 3.0, (lo.x + 2.0 * hi.x) / 3.0);
         let ly = ((2.0 * lo.y + hi.y) / 3.0, (lo.y + 2.0 * hi.y) / 3.0);
@@ -45,7 +55,14 @@ impl CornellBox {
     }
 
     /// Interior hit; face ids 0 −x, 1 +x, 3 +y, 4 −z, 5 +z (2, the y-min side, is open).
-    pub fn intersect(lo: Vec3, hi: Vec3, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> Option<(f32, u32)> {
+    pub fn intersect(
+        lo: Vec3,
+        hi: Vec3,
+        o: Vec3,
+        d: Vec3,
+        tmin: f32,
+        tmax: f32,
+    ) -> Option<(f32, u32)> {
         let mut tin = f32::NEG_INFINITY;
         let mut tout = f32::INFINITY;
         let (mut side_in, mut side_out) = (u32::MAX, u32::MAX);
@@ -99,8 +116,17 @@ impl CornellBox {
             4 => self.bottom,
             _ => {
                 let p = st.ray.at(st.hit.t);
-                if p.x >= self.lx.0 && p.x < self.lx.1 && p.y >= self.ly.0 && p.y < self.ly.1 && st.ray.d.z > 0.0 {
-                    return if st.include_lights { self.radiance } else { Vec3::ZERO };
+                if p.x >= self.lx.0
+                    && p.x < self.lx.1
+                    && p.y >= self.ly.0
+                    && p.y < self.ly.1
+                    && st.ray.d.z > 0.0
+                {
+                    return if st.include_lights {
+                        self.radiance
+                    } else {
+                        Vec3::ZERO
+                    };
                 }
                 self.top
             }
@@ -116,7 +142,11 @@ impl CornellBox {
         if !inside || p.z >= self.hi.z {
             return;
         }
-        let n = if st.diffuse_depth > 0 { 1 } else { self.samples };
+        let n = if st.diffuse_depth > 0 {
+            1
+        } else {
+            self.samples
+        };
         let a = self.area / n as f32;
         for i in 0..n {
             let rx = st.random(i, 0, n) as f32;

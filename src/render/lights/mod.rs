@@ -16,7 +16,10 @@ use std::f32::consts::PI;
 
 pub enum Light {
     /// Radiant intensity power/4π with inverse-square falloff.
-    Point { pos: Vec3, power: Rgb },
+    Point {
+        pos: Vec3,
+        power: Rgb,
+    },
     /// A cylindrical beam: lights points whose projection onto the source
     /// plane lies within `radius` of `src`, downstream of it.
     Directional {
@@ -92,7 +95,14 @@ impl Light {
     }
 }
 
-fn sphere_samples(center: Vec3, radius: f32, radiance: Rgb, samples: u32, st: &ShadingState, ctx: &mut Ctx) {
+fn sphere_samples(
+    center: Vec3,
+    radius: f32,
+    radiance: Rgb,
+    samples: u32,
+    st: &ShadingState,
+    ctx: &mut Ctx,
+) {
     if samples == 0 {
         return;
     }

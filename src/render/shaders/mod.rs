@@ -131,8 +131,19 @@ impl Shader {
                 color,
                 absorption_distance,
                 absorption_color,
-            } => specular::glass(*eta, *color, *absorption_distance, *absorption_color, st, ctx),
-            Shader::Shiny { diffuse, tex, shiny } => {
+            } => specular::glass(
+                *eta,
+                *color,
+                *absorption_distance,
+                *absorption_color,
+                st,
+                ctx,
+            ),
+            Shader::Shiny {
+                diffuse,
+                tex,
+                shiny,
+            } => {
                 let d = tex_or(tex, *diffuse, st);
                 specular::shiny(d, *shiny, st, ctx)
             }

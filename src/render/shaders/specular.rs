@@ -34,7 +34,14 @@ pub fn shiny(diffuse: Rgb, shiny: f32, st: &mut ShadingState, ctx: &mut Ctx) -> 
     lr + schlick(diffuse * shiny, st.cos_nd) * ctx.trace_reflection(st, refl, 0)
 }
 
-pub fn uber(diffuse: Rgb, spec: Rgb, glossyness: f32, samples: u32, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
+pub fn uber(
+    diffuse: Rgb,
+    spec: Rgb,
+    glossyness: f32,
+    samples: u32,
+    st: &mut ShadingState,
+    ctx: &mut Ctx,
+) -> Rgb {
     st.faceforward();
     st.init_light_samples(ctx);
     let lr = st.diffuse(ctx, diffuse);
@@ -49,7 +56,14 @@ pub fn uber(diffuse: Rgb, spec: Rgb, glossyness: f32, samples: u32, st: &mut Sha
     }
 }
 
-pub fn glass(eta: f32, color: Rgb, abs_dist: f32, abs_color: Rgb, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
+pub fn glass(
+    eta: f32,
+    color: Rgb,
+    abs_dist: f32,
+    abs_color: Rgb,
+    st: &mut ShadingState,
+    ctx: &mut Ctx,
+) -> Rgb {
     if !st.include_specular {
         return Vec3::ZERO;
     }
@@ -98,7 +112,15 @@ pub fn glass(eta: f32, color: Rgb, abs_dist: f32, abs_color: Rgb, st: &mut Shadi
     }
 }
 
-pub fn ward(diffuse: Rgb, rho_s: Rgb, ax: f32, ay: f32, samples: u32, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
+pub fn ward(
+    diffuse: Rgb,
+    rho_s: Rgb,
+    ax: f32,
+    ay: f32,
+    samples: u32,
+    st: &mut ShadingState,
+    ctx: &mut Ctx,
+) -> Rgb {
     st.faceforward();
     st.init_light_samples(ctx);
     let mut lr = Vec3::ZERO;
@@ -116,7 +138,8 @@ pub fn ward(diffuse: Rgb, rho_s: Rgb, ax: f32, ay: f32, samples: u32, st: &mut S
             for i in 0..n {
                 let r1 = st.random(i, 0, n);
                 let r2 = st.random(i, 1, n);
-                let quarter = |v: f64| (ratio as f64 * (std::f64::consts::FRAC_PI_2 * v).tan()).atan();
+                let quarter =
+                    |v: f64| (ratio as f64 * (std::f64::consts::FRAC_PI_2 * v).tan()).atan();
                 let phi = if r1 < 0.25 {
                     quarter(4.0 * r1)
                 } else if r1 < 0.5 {
