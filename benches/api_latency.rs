@@ -61,7 +61,10 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(5);
     let data = tempfile::tempdir().unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sunfarm"))
+    // SUNFARM_TEST_BIN overrides the binary (checkouts sharing a target folder).
+    let bin = std::env::var_os("SUNFARM_TEST_BIN")
+        .unwrap_or_else(|| env!("CARGO_BIN_EXE_sunfarm").into());
+    let mut child = Command::new(bin)
         .args([
             "serve",
             "--listen",

@@ -126,7 +126,7 @@ async fn exr_matches_the_sunfarm_render_command() {
 
     let folder = write_scene_folder(&[("tiny.sc", tiny_scene().as_bytes())]);
     let out = folder.path().join("cli.exr");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_sunfarm"))
+    let status = std::process::Command::new(sunfarm_bin())
         .arg("render")
         .arg(folder.path().join("tiny.sc"))
         .arg("-o")
@@ -221,7 +221,11 @@ async fn every_error_status_has_the_error_shape() {
     // 400: a texture that was not uploaded.
     let (status, e) = error_of(server.submit_raw(&textured_scene(), "").await).await;
     assert_eq!((status, e["code"].as_str()), (400, Some("bad_scene")));
-    assert_eq!(e["file"], "tex/checker.png");
+    assert!(
+        e["message"].as_str().unwrap().contains("tex/checker.png"),
+        "{e}"
+    );
+    assert!(e["line"].as_u64().unwrap() > 0, "{e}");
 
     // 400: an asset path escaping the sandbox.
     let form = reqwest::multipart::Form::new()

@@ -17,8 +17,16 @@ struct Binary {
     log: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
 }
 
+impl Drop for Binary {
+    // A failing test must not leave a server running.
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
 fn spawn_server(data: &Path, threads: usize) -> Binary {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sunfarm"))
+    let mut child = Command::new(sunfarm_bin())
         .args(["serve", "--listen", "127.0.0.1:0", "--threads"])
         .arg(threads.to_string())
         .arg("--data")
@@ -102,7 +110,7 @@ async fn sigkill_mid_render_then_restart_finishes_without_redoing_buckets() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let client = reqwest::Client::new();
-    let scene = slow_scene(160, 112);
+    let scene = slow_scene(320, 224);
 
     let mut first = spawn_server(&data, 1);
     let job = submit(&client, &first.base, &scene).await;
@@ -160,7 +168,7 @@ async fn sigterm_drains_and_exits_zero_then_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let client = reqwest::Client::new();
-    let scene = slow_scene(160, 112);
+    let scene = slow_scene(320, 224);
     let mut first = spawn_server(&data, 2);
     let job = submit(&client, &first.base, &scene).await;
     let id = job["id"].as_str().unwrap().to_string();

@@ -9,6 +9,14 @@ use std::time::{Duration, Instant};
 use sunfarm::api::ApiConfig;
 use sunfarm::farm::FarmConfig;
 
+/// The `sunfarm` binary under test. `SUNFARM_TEST_BIN` overrides the one
+/// cargo built (useful when several checkouts share one target folder).
+pub fn sunfarm_bin() -> PathBuf {
+    std::env::var_os("SUNFARM_TEST_BIN")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_sunfarm")))
+}
+
 /// A tiny scene: a red sphere over a plane, one point light, 64x48, aa 0 0,
 /// 16-pixel buckets (12 of them). `floor` is the floor shader's body.
 pub fn scene_with_floor(width: u32, height: u32, aa: (i32, i32), floor: &str) -> String {
@@ -75,7 +83,7 @@ pub fn textured_scene() -> String {
 /// Slower: more pixels and adaptive supersampling (for cancel, priority and
 /// crash tests, which need a job to be mid-render for a while).
 pub fn slow_scene(width: u32, height: u32) -> String {
-    scene_with_floor(width, height, (0, 2), "diff 0.5 0.5 0.5")
+    scene_with_floor(width, height, (2, 2), "diff 0.5 0.5 0.5")
 }
 
 /// An 8x8 black/white checker PNG.
