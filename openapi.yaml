@@ -121,7 +121,12 @@ paths:
     get:
       tags: [jobs]
       operationId: getJob
-      summary: One job, with per-bucket render counts in `stats`
+      summary: One job, with bucket render statistics in `stats`
+      parameters:
+        - name: buckets
+          in: query
+          description: Add `stats.bucket_renders`, the render count of every bucket.
+          schema: { type: boolean, default: false }
       responses:
         "200":
           description: The job.
@@ -427,16 +432,26 @@ components:
             rays: { type: integer }
             render_seconds: { type: number, description: Thread-seconds spent rendering stored buckets. }
             wall_seconds: { type: [number, "null"] }
-            bucket_renders:
-              type: array
-              items: { type: integer }
+            bucket_renders_min:
+              type: integer
               description: |
-                Only in `GET /v1/jobs/{id}`. Per bucket, how many times its
-                tile was rendered and stored (1 each for a job never redone,
-                also across crashes and restarts).
+                Only in `GET /v1/jobs/{id}`. Fewest times any bucket's tile was
+                rendered and stored; with `bucket_renders_max` 1 for a finished
+                job whose buckets were each rendered once (also across crashes
+                and restarts).
+            bucket_renders_max:
+              type: integer
+              description: Only in `GET /v1/jobs/{id}`. Most times any bucket was rendered and stored.
+            bucket_renders_total:
+              type: integer
+              description: Only in `GET /v1/jobs/{id}`. Renders stored over all buckets.
             bucket_failures:
               type: integer
               description: Only in `GET /v1/jobs/{id}`. Failed renders that were retried.
+            bucket_renders:
+              type: array
+              items: { type: integer }
+              description: Only with `GET /v1/jobs/{id}?buckets=true`. The render count of every bucket, in bucket order.
         links:
           type: object
           properties:

@@ -9,9 +9,9 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn scene(width: u32, height: u32, aa_max: i32) -> String {
+fn scene(width: u32, height: u32, aa: i32) -> String {
     format!(
-        "image {{\n resolution {width} {height}\n aa 0 {aa_max}\n}}\nbucket 32 hilbert\n\
+        "image {{\n resolution {width} {height}\n aa {aa} {aa}\n}}\nbucket 32 hilbert\n\
          camera {{\n type pinhole\n eye 0 1 -6\n target 0 0 0\n up 0 1 0\n fov 45\n aspect {}\n}}\n\
          light {{\n type point\n color 1 1 1\n power 200\n p 2 4 -4\n}}\n\
          shader {{\n name red\n type phong\n diff 0.8 0.2 0.2\n spec 0.5 0.5 0.5 30\n samples 4\n}}\n\

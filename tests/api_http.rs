@@ -56,7 +56,17 @@ async fn multipart_lifecycle_with_texture_matches_library_render() {
     assert_eq!(done["buckets_done"], done["buckets_total"]);
     assert!(done["stats"]["rays"].as_i64().unwrap() > 0);
     assert!(done["started_at"].is_string() && done["finished_at"].is_string());
-    let renders = done["stats"]["bucket_renders"].as_array().unwrap();
+    assert_each_bucket_rendered_once(&done);
+    assert!(done["stats"].get("bucket_renders").is_none());
+    let detailed: Value = server
+        .req(Method::GET, &format!("/v1/jobs/{id}?buckets=true"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let renders = detailed["stats"]["bucket_renders"].as_array().unwrap();
     assert_eq!(
         renders.len() as i64,
         done["buckets_total"].as_i64().unwrap()

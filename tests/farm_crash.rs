@@ -134,7 +134,9 @@ async fn sigkill_mid_render_then_restart_finishes_without_redoing_buckets() {
         j["status"] == "completed"
     })
     .await;
-    let renders: Vec<i64> = after["stats"]["bucket_renders"]
+    assert_each_bucket_rendered_once(&after);
+    let detailed = get_job(&client, &second.base, &format!("{id}?buckets=true")).await;
+    let renders: Vec<i64> = detailed["stats"]["bucket_renders"]
         .as_array()
         .unwrap()
         .iter()
@@ -211,11 +213,7 @@ async fn sigterm_drains_and_exits_zero_then_resumes() {
         j["status"] == "completed"
     })
     .await;
-    assert!(after["stats"]["bucket_renders"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .all(|n| n == 1));
+    assert_each_bucket_rendered_once(&after);
     second.child.kill().unwrap();
     second.child.wait().unwrap();
 }

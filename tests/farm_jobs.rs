@@ -211,11 +211,7 @@ async fn twenty_concurrent_jobs_all_complete_identically() {
     let reference = reference_render(&folder.path().join("tiny.sc"));
     for id in &ids {
         let job = server.wait_status(id, "completed").await;
-        assert!(job["stats"]["bucket_renders"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .all(|n| n == 1));
+        assert_each_bucket_rendered_once(&job);
         let (status, exr) = server.get_bytes(&format!("/v1/jobs/{id}/image.exr")).await;
         assert_eq!(status, 200);
         assert_eq!(decode_exr(&exr), reference, "job {id}");
@@ -260,11 +256,7 @@ async fn failing_buckets_are_retried_then_fail_the_job() {
     let flaky = server.submit_ok(&tiny_scene(), "?name=flaky").await;
     let flaky = server.wait_status(s(&flaky["id"]), "completed").await;
     assert_eq!(flaky["stats"]["bucket_failures"], 2);
-    assert!(flaky["stats"]["bucket_renders"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .all(|n| n == 1));
+    assert_each_bucket_rendered_once(&flaky);
     let (_, exr) = server
         .get_bytes(&format!("/v1/jobs/{}/image.exr", s(&flaky["id"])))
         .await;

@@ -34,7 +34,7 @@ pub async fn stream(
         .ok_or_else(|| AppError::job_not_found(&id))?;
     let shutdown = farm.shutdown_token();
     let events = async_stream::stream! {
-        yield Ok(status_event(&JobView::new(&job, None)));
+        yield Ok(status_event(&JobView::new(&job, None, None)));
         if job.status.is_terminal() {
             return;
         }
@@ -68,7 +68,7 @@ pub async fn stream(
             {
                 match farm.store().job(&id).await {
                     Ok(Some(job)) => {
-                        yield Ok(status_event(&JobView::new(&job, None)));
+                        yield Ok(status_event(&JobView::new(&job, None, None)));
                         if resync.unwrap_or(job.status.is_terminal()) {
                             break;
                         }

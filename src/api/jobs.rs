@@ -151,7 +151,7 @@ pub async fn submit(
     Ok((
         StatusCode::CREATED,
         [(header::LOCATION, location)],
-        Json(JobView::new(&job, None)),
+        Json(JobView::new(&job, None, None)),
     )
         .into_response())
 }
@@ -214,23 +214,37 @@ pub async fn list(
         None
     };
     Ok(Json(JobPage {
-        jobs: jobs.iter().map(|j| JobView::new(j, None)).collect(),
+        jobs: jobs.iter().map(|j| JobView::new(j, None, None)).collect(),
         next_cursor,
     }))
 }
 
-/// `GET /v1/jobs/{id}`, with per-bucket render counts.
+#[derive(Debug, Deserialize)]
+pub struct GetQuery {
+    /// Add every bucket's render count.
+    #[serde(default)]
+    buckets: bool,
+}
+
+/// `GET /v1/jobs/{id}[?buckets=true]`, with bucket render statistics.
 pub async fn get_one(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    query: Result<Query<GetQuery>, QueryRejection>,
 ) -> Result<Json<JobView>, AppError> {
+    let Query(query) = query.map_err(|e| AppError::BadRequest(e.body_text()))?;
     let store = state.farm.store();
     let job = store
         .job(&id)
         .await?
         .ok_or_else(|| AppError::job_not_found(&id))?;
-    let buckets = store.buckets_of(&id).await?;
-    Ok(Json(JobView::new(&job, Some(&buckets))))
+    let summary = store.bucket_summary(&id).await?;
+    let buckets = if query.buckets {
+        Some(store.buckets_of(&id).await?)
+    } else {
+        None
+    };
+    Ok(Json(JobView::new(&job, Some(summary), buckets.as_deref())))
 }
 
 #[derive(Debug, Deserialize)]
@@ -262,7 +276,7 @@ pub async fn update(
             job.status
         )));
     }
-    Ok(Json(JobView::new(&job, None)))
+    Ok(Json(JobView::new(&job, None, None)))
 }
 
 /// `POST /v1/jobs/{id}/cancel`.
@@ -278,7 +292,7 @@ pub async fn cancel(
     if !changed && job.status != JobStatus::Canceled {
         return Err(AppError::Conflict(format!("job is already {}", job.status)));
     }
-    Ok(Json(JobView::new(&job, None)))
+    Ok(Json(JobView::new(&job, None, None)))
 }
 
 /// `DELETE /v1/jobs/{id}`: cancels it if needed and removes its files.

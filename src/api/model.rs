@@ -1,5 +1,5 @@
 //! The JSON job object of the API.
-use crate::store::{BucketRecord, JobRecord, JobStatus};
+use crate::store::{BucketRecord, BucketSummary, JobRecord, JobStatus};
 use serde::Serialize;
 use std::time::{Duration, UNIX_EPOCH};
 
@@ -33,14 +33,22 @@ pub struct JobStats {
     pub render_seconds: f64,
     /// From start to finish (or to now while rendering).
     pub wall_seconds: Option<f64>,
-    /// Per bucket (in bucket order): how many times its tile was rendered and
-    /// stored. 1 everywhere for a finished job that was never redone, also
-    /// across crashes. Only in `GET /v1/jobs/{id}`.
+    /// Fewest / most times any bucket's tile was rendered and stored, and the
+    /// total: min = max = 1 for a finished job whose buckets were each
+    /// rendered once, also across crashes. Only in `GET /v1/jobs/{id}`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub bucket_renders: Option<Vec<i64>>,
+    pub bucket_renders_min: Option<i64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bucket_renders_max: Option<i64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bucket_renders_total: Option<i64>,
     /// Renders that failed (panicked or errored) and were retried.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bucket_failures: Option<i64>,
+    /// The render count of every bucket, in bucket order: only with
+    /// `GET /v1/jobs/{id}?buckets=true`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bucket_renders: Option<Vec<i64>>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -59,7 +67,12 @@ pub fn rfc3339(ms: i64) -> String {
 }
 
 impl JobView {
-    pub fn new(job: &JobRecord, buckets: Option<&[BucketRecord]>) -> JobView {
+    /// `summary` and `buckets` add the per-bucket statistics.
+    pub fn new(
+        job: &JobRecord,
+        summary: Option<BucketSummary>,
+        buckets: Option<&[BucketRecord]>,
+    ) -> JobView {
         let progress = if job.status == JobStatus::Completed {
             1.0
         } else {
@@ -89,8 +102,11 @@ impl JobView {
                 rays: job.rays,
                 render_seconds: job.render_ms as f64 / 1000.0,
                 wall_seconds,
+                bucket_renders_min: summary.map(|s| s.renders_min),
+                bucket_renders_max: summary.map(|s| s.renders_max),
+                bucket_renders_total: summary.map(|s| s.renders_total),
+                bucket_failures: summary.map(|s| s.failures),
                 bucket_renders: buckets.map(|b| b.iter().map(|b| b.renders).collect()),
-                bucket_failures: buckets.map(|b| b.iter().map(|b| b.failures).sum()),
             },
             links: JobLinks {
                 events: format!("{base}/events"),

@@ -204,6 +204,7 @@ impl Farm {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .thread_name(|i| format!("sunfarm-render-{i}"))
+            .start_handler(|_| lower_thread_priority())
             .build()
             .map_err(|e| FarmError::Pool(e.to_string()))?;
         let worker_id = config
@@ -402,6 +403,17 @@ fn remove_dir_if_exists(dir: &Path) -> std::io::Result<()> {
     match std::fs::remove_dir_all(dir) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
         _ => Ok(()),
+    }
+}
+
+/// Render threads run at a lower CPU priority (nice +10) than the HTTP
+/// threads, so the API answers promptly while every core renders. Lowering
+/// one's own priority needs no privilege; failure just leaves it unchanged.
+fn lower_thread_priority() {
+    // SAFETY: plain syscalls on the calling thread's own id.
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, 10);
     }
 }
 

@@ -37,6 +37,15 @@ impl BucketRecord {
     }
 }
 
+/// Aggregate render counts of one job's buckets.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BucketSummary {
+    pub renders_min: i64,
+    pub renders_max: i64,
+    pub renders_total: i64,
+    pub failures: i64,
+}
+
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum CompleteOutcome {
     /// Recorded; the job now has `done` of `total` buckets.
@@ -297,6 +306,26 @@ impl Store {
                 })
             })
             .collect()
+    }
+
+    /// Render counts of a job's buckets in one row: (fewest renders of any
+    /// bucket, most renders, total renders, total failures).
+    pub async fn bucket_summary(&self, job_id: &str) -> StoreResult<BucketSummary> {
+        let row = sqlx::query(
+            "SELECT COALESCE(MIN(renders), 0) AS lo, COALESCE(MAX(renders), 0) AS hi,
+                 CAST(COALESCE(SUM(renders), 0) AS BIGINT) AS total,
+                 CAST(COALESCE(SUM(failures), 0) AS BIGINT) AS failures
+             FROM buckets WHERE job_id = $1",
+        )
+        .bind(job_id)
+        .fetch_one(self.pool())
+        .await?;
+        Ok(BucketSummary {
+            renders_min: row.try_get("lo")?,
+            renders_max: row.try_get("hi")?,
+            renders_total: row.try_get("total")?,
+            failures: row.try_get("failures")?,
+        })
     }
 
     /// Buckets waiting to be claimed in jobs that can still render.

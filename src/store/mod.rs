@@ -20,7 +20,7 @@ use std::time::Duration;
 mod buckets;
 mod jobs;
 
-pub use buckets::{BucketClaim, BucketRecord, CompleteOutcome, FailOutcome};
+pub use buckets::{BucketClaim, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome};
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
 
 #[derive(Debug, thiserror::Error)]

@@ -253,6 +253,14 @@ impl TestServer {
     }
 }
 
+/// Every bucket of a finished job was rendered and stored exactly once.
+pub fn assert_each_bucket_rendered_once(job: &Value) {
+    let stats = &job["stats"];
+    assert_eq!(stats["bucket_renders_min"], 1, "{job}");
+    assert_eq!(stats["bucket_renders_max"], 1, "{job}");
+    assert_eq!(stats["bucket_renders_total"], job["buckets_total"], "{job}");
+}
+
 /// Decodes an EXR as float RGBA.
 pub fn decode_exr(bytes: &[u8]) -> (u32, u32, Vec<[f32; 4]>) {
     let img = image::load_from_memory_with_format(bytes, image::ImageFormat::OpenExr).unwrap();
