@@ -632,3 +632,25 @@ async fn health_and_readiness() {
     assert_eq!(r["status"], "ready");
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn parser_warnings_are_part_of_the_job() {
+    let server = TestServer::start().await;
+    let scene = tiny_scene().replace(
+        "  shader red\n  type sphere",
+        "  shader nosuch\n  type sphere",
+    );
+    assert_ne!(scene, tiny_scene());
+    let job = server.submit_ok(&scene, "").await;
+    let warnings = job["warnings"].as_array().unwrap();
+    let w = warnings
+        .iter()
+        .find(|w| w["message"].as_str().unwrap().contains("nosuch"))
+        .unwrap_or_else(|| panic!("no warning about the undeclared shader: {job}"));
+    assert_eq!(w["file"], "scene.sc");
+    assert!(w["line"].as_u64().unwrap() > 0);
+    let id = job["id"].as_str().unwrap();
+    let done = server.wait_status(id, "completed").await;
+    assert_eq!(done["warnings"], job["warnings"]);
+    server.stop().await;
+}

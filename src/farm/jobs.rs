@@ -216,10 +216,19 @@ fn check_and_build(
             }));
         }
     }
-    let warnings =
-        serde_json::to_value(&scene.warnings).map_err(|e| SubmitError::Internal(e.to_string()))?;
     let built = crate::render::build(&scene, &crate::render::BuildOptions::default())
         .map_err(|e| SubmitError::BadScene(render_error(&scene.file, e)))?;
+    // Parser warnings carry their position; the renderer's (features it
+    // skips) are about the scene as a whole.
+    let mut warnings =
+        serde_json::to_value(&scene.warnings).map_err(|e| SubmitError::Internal(e.to_string()))?;
+    if let Some(list) = warnings.as_array_mut() {
+        for message in built.warnings() {
+            list.push(serde_json::json!({
+                "file": scene.file, "line": 0, "column": 0, "message": message,
+            }));
+        }
+    }
     Ok((warnings, built))
 }
 

@@ -325,9 +325,23 @@ impl Farm {
         self.drop_slot(id);
         let existed = self.store().delete_job(id).await?;
         let dir = self.job_paths(id).dir;
-        tokio::task::spawn_blocking(move || remove_dir_if_exists(&dir))
-            .await
-            .map_err(|e| FarmError::Pool(e.to_string()))??;
+        // A bucket still rendering may write its tile while the folder goes:
+        // try again briefly (its result is dropped, the row being gone).
+        let mut tries = 0;
+        loop {
+            let d = dir.clone();
+            let result = tokio::task::spawn_blocking(move || remove_dir_if_exists(&d))
+                .await
+                .map_err(|e| FarmError::Pool(e.to_string()))?;
+            match result {
+                Ok(()) => break,
+                Err(_) if tries < 5 => {
+                    tries += 1;
+                    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
         tracing::info!(job = %id, "job deleted");
         let _ = self.shared.events.send(FarmEvent::Deleted {
             job_id: id.to_string(),
