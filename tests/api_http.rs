@@ -172,7 +172,13 @@ async fn sse_streams_buckets_and_ends_with_the_job() {
     assert_eq!(last.data["status"], "completed");
     let buckets: Vec<&SseEvent> = events.iter().filter(|e| e.event == "bucket").collect();
     let done_before = events[0].data["buckets_done"].as_i64().unwrap();
-    assert_eq!(buckets.len() as i64, total - done_before);
+    // A bucket finishing while the stream opens may be both in the first
+    // status and in an event; none is missing.
+    let n = buckets.len() as i64;
+    assert!(
+        n >= total - done_before && n <= total,
+        "{n} bucket events, {done_before} done before, {total} in all"
+    );
     let mut seen = BTreeSet::new();
     for b in &buckets {
         assert!(b.data["w"].as_i64().unwrap() > 0 && b.data["h"].as_i64().unwrap() > 0);

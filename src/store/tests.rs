@@ -1,8 +1,24 @@
 //! Store tests against a real SQLite file.
 use super::*;
 
+/// A fresh store: a SQLite file, or, with `SUNFARM_TEST_POSTGRES_URL` set, a
+/// fresh schema in that PostgreSQL database (the same tests check that the
+/// schema and queries are portable).
 async fn temp_store() -> (tempfile::TempDir, Store) {
     let dir = tempfile::tempdir().unwrap();
+    if let Ok(url) = std::env::var("SUNFARM_TEST_POSTGRES_URL") {
+        use sqlx::Connection;
+        sqlx::any::install_default_drivers();
+        let schema = format!("t_{}", uuid::Uuid::now_v7().simple());
+        let mut conn = sqlx::AnyConnection::connect(&url).await.unwrap();
+        sqlx::query(&format!("CREATE SCHEMA {schema}"))
+            .execute(&mut conn)
+            .await
+            .unwrap();
+        let sep = if url.contains('?') { '&' } else { '?' };
+        let url = format!("{url}{sep}options=-csearch_path%3D{schema}");
+        return (dir, Store::connect(&url).await.unwrap());
+    }
     let store = Store::open_sqlite(&dir.path().join("sunfarm.db"))
         .await
         .unwrap();
@@ -33,6 +49,9 @@ fn new_job(id: &str, priority: i64, created_at: i64, buckets: usize) -> NewJob {
 #[tokio::test]
 async fn opens_in_wal_mode_and_reopens() {
     let (dir, store) = temp_store().await;
+    if store.backend() != Backend::Sqlite {
+        return;
+    }
     let row = sqlx::query("PRAGMA journal_mode")
         .fetch_one(store.pool())
         .await
@@ -352,4 +371,27 @@ async fn a_job_with_fewer_buckets_than_threads_leaves_room_for_the_next() {
     let a = store.claim_bucket("w", 0, 100).await.unwrap().unwrap();
     let b = store.claim_bucket("w", 0, 100).await.unwrap().unwrap();
     assert_eq!((a.job_id.as_str(), b.job_id.as_str()), ("first", "second"));
+}
+
+#[tokio::test]
+async fn bucket_summary_counts_renders_and_failures() {
+    let (_dir, store) = temp_store().await;
+    store.insert_job(&new_job("a", 50, 1, 3)).await.unwrap();
+    assert_eq!(
+        store.bucket_summary("a").await.unwrap(),
+        BucketSummary::default()
+    );
+    let c = store.claim_bucket("w", 0, 10).await.unwrap().unwrap();
+    store.fail_bucket("a", c.idx, "w", "x", 4, 0).await.unwrap();
+    while let Some(c) = store.claim_bucket("w", 0, 10).await.unwrap() {
+        store
+            .complete_bucket("a", c.idx, "w", 1, 1, 1, || Ok(()))
+            .await
+            .unwrap();
+    }
+    let s = store.bucket_summary("a").await.unwrap();
+    assert_eq!(
+        (s.renders_min, s.renders_max, s.renders_total, s.failures),
+        (1, 1, 3, 1)
+    );
 }
