@@ -115,7 +115,7 @@ fn bump_demo() {
     assert_eq!(s.image.filter, Filter::Triangle);
     let cam = s.camera.as_ref().unwrap();
     assert!(
-        matches!(cam.lens, Lens::Pinhole { fov, aspect, .. } if fov == 30.0 && close(aspect, 1.777777777777))
+        matches!(cam.lens, Lens::Pinhole { fov, aspect, .. } if fov == 30.0 && close(aspect, 1.777_777_8))
     );
     assert_eq!(
         cam.transform.first().w_axis.truncate(),

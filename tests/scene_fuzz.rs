@@ -39,14 +39,98 @@ override u false
 
 /// Tokens that steer the parser into interesting places.
 const VOCAB: &[&str] = &[
-    "{", "}", "image", "resolution", "camera", "type", "pinhole", "thinlens", "steps", "times", "transform", "row",
-    "col", "eye", "target", "up", "shader", "name", "diffuse", "diff", "phong", "uber", "glass", "object", "shaders",
-    "noinstance", "generic-mesh", "points", "triangles", "normals", "uvs", "vertex", "facevarying", "none", "face_shaders",
-    "mesh", "v", "t", "sphere", "c", "r", "hair", "segments", "width", "light", "meshlight", "emit", "sunsky", "include",
-    "texture", "instance", "geometry", "gi", "igi", "photons", "caustics", "/*", "*/", "\"", "%", "#", "0", "1", "-1",
-    "2000000000", "99999999999", "1e39", "NaN", "0x1p3", "1.5f", "\"sRGB nonlinear\"", "blackbody", "\"spectrum 400 700\"",
-    "..\\..\\x.sc", "/etc/passwd", "janino", "<code>", "\r", "\n", "\r\n", "p", "g", "i", "s", "float[]", "int[]",
-    "point[]", "matrix", "quad_mesh", "box", "options", "parameter",
+    "{",
+    "}",
+    "image",
+    "resolution",
+    "camera",
+    "type",
+    "pinhole",
+    "thinlens",
+    "steps",
+    "times",
+    "transform",
+    "row",
+    "col",
+    "eye",
+    "target",
+    "up",
+    "shader",
+    "name",
+    "diffuse",
+    "diff",
+    "phong",
+    "uber",
+    "glass",
+    "object",
+    "shaders",
+    "noinstance",
+    "generic-mesh",
+    "points",
+    "triangles",
+    "normals",
+    "uvs",
+    "vertex",
+    "facevarying",
+    "none",
+    "face_shaders",
+    "mesh",
+    "v",
+    "t",
+    "sphere",
+    "c",
+    "r",
+    "hair",
+    "segments",
+    "width",
+    "light",
+    "meshlight",
+    "emit",
+    "sunsky",
+    "include",
+    "texture",
+    "instance",
+    "geometry",
+    "gi",
+    "igi",
+    "photons",
+    "caustics",
+    "/*",
+    "*/",
+    "\"",
+    "%",
+    "#",
+    "0",
+    "1",
+    "-1",
+    "2000000000",
+    "99999999999",
+    "1e39",
+    "NaN",
+    "0x1p3",
+    "1.5f",
+    "\"sRGB nonlinear\"",
+    "blackbody",
+    "\"spectrum 400 700\"",
+    "..\\..\\x.sc",
+    "/etc/passwd",
+    "janino",
+    "<code>",
+    "\r",
+    "\n",
+    "\r\n",
+    "p",
+    "g",
+    "i",
+    "s",
+    "float[]",
+    "int[]",
+    "point[]",
+    "matrix",
+    "quad_mesh",
+    "box",
+    "options",
+    "parameter",
 ];
 
 fn root() -> PathBuf {
@@ -54,7 +138,9 @@ fn root() -> PathBuf {
 }
 
 fn check(bytes: &[u8], name: &str) {
-    let opts = ParseOptions { require_files: false };
+    let opts = ParseOptions {
+        require_files: false,
+    };
     match parse_source(&root(), name, bytes, &opts) {
         Ok(scene) => {
             for i in &scene.instances {
@@ -82,12 +168,20 @@ fn mutate(base: &[u8], edits: &[(usize, u8, usize)]) -> Vec<u8> {
             1 => {
                 v.remove(at);
             }
-            2 => v.splice(at..at, [b' '].iter().chain(w).chain(b" ").copied()).for_each(drop),
+            2 => v
+                .splice(at..at, [b' '].iter().chain(w).chain(b" ").copied())
+                .for_each(drop),
             3 => v.truncate(at),
             4 => {
                 // Replace the token at `at` with a vocabulary word.
-                let s = v[..at].iter().rposition(|c| c.is_ascii_whitespace()).map_or(0, |i| i + 1);
-                let e = v[at..].iter().position(|c| c.is_ascii_whitespace()).map_or(v.len(), |i| at + i);
+                let s = v[..at]
+                    .iter()
+                    .rposition(|c| c.is_ascii_whitespace())
+                    .map_or(0, |i| i + 1);
+                let e = v[at..]
+                    .iter()
+                    .position(|c| c.is_ascii_whitespace())
+                    .map_or(v.len(), |i| at + i);
                 v.splice(s..e, w.iter().copied()).for_each(drop);
             }
             _ => {
@@ -126,9 +220,20 @@ proptest! {
 #[test]
 fn corpus_parses_unmutated() {
     for (k, text) in CORPUS.iter().enumerate() {
-        let name = if text.starts_with("p ") { "f.sca" } else { "f.sc" };
+        let name = if text.starts_with("p ") {
+            "f.sca"
+        } else {
+            "f.sc"
+        };
         // Textures of the corpus are absent here; allow that.
-        parse_source(&root(), name, text.as_bytes(), &ParseOptions { require_files: false })
-            .unwrap_or_else(|e| panic!("corpus {k}: {e}"));
+        parse_source(
+            &root(),
+            name,
+            text.as_bytes(),
+            &ParseOptions {
+                require_files: false,
+            },
+        )
+        .unwrap_or_else(|e| panic!("corpus {k}: {e}"));
     }
 }

@@ -298,8 +298,9 @@ pub struct GlobalPhotonMap {
 }
 
 /// The global-illumination engine (`gi { type ... }`; the last block wins).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub enum GiSettings {
+    #[default]
     None,
     IrrCache {
         /// Default 256.
@@ -341,12 +342,6 @@ pub enum GiSettings {
         /// 0 (the default) means unlimited.
         max_dist: f32,
     },
-}
-
-impl Default for GiSettings {
-    fn default() -> Self {
-        GiSettings::None
-    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]

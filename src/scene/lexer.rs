@@ -190,6 +190,7 @@ impl<'a> Lexer<'a> {
     }
 
     #[inline]
+    #[allow(clippy::should_implement_trait)]
     pub fn next(&mut self) -> Option<Token<'a>> {
         let t = match self.peeked.take() {
             Some(t) => t,

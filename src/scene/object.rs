@@ -423,9 +423,9 @@ impl<'a, 'c> FileParser<'a, 'c> {
         }
         let ok = |n: usize, wrap: bool| {
             if wrap {
-                n >= 3 && n % 3 == 0
+                n >= 3 && n.is_multiple_of(3)
             } else {
-                n >= 4 && (n - 4) % 3 == 0
+                n >= 4 && (n - 4).is_multiple_of(3)
             }
         };
         if !ok(nu, uwrap) || !ok(nv, vwrap) {

@@ -89,7 +89,7 @@ impl ParamList {
     pub fn clear(&mut self) -> Vec<(SourcePos, String)> {
         let mut out = std::mem::take(&mut self.problems);
         let mut unused: Vec<_> = self.map.drain().filter(|(_, p)| !p.used).collect();
-        unused.sort_by(|a, b| (a.1.pos.line, a.1.pos.column).cmp(&(b.1.pos.line, b.1.pos.column)));
+        unused.sort_by_key(|(_, p)| (p.pos.line, p.pos.column));
         for (name, p) in unused {
             out.push((p.pos, format!("unused parameter \"{name}\"")));
         }

@@ -56,7 +56,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
         let key = if quads { "quads" } else { "triangles" };
         let idx = params.ints(key).unwrap_or_default();
         let per = if quads { 4 } else { 3 };
-        if idx.len() % per != 0 {
+        if !idx.len().is_multiple_of(per) {
             return Err(err(
                 self,
                 format!(
