@@ -20,6 +20,7 @@ use std::path::Path;
 mod camera;
 pub mod color;
 pub mod desc;
+mod desc_settings;
 pub mod lexer;
 mod light;
 mod num;
