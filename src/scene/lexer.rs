@@ -34,9 +34,21 @@ impl<'a> Token<'a> {
 /// Java's `Character.isWhitespace` restricted to ASCII (line ends are handled
 /// separately).
 #[inline]
-fn is_space(c: u8) -> bool {
+const fn is_space(c: u8) -> bool {
     matches!(c, b' ' | b'\t' | 0x0B | 0x0C | 0x1C..=0x1F)
 }
+
+/// Bytes that end a bare token: whitespace, quotes and line ends.
+const ENDS_BARE: [bool; 256] = {
+    let mut t = [false; 256];
+    let mut c = 0;
+    while c < 256 {
+        t[c] =
+            is_space(c as u8) || c == b'"' as usize || c == b'\n' as usize || c == b'\r' as usize;
+        c += 1;
+    }
+    t
+};
 
 pub struct Lexer<'a> {
     src: &'a [u8],
@@ -150,11 +162,7 @@ impl<'a> Lexer<'a> {
                             i += 1;
                         }
                     } else {
-                        while i < n {
-                            let d = s[i];
-                            if d == b'"' || d == b'\n' || d == b'\r' || is_space(d) {
-                                break;
-                            }
+                        while i < n && !ENDS_BARE[s[i] as usize] {
                             i += 1;
                         }
                     }

@@ -38,7 +38,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
         let name = if self.accept("name") {
             self.string("an object name")?
         } else {
-            self.unique_name(kind_prefix(&ty))
+            self.unique_name(&ty)
         };
         let kind = match type_tok.text {
             b"mesh" | b"flat-mesh" => {
@@ -477,27 +477,5 @@ impl<'a, 'c> FileParser<'a, 'c> {
         self.expect("}")?;
         self.add_instance(name, pos, &geometry, transform, &shaders, &modifiers);
         Ok(())
-    }
-}
-
-/// The prefix of generated names for an object type.
-fn kind_prefix(ty: &str) -> &'static str {
-    match ty {
-        "mesh" | "flat-mesh" | "generic-mesh" => "mesh",
-        "sphere" => "sphere",
-        "cylinder" => "cylinder",
-        "banchoff" => "banchoff",
-        "torus" => "torus",
-        "sphereflake" => "sphereflake",
-        "plane" => "plane",
-        "hair" => "hair",
-        "teapot" => "teapot",
-        "gumbo" => "gumbo",
-        "julia" => "julia",
-        "particles" | "dlasurface" => "particles",
-        "file-mesh" => "filemesh",
-        "bezier-mesh" => "beziermesh",
-        "cornellbox" => "cornellbox",
-        _ => "object",
     }
 }

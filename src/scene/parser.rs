@@ -105,7 +105,7 @@ pub(super) struct FileParser<'a, 'c> {
     pub dir: String,
     /// The `@sc_<n>` number of this parser instance.
     pub prefix: u32,
-    counters: HashMap<&'static str, u32>,
+    counters: HashMap<String, u32>,
 }
 
 pub(super) type PResult<T> = Result<T, SceneError>;
@@ -285,8 +285,10 @@ impl<'a, 'c> FileParser<'a, 'c> {
 
     // ---- names ------------------------------------------------------------
 
-    pub fn unique_name(&mut self, kind: &'static str) -> String {
-        let k = self.counters.entry(kind).or_insert(0);
+    /// Sunflow's generated names: `@sc_<parser>::<kind>_<k>`, k counting
+    /// per kind within one file.
+    pub fn unique_name(&mut self, kind: &str) -> String {
+        let k = self.counters.entry(kind.to_string()).or_insert(0);
         *k += 1;
         format!("@sc_{}::{}_{}", self.prefix, kind, k)
     }
