@@ -3,6 +3,7 @@
 //! numbers). Target: ≥ 150 MB/s on one core.
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::fmt::Write;
+use std::time::Duration;
 use sunfarm::scene::{parse_source, ParseOptions};
 
 /// A grid of (n+1)² points and 2n² triangles, written like an exporter would.
@@ -60,6 +61,18 @@ pub fn big_mesh_scene(n: usize) -> String {
     s
 }
 
+/// CPU time consumed by the calling thread (`CLOCK_THREAD_CPUTIME_ID`).
+fn thread_cpu_time() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime only writes the timespec we pass.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
 fn parse_big_mesh(c: &mut Criterion) {
     // 707² × 2 = 999,698 triangles; 708 × 708 points.
     let src = big_mesh_scene(707);
@@ -67,14 +80,12 @@ fn parse_big_mesh(c: &mut Criterion) {
     let opts = ParseOptions::default();
     let scene = parse_source(&root, "bench.sc", src.as_bytes(), &opts).expect("bench scene parses");
     assert_eq!(scene.triangle_count(), 2 * 707 * 707);
+    let mb = src.len() as f64 / 1e6;
     let mut g = c.benchmark_group("parse");
     g.throughput(Throughput::Bytes(src.len() as u64));
     g.sample_size(10);
     g.bench_function(
-        format!(
-            "generic-mesh 1M triangles ({:.1} MB)",
-            src.len() as f64 / 1e6
-        ),
+        format!("generic-mesh 1M triangles ({mb:.1} MB), wall time"),
         |b| {
             b.iter(|| {
                 parse_source(
@@ -84,6 +95,22 @@ fn parse_big_mesh(c: &mut Criterion) {
                     &opts,
                 )
                 .unwrap()
+            })
+        },
+    );
+    // On a shared machine wall time includes waiting for a core; the CPU time
+    // of the parsing thread is the "one core" figure.
+    g.bench_function(
+        format!("generic-mesh 1M triangles ({mb:.1} MB), thread CPU time"),
+        |b| {
+            b.iter_custom(|iters| {
+                let start = thread_cpu_time();
+                for _ in 0..iters {
+                    std::hint::black_box(
+                        parse_source(&root, "bench.sc", src.as_bytes(), &opts).unwrap(),
+                    );
+                }
+                thread_cpu_time() - start
             })
         },
     );
