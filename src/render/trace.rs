@@ -22,7 +22,7 @@ pub struct EyeSample {
     pub alpha: f32,
     pub inst: u32,
     pub shader: u32,
-    pub normal: Vec3,
+    pub normal: Option<Vec3>,
 }
 
 pub const NO_ID: u32 = u32::MAX;
@@ -60,7 +60,7 @@ impl<'a> Ctx<'a> {
             alpha: 0.0,
             inst: NO_ID,
             shader: NO_ID,
-            normal: Vec3::ZERO,
+            normal: None,
         };
         let Some(ray) = rd
             .camera
@@ -80,7 +80,7 @@ impl<'a> Ctx<'a> {
             alpha: 1.0,
             inst: hit.inst,
             shader: rd.effective_shader(&st).unwrap_or(NO_ID),
-            normal: if st.has_normal { st.n } else { Vec3::ZERO },
+            normal: st.has_normal.then_some(st.n),
         }
     }
 

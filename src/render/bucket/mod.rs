@@ -83,8 +83,9 @@ struct GridSample {
 
 impl GridSample {
     /// Sunflow's `ImageSample.isDifferent`: another object or shader, colour
-    /// or alpha contrast, or normals more than ~25° apart (a sample without
-    /// a normal — a miss, or an average of several rays — always differs).
+    /// or alpha contrast, or normals more than ~25° apart. Samples without a
+    /// normal (misses, the background, averages of several rays) keep
+    /// Sunflow's initial (1, 1, 1), so among themselves only contrast counts.
     fn differs(&self, o: &GridSample, thresh: f32) -> bool {
         self.inst != o.inst
             || self.shader != o.shader
@@ -122,7 +123,6 @@ impl Grid<'_, '_> {
             s.alpha = a * inv;
             s.inst = NO_ID;
             s.shader = NO_ID;
-            s.n = Vec3::ZERO;
         } else {
             let cs = sampler::camera_sample(g.qi, 0, 1);
             let e: EyeSample = self
@@ -133,7 +133,9 @@ impl Grid<'_, '_> {
             s.alpha = e.alpha;
             s.inst = e.inst;
             s.shader = e.shader;
-            s.n = e.normal;
+            if let Some(n) = e.normal {
+                s.n = n;
+            }
         }
         let s = &mut self.s[idx];
         s.sampled = true;
@@ -226,7 +228,7 @@ pub fn render_bucket(rd: &RenderData, rect: BucketRect) -> Tile {
                 alpha: 0.0,
                 inst: NO_ID,
                 shader: NO_ID,
-                n: Vec3::ZERO,
+                n: Vec3::ONE,
                 sampled: false,
                 processed: false,
             });

@@ -1,13 +1,16 @@
 //! Triangle meshes: vertex data for shading plus an obvhs BVH over the
 //! triangles for intersection (object space; instances transform the ray).
 use super::Hit;
-use crate::render::math::{Onb, Ray, Xform};
+use crate::render::math::{Onb, Xform};
 use crate::scene::{MeshAttr, TriangleMesh};
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::{triangle::Triangle, BvhBuildParams};
 use std::time::Duration;
 
 pub type Blas = obvhs::cwbvh::CwBvh;
+
+/// Meshes this small are tested triangle by triangle (cheaper than a traversal).
+const SMALL_MESH: usize = 12;
 
 /// One triangle in BVH order, laid out for Möller–Trumbore.
 #[derive(Clone, Copy, Debug)]
@@ -134,24 +137,34 @@ impl Mesh {
 
     /// Closest hit in object space; updates `hit` and returns the new t.
     #[inline]
-    pub fn intersect(&self, ray: &obvhs::ray::Ray, hit: &mut Hit) -> f32 {
+    pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, hit: &mut Hit) -> f32 {
         let mut best = f32::INFINITY;
-        let (o, d) = (ray.origin, ray.direction);
-        let tmin = ray.tmin;
         let mut rec = (0u32, 0f32, 0f32);
         let tris = &self.tris;
-        self.bvh
-            .ray_traverse(*ray, &mut obvhs::ray::RayHit::none(), |r, id| {
-                let tri = &tris[id];
-                match intersect_tri(tri, o, d, tmin, r.tmax) {
-                    Some((t, u, v)) => {
-                        best = t;
-                        rec = (tri.index, u, v);
-                        t
-                    }
-                    None => f32::INFINITY,
+        if tris.len() <= SMALL_MESH {
+            let mut tmax = tmax;
+            for tri in tris {
+                if let Some((t, u, v)) = intersect_tri(tri, o, d, tmin, tmax) {
+                    tmax = t;
+                    best = t;
+                    rec = (tri.index, u, v);
                 }
-            });
+            }
+        } else {
+            let ray = obvhs::ray::Ray::new(o, d, tmin, tmax);
+            self.bvh
+                .ray_traverse(ray, &mut obvhs::ray::RayHit::none(), |r, id| {
+                    let tri = &tris[id];
+                    match intersect_tri(tri, o, d, tmin, r.tmax) {
+                        Some((t, u, v)) => {
+                            best = t;
+                            rec = (tri.index, u, v);
+                            t
+                        }
+                        None => f32::INFINITY,
+                    }
+                });
+        }
         if best < f32::INFINITY {
             hit.prim = rec.0;
             hit.u = rec.1;
@@ -162,11 +175,13 @@ impl Mesh {
 
     /// Any hit in object space.
     #[inline]
-    pub fn occluded(&self, ray: &obvhs::ray::Ray) -> bool {
-        let (o, d) = (ray.origin, ray.direction);
-        let (tmin, tmax) = (ray.tmin, ray.tmax);
+    pub fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
         let tris = &self.tris;
-        !self.bvh.ray_traverse_miss(*ray, |_, id| {
+        if tris.len() <= SMALL_MESH {
+            return tris.iter().any(|t| intersect_tri(t, o, d, tmin, tmax).is_some());
+        }
+        let ray = obvhs::ray::Ray::new(o, d, tmin, tmax);
+        !self.bvh.ray_traverse_miss(ray, |_, id| {
             match intersect_tri(&tris[id], o, d, tmin, tmax) {
                 Some((t, _, _)) => t,
                 None => f32::INFINITY,

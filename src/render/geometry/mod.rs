@@ -94,17 +94,17 @@ impl Shape {
     /// Closest hit of an object-space ray; returns t (∞ for a miss) and
     /// fills `hit.prim/u/v`.
     #[inline]
-    fn intersect(&self, r: &obvhs::ray::Ray, hit: &mut Hit) -> f32 {
-        let (o, d) = (Vec3::from(r.origin), Vec3::from(r.direction));
+    fn intersect(&self, oa: Vec3A, da: Vec3A, tmin: f32, tmax: f32, hit: &mut Hit) -> f32 {
+        let (o, d) = (Vec3::from(oa), Vec3::from(da));
         match self {
-            Shape::Mesh(m) => m.intersect(r, hit),
-            Shape::Sphere => analytic::sphere_intersect(o, d, r.tmin, r.tmax),
-            Shape::Cylinder => analytic::cylinder_intersect(o, d, r.tmin, r.tmax),
-            Shape::Torus { ri, ro } => analytic::torus_intersect(o, d, r.tmin, r.tmax, *ri, *ro),
-            Shape::Box { lo, hi } => analytic::box_intersect(o, d, r.tmin, r.tmax, *lo, *hi, hit),
-            Shape::Plane(p) => p.intersect(o, d, r.tmin, r.tmax),
+            Shape::Mesh(m) => m.intersect(oa, da, tmin, tmax, hit),
+            Shape::Sphere => analytic::sphere_intersect(o, d, tmin, tmax),
+            Shape::Cylinder => analytic::cylinder_intersect(o, d, tmin, tmax),
+            Shape::Torus { ri, ro } => analytic::torus_intersect(o, d, tmin, tmax, *ri, *ro),
+            Shape::Box { lo, hi } => analytic::box_intersect(o, d, tmin, tmax, *lo, *hi, hit),
+            Shape::Plane(p) => p.intersect(o, d, tmin, tmax),
             Shape::Cornell { lo, hi } => {
-                match crate::render::lights::CornellBox::intersect(*lo, *hi, o, d, r.tmin, r.tmax) {
+                match crate::render::lights::CornellBox::intersect(*lo, *hi, o, d, tmin, tmax) {
                     Some((t, side)) => {
                         hit.prim = side;
                         t
@@ -117,12 +117,12 @@ impl Shape {
     }
 
     #[inline]
-    fn occluded(&self, r: &obvhs::ray::Ray) -> bool {
+    fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
         match self {
-            Shape::Mesh(m) => m.occluded(r),
+            Shape::Mesh(m) => m.occluded(o, d, tmin, tmax),
             _ => {
                 let mut h = Hit::none();
-                self.intersect(r, &mut h) < r.tmax
+                self.intersect(o, d, tmin, tmax, &mut h) < tmax
             }
         }
     }
@@ -159,7 +159,24 @@ pub struct World {
     unbounded: Vec<u32>,
     /// The infinite instance (background or sky) hit by escaping rays.
     pub infinite: Option<u32>,
+    /// With only a few bounded instances a linear scan with box tests beats
+    /// a top-level traversal; then these replace `tlas`.
+    few: Vec<u32>,
+    few_bounds: Vec<Aabb>,
 }
+
+/// Ray/box slab test over [tmin, tmax].
+#[inline(always)]
+fn slab(b: &Aabb, o: Vec3A, inv: Vec3A, tmin: f32, tmax: f32) -> bool {
+    let t0 = (b.min - o) * inv;
+    let t1 = (b.max - o) * inv;
+    let near = t0.min(t1).max_element().max(tmin);
+    let far = t0.max(t1).min_element().min(tmax);
+    near <= far
+}
+
+/// Up to this many bounded instances skip the top-level BVH.
+const FEW_INSTANCES: usize = 16;
 
 fn world_bounds(lo: Vec3, hi: Vec3, m: &Mat4) -> Aabb {
     let mut b = Aabb::empty();
@@ -197,7 +214,10 @@ impl World {
                 },
             }
         }
-        let (tlas, tlas_inst) = if aabbs.is_empty() {
+        let (mut few, mut few_bounds) = (Vec::new(), Vec::new());
+        let (tlas, tlas_inst) = if aabbs.len() <= FEW_INSTANCES {
+            few = ids;
+            few_bounds = aabbs;
             (None, Vec::new())
         } else {
             let bvh = obvhs::cwbvh::builder::build_cwbvh(
@@ -219,51 +239,72 @@ impl World {
             tlas_inst,
             unbounded,
             infinite,
+            few,
+            few_bounds,
         }
     }
 
-    #[inline]
-    fn local_ray(inst: &Instance, r: &obvhs::ray::Ray) -> obvhs::ray::Ray {
+    /// Object-space origin and direction of a world ray for an instance.
+    #[inline(always)]
+    fn local(inst: &Instance, o: Vec3A, d: Vec3A) -> (Vec3A, Vec3A) {
         if inst.xform.identity {
-            *r
+            (o, d)
         } else {
-            let o = inst.xform.w2o.transform_point3a(r.origin);
-            let d = inst.xform.w2o.transform_vector3a(r.direction);
-            obvhs::ray::Ray::new(o, d, r.tmin, r.tmax)
+            (
+                inst.xform.w2o.transform_point3a(o),
+                inst.xform.w2o.transform_vector3a(d),
+            )
         }
+    }
+
+    #[inline(always)]
+    fn hit_instance(&self, i: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, best: &mut Hit) -> f32 {
+        let inst = &self.instances[i as usize];
+        let (lo, ld) = Self::local(inst, o, d);
+        let mut h = Hit::none();
+        let t = self.shapes[inst.shape as usize].intersect(lo, ld, tmin, tmax, &mut h);
+        if t < tmax {
+            *best = Hit { t, inst: i, ..h };
+        }
+        t
+    }
+
+    #[inline(always)]
+    fn blocks(&self, i: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
+        let inst = &self.instances[i as usize];
+        let (lo, ld) = Self::local(inst, o, d);
+        self.shapes[inst.shape as usize].occluded(lo, ld, tmin, tmax)
     }
 
     /// Closest hit along `ray` (world space). Escaping unbounded rays hit the
     /// infinite instance, if any, at t = ∞.
     pub fn trace(&self, ray: &Ray) -> Hit {
         let mut hit = Hit::none();
-        let mut r = ray.to_obvhs();
+        let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
+        let tmin = ray.tmin;
+        let mut tmax = ray.tmax;
         for &i in &self.unbounded {
-            let inst = &self.instances[i as usize];
-            let lr = Self::local_ray(inst, &r);
-            let mut h = Hit::none();
-            let t = self.shapes[inst.shape as usize].intersect(&lr, &mut h);
-            if t < r.tmax {
-                r.tmax = t;
-                hit = Hit { t, inst: i, ..h };
-            }
+            let t = self.hit_instance(i, o, d, tmin, tmax, &mut hit);
+            tmax = tmax.min(t);
         }
         if let Some(tlas) = &self.tlas {
-            let mut best = hit;
+            let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
             tlas.ray_traverse(r, &mut obvhs::ray::RayHit::none(), |tr, id| {
-                let i = self.tlas_inst[id];
-                let inst = &self.instances[i as usize];
-                let lr = Self::local_ray(inst, tr);
-                let mut h = Hit::none();
-                let t = self.shapes[inst.shape as usize].intersect(&lr, &mut h);
+                let t = self.hit_instance(self.tlas_inst[id], o, d, tmin, tr.tmax, &mut hit);
                 if t < tr.tmax {
-                    best = Hit { t, inst: i, ..h };
                     t
                 } else {
                     f32::INFINITY
                 }
             });
-            hit = best;
+        } else if !self.few.is_empty() {
+            let inv = d.recip();
+            for (k, &i) in self.few.iter().enumerate() {
+                if slab(&self.few_bounds[k], o, inv, tmin, tmax) {
+                    let t = self.hit_instance(i, o, d, tmin, tmax, &mut hit);
+                    tmax = tmax.min(t);
+                }
+            }
         }
         if !hit.is_hit() && ray.tmax == f32::INFINITY {
             if let Some(i) = self.infinite {
@@ -287,23 +328,27 @@ impl World {
         if ray.tmax == f32::INFINITY && self.infinite.is_some() {
             return true;
         }
-        let r = ray.to_obvhs();
+        let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
+        let (tmin, tmax) = (ray.tmin, ray.tmax);
         for &i in &self.unbounded {
-            let inst = &self.instances[i as usize];
-            if self.shapes[inst.shape as usize].occluded(&Self::local_ray(inst, &r)) {
+            if self.blocks(i, o, d, tmin, tmax) {
                 return true;
             }
         }
-        match &self.tlas {
-            Some(tlas) => !tlas.ray_traverse_miss(r, |tr, id| {
-                let inst = &self.instances[self.tlas_inst[id] as usize];
-                if self.shapes[inst.shape as usize].occluded(&Self::local_ray(inst, tr)) {
-                    0.0f32.max(tr.tmin)
+        if let Some(tlas) = &self.tlas {
+            let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
+            !tlas.ray_traverse_miss(r, |_, id| {
+                if self.blocks(self.tlas_inst[id], o, d, tmin, tmax) {
+                    tmin
                 } else {
                     f32::INFINITY
                 }
-            }),
-            None => false,
+            })
+        } else {
+            let inv = d.recip();
+            self.few.iter().enumerate().any(|(k, &i)| {
+                slab(&self.few_bounds[k], o, inv, tmin, tmax) && self.blocks(i, o, d, tmin, tmax)
+            })
         }
     }
 
