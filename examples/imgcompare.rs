@@ -33,6 +33,27 @@ fn main() {
         mean(&a),
         mean(&b)
     );
+    if std::env::var("TOP").is_ok() {
+        // Print the pixels where the images differ most.
+        let mut d: Vec<(f32, u32, u32)> = Vec::new();
+        for y in 0..a.height() {
+            for x in 0..a.width() {
+                let (p, q) = (a.pixel(x, y), b.pixel(x, y));
+                let e: f32 = (0..3)
+                    .map(|c| (image_io::srgb_encode(p[c]) - image_io::srgb_encode(q[c])).abs())
+                    .sum();
+                d.push((e, x, y));
+            }
+        }
+        d.sort_by(|u, v| v.0.partial_cmp(&u.0).unwrap());
+        for (e, x, y) in d.iter().take(12) {
+            println!(
+                "({x},{y}) err {e:.3} a {:?} b {:?}",
+                a.pixel(*x, *y),
+                b.pixel(*x, *y)
+            );
+        }
+    }
     if let Some(out) = args.get(3) {
         let (w, h) = (a.width(), a.height());
         let mut px = vec![[0.0f32; 4]; (3 * w * h) as usize];
@@ -43,13 +64,26 @@ fn main() {
                 let i = (y * 3 * w + x) as usize;
                 px[i] = [p[0], p[1], p[2], 1.0];
                 px[i + w as usize] = [q[0], q[1], q[2], 1.0];
-                let d = |c: usize| {
-                    (image_io::srgb_encode(p[c]) - image_io::srgb_encode(q[c])).abs() * 4.0
-                };
-                let d = [d(0), d(1), d(2)].map(image_io::srgb_decode);
+                // Red: A brighter, green: B brighter (luminance of sRGB values, ×4).
+                let l =
+                    |v: [f32; 4]| (0..3).map(|c| image_io::srgb_encode(v[c])).sum::<f32>() / 3.0;
+                let e = (l(p) - l(q)) * 4.0;
+                let d = [e.max(0.0), (-e).max(0.0), 0.0].map(image_io::srgb_decode);
                 px[i + 2 * w as usize] = [d[0], d[1], d[2], 1.0];
             }
         }
-        image_io::write_srgb_opaque(&Film::from_pixels(3 * w, h, px), Path::new(out)).unwrap();
+        let zoom: u32 = std::env::var("ZOOM")
+            .ok()
+            .and_then(|z| z.parse().ok())
+            .unwrap_or(1);
+        let side = Film::from_pixels(3 * w, h, px);
+        let mut big = Vec::with_capacity((9 * w * h * zoom * zoom) as usize);
+        for y in 0..h * zoom {
+            for x in 0..3 * w * zoom {
+                big.push(side.pixel(x / zoom, y / zoom));
+            }
+        }
+        let big = Film::from_pixels(3 * w * zoom, h * zoom, big);
+        image_io::write_srgb_opaque(&big, Path::new(out)).unwrap();
     }
 }

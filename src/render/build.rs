@@ -56,6 +56,8 @@ pub struct RenderData {
     /// or wherever emitters are included (sky, image light).
     pub infinite_kind: InfiniteKind,
     pub warnings: Vec<String>,
+    /// Some shader lets shadow rays through (slow shadow path needed).
+    pub has_transparency: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -605,6 +607,7 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         filter_of(img.filter),
     );
     let world = World::new(b.shapes, b.instances);
+    let has_transparency = b.shaders.iter().any(|s| !s.is_opaque());
     let data = RenderData {
         width,
         height,
@@ -622,6 +625,7 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         aa,
         infinite_kind,
         warnings: b.warnings,
+        has_transparency,
     };
     let size = scene.bucket.size.clamp(16, 512);
     let (nbw, nbh) = (width.div_ceil(size), height.div_ceil(size));

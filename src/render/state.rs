@@ -49,6 +49,8 @@ pub struct ShadingState {
     pub samples: (usize, usize),
     /// Raster position of the camera sample this state descends from.
     pub raster: Vec2,
+    /// How many see-through surfaces the current shadow ray crossed.
+    pub shadow_depth: u32,
 }
 
 impl ShadingState {
@@ -102,6 +104,7 @@ impl ShadingState {
             q1: qmc::halton(qd as usize + 1, qi),
             samples: (0, 0),
             raster,
+            shadow_depth: prev.map_or(0, |p| p.shadow_depth),
         }
     }
 
@@ -115,12 +118,15 @@ impl ShadingState {
         s.refraction_depth += 1;
         s
     }
-    /// Glossy bounces see neither emitters nor specular terms: those are
-    /// already covered by the light samples of the glossy lobe.
+    /// Glossy bounces do not see emitters (the glossy lobe's light samples
+    /// already cover them). They do keep specular terms: Sunflow 0.07.3
+    /// drops those too, but 0.07.2 — the reference renderer our goldens come
+    /// from — keeps them, and its images show glossy highlights in glossy
+    /// reflections, so we follow 0.07.2.
     pub fn glossy_bounce(&self, ray: Ray, hit: Hit, i: u32) -> ShadingState {
         let mut s = ShadingState::make(Some(self), ray, hit, self.raster, i, 2);
         s.include_lights = false;
-        s.include_specular = false;
+        s.include_specular = true;
         s.reflection_depth += 1;
         s
     }
@@ -281,9 +287,18 @@ impl ShadingState {
                 .to_world(Vec3::new(phi.cos() * sin_t, phi.sin() * sin_t, cos_t));
             let mut r = Ray::new(self.p, w);
             r.tmax = max_dist;
-            result += if ctx.occluded(&r) { dark } else { bright };
+            let tr = ctx.transmission(&r, self);
+            result += bright * tr + dark * (Vec3::ONE - tr);
         }
         result / samples.max(1) as f32
+    }
+
+    /// State for a hit of a shadow ray on a see-through surface: only used
+    /// to find the surface's shader and its opacity.
+    pub fn shadow_hit(&self, ray: Ray, hit: Hit) -> ShadingState {
+        let mut s = ShadingState::make(Some(self), ray, hit, self.raster, 0, 0);
+        s.shadow_depth += 1;
+        s
     }
 
     /// Origin for a refraction ray: the biased point moved through the surface.

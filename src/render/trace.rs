@@ -50,6 +50,60 @@ impl<'a> Ctx<'a> {
         self.rd.world.occluded(ray)
     }
 
+    /// Fraction of light passing along a shadow ray: 1 when nothing blocks
+    /// it, 0 behind an opaque surface, and in between through see-through
+    /// surfaces.
+    #[inline]
+    pub fn transmission(&mut self, ray: &Ray, st: &ShadingState) -> Rgb {
+        if !self.occluded(ray) {
+            return Vec3::ONE;
+        }
+        if !self.rd.has_transparency {
+            return Vec3::ZERO;
+        }
+        Vec3::ONE - self.shadow_opacity(*ray, st)
+    }
+
+    /// Opacity along a shadow ray with see-through surfaces, as the
+    /// reference Sunflow build (0.07.2 svn396) computes it: at a hit whose
+    /// shader lets light through, blend its opacity with the opacity of the
+    /// rest of the ray (restarted at the hit distance, up to 4 surfaces; the
+    /// fifth counts as opaque). Restarting at the hit distance can find the
+    /// same sphere surface again when the distance rounds down in `f32`, so
+    /// shadows of glass spheres are speckled exactly as in the reference.
+    fn shadow_opacity(&mut self, ray: Ray, st: &ShadingState) -> Rgb {
+        self.stats.rays += 1;
+        self.stats.shadow_rays += 1;
+        let rd = self.rd;
+        let max_t = ray.tmax;
+        let hit = rd.world.trace(&ray);
+        if !hit.is_hit() {
+            return Vec3::ZERO;
+        }
+        let inst = &rd.world.instances[hit.inst as usize];
+        let first = inst.shader(0);
+        if first.is_none_or(|s| rd.shaders[s as usize].is_opaque()) || st.shadow_depth >= 4 {
+            return Vec3::ONE;
+        }
+        let mut hs = st.shadow_hit(ray, hit);
+        hs.prepare(rd);
+        let Some(sh) = rd.effective_shader(&hs) else {
+            return Vec3::ONE;
+        };
+        let shader = &rd.shaders[sh as usize];
+        if shader.is_opaque() {
+            return Vec3::ONE;
+        }
+        let op = shader.opacity();
+        if op == Vec3::ONE {
+            return op;
+        }
+        let mut next = Ray::new(ray.o, ray.d.normalize());
+        next.tmin = hit.t;
+        next.tmax = max_t;
+        op + (Vec3::ONE - op) * self.shadow_opacity(next, &hs)
+    }
+
     /// Radiance along a camera ray through raster (rx, ry).
     pub fn eye(&mut self, rx: f32, ry: f32, lens: (f64, f64), time: f64, qi: u32) -> EyeSample {
         let rd = self.rd;

@@ -29,15 +29,18 @@ fn sphere_t(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
     let a = d.dot(d) as f64;
     let b = 2.0 * d.dot(o) as f64;
     let c = o.dot(o) as f64 - 1.0;
+    // Roots compared in f64 against the f32 interval, then rounded: the
+    // same arithmetic as Sunflow, which matters where a shadow ray restarts
+    // exactly at a sphere hit (see `Ctx::shadow_opacity`).
     match solve_quadratic(a, b, c) {
         Some((t0, t1)) => {
-            let (t0, t1) = (t0 as f32, t1 as f32);
-            if t0 >= tmax || t1 <= tmin {
+            let (lo, hi) = (tmin as f64, tmax as f64);
+            if t0 >= hi || t1 <= lo {
                 f32::INFINITY
-            } else if t0 > tmin {
-                t0
-            } else if t1 < tmax {
-                t1
+            } else if t0 > lo {
+                t0 as f32
+            } else if t1 < hi {
+                t1 as f32
             } else {
                 f32::INFINITY
             }

@@ -178,7 +178,9 @@ impl Mesh {
     pub fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
         let tris = &self.tris;
         if tris.len() <= SMALL_MESH {
-            return tris.iter().any(|t| intersect_tri(t, o, d, tmin, tmax).is_some());
+            return tris
+                .iter()
+                .any(|t| intersect_tri(t, o, d, tmin, tmax).is_some());
         }
         let ray = obvhs::ray::Ray::new(o, d, tmin, tmax);
         !self.bvh.ray_traverse_miss(ray, |_, id| {

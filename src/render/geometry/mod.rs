@@ -258,7 +258,15 @@ impl World {
     }
 
     #[inline(always)]
-    fn hit_instance(&self, i: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, best: &mut Hit) -> f32 {
+    fn hit_instance(
+        &self,
+        i: u32,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        best: &mut Hit,
+    ) -> f32 {
         let inst = &self.instances[i as usize];
         let (lo, ld) = Self::local(inst, o, d);
         let mut h = Hit::none();

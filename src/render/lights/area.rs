@@ -120,11 +120,12 @@ impl TriangleLight {
                     let mut ray = Ray::new(p, dir);
                     // Stop just short of the emitter so it cannot shadow itself.
                     ray.tmax = t * (1.0 - 1e-4);
-                    if !ctx.occluded(&ray) {
+                    let tr = ctx.transmission(&ray, st);
+                    if tr != Vec3::ZERO {
                         ctx.samples.push(LightSample {
                             dir,
-                            diffuse: c,
-                            specular: c,
+                            diffuse: c * tr,
+                            specular: c * tr,
                         });
                     }
                 }

@@ -164,11 +164,12 @@ impl CornellBox {
             if cos_ny > 0.0 {
                 let g = cos_ny / (ray.tmax * ray.tmax);
                 let c = self.radiance * (g * a);
-                if !ctx.occluded(&ray) {
+                let tr = ctx.transmission(&ray, st);
+                if tr != Vec3::ZERO {
                     ctx.samples.push(LightSample {
                         dir: ray.d,
-                        diffuse: c,
-                        specular: c,
+                        diffuse: c * tr,
+                        specular: c * tr,
                     });
                 }
             }

@@ -47,9 +47,10 @@ impl Light {
                 let d = *pos - st.p;
                 if d.dot(st.n) > 0.0 && d.dot(st.ng) > 0.0 {
                     let ray = Ray::between(st.p, *pos);
-                    if !ctx.occluded(&ray) {
+                    let tr = ctx.transmission(&ray, st);
+                    if tr != Vec3::ZERO {
                         let scale = 1.0 / (4.0 * PI * pos.distance_squared(st.p));
-                        let c = *power * scale;
+                        let c = *power * scale * tr;
                         ctx.samples.push(LightSample {
                             dir: ray.d,
                             diffuse: c,
@@ -72,11 +73,12 @@ impl Light {
                         if x.dot(x) <= *r2 {
                             let target = *src + x;
                             let ray = Ray::between(st.p, target);
-                            if !ctx.occluded(&ray) {
+                            let tr = ctx.transmission(&ray, st);
+                            if tr != Vec3::ZERO {
                                 ctx.samples.push(LightSample {
                                     dir: ray.d,
-                                    diffuse: *radiance,
-                                    specular: *radiance,
+                                    diffuse: *radiance * tr,
+                                    specular: *radiance * tr,
                                 });
                             }
                         }
@@ -144,11 +146,12 @@ fn sphere_samples(
         };
         let mut ray = Ray::new(st.p, dir);
         ray.tmax = t0 as f32 - 1e-3;
-        if !ctx.occluded(&ray) {
+        let tr = ctx.transmission(&ray, st);
+        if tr != Vec3::ZERO {
             ctx.samples.push(LightSample {
                 dir,
-                diffuse: c,
-                specular: c,
+                diffuse: c * tr,
+                specular: c * tr,
             });
         }
     }

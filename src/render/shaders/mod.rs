@@ -95,6 +95,29 @@ pub enum Shader {
 }
 
 impl Shader {
+    /// Whether the surface blocks shadow rays completely. In the reference
+    /// Sunflow build, glass lets light through unless its absorption colour
+    /// is white; every other shader is opaque. (It also treats textures with
+    /// transparent texels as see-through; textures here carry no alpha.)
+    pub fn is_opaque(&self) -> bool {
+        match self {
+            Shader::Glass {
+                absorption_color, ..
+            } => *absorption_color == Vec3::ONE,
+            _ => true,
+        }
+    }
+
+    /// Shadow opacity of a see-through surface.
+    pub fn opacity(&self) -> Rgb {
+        match self {
+            Shader::Glass {
+                absorption_color, ..
+            } => *absorption_color,
+            _ => Vec3::ONE,
+        }
+    }
+
     pub fn radiance(&self, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
         match self {
             Shader::Diffuse { color, tex } => {

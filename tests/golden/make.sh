@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Render the reference images for tests/golden/list.txt with the original
+# Sunflow (../shared/tools/sunflow-ref), downscale them 4x and store them as
+# tests/golden/NAME.hdr. Existing goldens are kept unless FORCE=1.
+# Usage: tests/golden/make.sh [NAME...]   (run from the repo root)
+set -euo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+ref="$root/../shared/tools/sunflow-ref/sunflow-ref"
+threads=${THREADS:-2}
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+cargo build --release --example golden >&2
+golden="${CARGO_TARGET_DIR:-$root/target}/release/examples/golden"
+grep -v '^\s*#' "$root/tests/golden/list.txt" | while read -r name scene res; do
+  [ -z "$name" ] && continue
+  if [ $# -gt 0 ] && [[ ! " $* " =~ " $name " ]]; then continue; fi
+  out="$root/tests/golden/$name.hdr"
+  if [ -f "$out" ] && [ "${FORCE:-0}" != 1 ]; then continue; fi
+  echo "== $name ($scene at $res)" >&2
+  "$ref" "$root/$scene" "$tmp/$name.hdr" "$threads" "$res" > "$tmp/$name.log" 2>&1 || {
+    tail -20 "$tmp/$name.log" >&2; exit 1; }
+  grep render_seconds "$tmp/$name.log" >&2 || true
+  "$golden" downscale "$tmp/$name.hdr" "$out" 4
+done
