@@ -142,6 +142,23 @@ pub fn write_srgb_opaque(film: &Film, path: &Path) -> Result<(), ImageIoError> {
     Ok(())
 }
 
+/// The film as it comes back from an 8-bit PNG written by [`write`]:
+/// un-premultiplied, sRGB-encoded, quantised, clamped, then decoded and
+/// premultiplied again. Golden comparisons put both sides through this.
+pub fn png_roundtrip(film: &Film) -> Film {
+    let px = film
+        .pixels()
+        .iter()
+        .map(|p| {
+            let q = png_pixel(*p);
+            let a = q[3] as f32 / 255.0;
+            let c = |v: u8| srgb_decode(v as f32 / 255.0) * a;
+            [c(q[0]), c(q[1]), c(q[2]), a]
+        })
+        .collect();
+    Film::from_pixels(film.width(), film.height(), px)
+}
+
 /// Box-downscale by an integer factor (partial blocks at the edges are
 /// averaged over the pixels they have).
 pub fn downscale_box(film: &Film, k: u32) -> Film {

@@ -1,8 +1,10 @@
-//! Fidelity: our renders against Sunflow's own (goldens made with
-//! `../shared/tools/sunflow-ref` by `tests/golden/make.sh`, 4× box-downscaled
-//! and committed as `tests/golden/NAME.hdr`). Each test renders the scene at
-//! the golden's resolution, downscales the same way and requires a PSNR of
-//! the sRGB encodings of at least 35 dB.
+//! Fidelity: our renders against Sunflow's own. Goldens are made with
+//! `../shared/tools/sunflow-ref` by `tests/golden/make.sh`: Sunflow's 8-bit
+//! PNG output (its HDR writer emits spurious white pixels), decoded to
+//! linear, 4× box-downscaled and committed as `tests/golden/NAME.exr`. The
+//! test renders the scene at the same resolution, puts it through the same
+//! PNG quantisation and downscale, and requires a PSNR of the sRGB
+//! encodings of at least 35 dB.
 use std::path::{Path, PathBuf};
 use sunfarm::image_io;
 use sunfarm::render::{build, BuildOptions};
@@ -25,15 +27,15 @@ fn check(name: &str, scene: &str, w: u32, h: u32) {
     )
     .unwrap_or_else(|e| panic!("{name}: build failed: {e}"));
     let (film, _) = built.render_all();
-    let ours = image_io::downscale_box(&film, 4);
-    let golden_path = repo().join("tests/golden").join(format!("{name}.hdr"));
+    let ours = image_io::downscale_box(&image_io::png_roundtrip(&film), 4);
+    let golden_path = repo().join("tests/golden").join(format!("{name}.exr"));
     let golden = image_io::read(&golden_path)
         .unwrap_or_else(|e| panic!("{name}: cannot read {}: {e}", golden_path.display()));
     let psnr = image_io::srgb_psnr(&ours, &golden);
     eprintln!("golden {name}: PSNR {psnr:.2} dB");
     if psnr < MIN_PSNR {
         if let Ok(dir) = std::env::var("SUNFARM_GOLDEN_OUT") {
-            let _ = image_io::write(&film, &Path::new(&dir).join(format!("{name}.hdr")));
+            let _ = image_io::write(&film, &Path::new(&dir).join(format!("{name}.png")));
         }
     }
     assert!(
