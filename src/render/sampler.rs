@@ -607,8 +607,8 @@ mod tests {
         // has exactly one sample per 1/16 interval, dim 1 one per 1/16 as well.
         let st = QmcState::new(98_765, QmcState::CAMERA_DIM);
         let n = 16;
-        let mut s0 = vec![0; 16];
-        let mut s1 = vec![0; 16];
+        let mut s0 = [0; 16];
+        let mut s1 = [0; 16];
         for j in 0..n {
             s0[(st.get_n(j, 0, n) * 16.0) as usize] += 1;
             s1[(st.get_n(j, 1, n) * 16.0) as usize] += 1;
