@@ -27,6 +27,9 @@
 //! polar cells, uniform in cos θ inside a cell so the pdf is constant per cell),
 //! weighted by luminance × solid angle.
 
+// Until the light dispatch constructs it, the model is only used by its tests.
+#![allow(dead_code)]
+
 use crate::render::sampler::Distribution2D;
 use glam::{Mat3, Vec3};
 use std::f64::consts::PI;
