@@ -3,6 +3,7 @@
 //! after a diffuse bounce, one-sided mesh lights, hemisphere culling).
 mod area;
 mod cornell;
+pub mod ibl;
 pub mod sunsky;
 
 pub use area::TriangleLight;

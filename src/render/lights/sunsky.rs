@@ -393,12 +393,13 @@ impl SunSky {
     /// The pdf is 0 only where the sky (or ground) is black.
     #[inline]
     pub fn sample(&self, u1: f32, u2: f32) -> (Vec3, Vec3, f32) {
-        let (x, y, uv, pmf) = self.table.sample(u1, u2);
+        let (x, y, uv, _) = self.table.sample(u1, u2);
         let b = uv.y * TABLE_THETA as f32 - y as f32;
         let a = uv.x * TABLE_PHI as f32 - x as f32;
         let local = self.cell_direction(x, y, a.clamp(0.0, 1.0), b.clamp(0.0, 1.0));
-        let pdf = pmf / self.cell_solid_angle(y);
-        (self.basis * local, self.sky_radiance_local(local), pdf)
+        let dir = self.basis * local;
+        // pdf from the direction so that it equals `pdf(dir)` exactly, also on cell edges
+        (dir, self.sky_radiance_local(local), self.pdf(dir))
     }
 
     /// Solid-angle pdf of [`SunSky::sample`] producing world direction `dir`.
