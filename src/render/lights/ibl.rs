@@ -262,6 +262,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::approx_constant)] // measured values, not constants
     fn matches_sunflow_pixels() {
         // Sunflow rendering `ibl image uv.png center 1 0 0.3 up 0 1 0` through a
         // spherical camera (128x64, .hdr, values corrected for its RGBE encoder).
@@ -272,8 +273,8 @@ mod tests {
         for y in 0..h {
             let row = h - 1 - y; // texels are stored bottom row first
             for x in 0..w {
-                let r = (255 * x / 63) as usize;
-                let g = (255 * row / 31) as usize;
+                let r = 255 * x / 63;
+                let g = 255 * row / 31;
                 t.push(Vec3::new(lut[r], lut[g], lut[200]));
             }
         }
