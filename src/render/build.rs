@@ -7,7 +7,7 @@ use super::filter::Filter;
 use super::geometry::analytic::PlaneShape;
 use super::geometry::mesh::Mesh;
 use super::geometry::{bezier, Instance, Shape, World};
-use super::lights::{CornellBox, Light, TriangleLight};
+use super::lights::{ibl, sunsky, CornellBox, Light, TriangleLight};
 use super::math::{Onb, Rgb, Xform};
 use super::shaders::{Shader, Tex};
 use super::state::ShadingState;
@@ -52,19 +52,9 @@ pub struct RenderData {
     pub depths: Depths,
     pub override_shader: Option<u32>,
     pub aa: AaPlan,
-    /// What the infinite instance is: visible only at depth 0 (background)
-    /// or wherever emitters are included (sky, image light).
-    pub infinite_kind: InfiniteKind,
     pub warnings: Vec<String>,
     /// Some shader lets shadow rays through (slow shadow path needed).
     pub has_transparency: bool,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum InfiniteKind {
-    None,
-    Background,
-    Sky,
 }
 
 impl RenderData {
@@ -72,12 +62,24 @@ impl RenderData {
         self.world.triangle_count()
     }
 
+    /// The background is seen by camera rays only; a sky wherever emitters
+    /// are included (not by glossy or final-gather rays, whose light samples
+    /// already account for it).
     pub fn infinite_shader(&self, st: &ShadingState) -> Option<u32> {
         let inst = &self.world.instances[st.hit.inst as usize];
-        match self.infinite_kind {
-            InfiniteKind::Background if st.depth() == 0 => inst.shader(0),
-            InfiniteKind::Sky if st.include_lights => inst.shader(0),
-            _ => None,
+        let s = inst.shader(0)?;
+        match self.shaders[s as usize] {
+            Shader::Background { .. } => (st.depth() == 0).then_some(s),
+            Shader::Sky { .. } => st.include_lights.then_some(s),
+            _ => Some(s),
+        }
+    }
+
+    pub fn sky_radiance(&self, light: u32, dir: Vec3) -> Rgb {
+        match &self.lights[light as usize] {
+            Light::SunSky { sky, .. } => sky.sky_radiance(dir),
+            Light::Ibl { ibl, .. } => ibl.radiance(dir),
+            _ => Vec3::ZERO,
         }
     }
 
@@ -340,6 +342,11 @@ impl Builder<'_> {
         });
     }
 
+    fn add_sky(&mut self, light: u32) {
+        let s = self.push_shader(Shader::Sky { light });
+        self.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)], Some(light));
+    }
+
     fn push_shader(&mut self, s: Shader) -> u32 {
         self.shaders.push(s);
         self.shaders.len() as u32 - 1
@@ -439,11 +446,48 @@ impl Builder<'_> {
                     Some(li),
                 );
             }
-            LightKind::Sunsky { .. } | LightKind::Ibl { .. } => {
-                self.warnings.push(format!(
-                    "light {:?}: this light type is not rendered yet (skipped)",
-                    l.name
-                ));
+            LightKind::Sunsky {
+                up,
+                east,
+                sun_dir,
+                turbidity,
+                samples,
+                ground_extend_sky,
+                ground_color,
+            } => {
+                let ground = if *ground_extend_sky {
+                    sunsky::Ground::ExtendSky
+                } else {
+                    sunsky::Ground::Color(rgb(*ground_color))
+                };
+                let sky = sunsky::SunSky::new(*up, *east, *sun_dir, *turbidity, ground);
+                let li = self.lights.len() as u32;
+                self.lights.push(Light::SunSky {
+                    sky: Box::new(sky),
+                    samples: *samples,
+                });
+                self.add_sky(li);
+            }
+            LightKind::Ibl {
+                image,
+                center,
+                up,
+                lock,
+                samples,
+                low_samples,
+            } => {
+                let tex = self.texture(image, TextureMode::Color)?;
+                let mut ibl = ibl::Ibl::new(tex, *center, *up);
+                if *lock {
+                    ibl = ibl.lock(*samples as usize, *low_samples as usize);
+                }
+                let li = self.lights.len() as u32;
+                self.lights.push(Light::Ibl {
+                    ibl: Box::new(ibl),
+                    samples: *samples,
+                    low_samples: *low_samples,
+                });
+                self.add_sky(li);
             }
         }
         Ok(())
@@ -576,11 +620,9 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
     for l in &scene.lights {
         b.light(l)?;
     }
-    let mut infinite_kind = InfiniteKind::None;
     if let Some(bg) = scene.background {
         let s = b.push_shader(Shader::Background { color: rgb(bg) });
         b.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)], None);
-        infinite_kind = InfiniteKind::Background;
     }
     if !matches!(scene.gi, scene::GiSettings::None) && scene.trace_depths.diffuse > 0 {
         b.warnings.push(
@@ -623,7 +665,6 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         },
         override_shader: scene.override_shader.as_ref().map(|o| o.shader as u32),
         aa,
-        infinite_kind,
         warnings: b.warnings,
         has_transparency,
     };

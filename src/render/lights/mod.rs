@@ -39,6 +39,17 @@ pub enum Light {
     },
     Triangles(TriangleLight),
     Cornell(CornellBox),
+    /// Preetham sun (a delta direction) plus the importance-sampled sky.
+    SunSky {
+        sky: Box<sunsky::SunSky>,
+        samples: u32,
+    },
+    /// Lat-long environment, importance sampled (adaptive or locked sets).
+    Ibl {
+        ibl: Box<ibl::Ibl>,
+        samples: u32,
+        low_samples: u32,
+    },
 }
 
 impl Light {
@@ -95,7 +106,72 @@ impl Light {
             } => sphere_samples(*center, *radius, *radiance, *samples, st, ctx),
             Light::Triangles(t) => t.sample(st, ctx),
             Light::Cornell(c) => c.sample(st, ctx),
+            Light::SunSky { sky, samples } => {
+                let sun = sky.sun_dir();
+                let sun_c = sky.sun_radiance();
+                if sun_c != Vec3::ZERO && sun.dot(st.ng) > 0.0 && sun.dot(st.n) > 0.0 {
+                    push_infinite(st, ctx, sun, sun_c);
+                }
+                let n = if st.diffuse_depth > 0 { 1 } else { *samples };
+                for i in 0..n {
+                    let u1 = st.random(i, 0, n) as f32;
+                    let u2 = st.random(i, 1, n) as f32;
+                    let (dir, rad, pdf) = sky.sample(u1, u2);
+                    if pdf > 0.0 && dir.dot(st.ng) > 0.0 && dir.dot(st.n) > 0.0 {
+                        push_infinite(st, ctx, dir, rad / (n as f32 * pdf));
+                    }
+                }
+            }
+            Light::Ibl {
+                ibl,
+                samples,
+                low_samples,
+            } => {
+                if ibl.is_locked() {
+                    let set = if st.diffuse_depth > 0 {
+                        ibl.fixed_low_samples()
+                    } else {
+                        ibl.fixed_samples()
+                    };
+                    let inv = 1.0 / set.len().max(1) as f32;
+                    for s in set {
+                        if s.dir.dot(st.ng) > 0.0 && s.dir.dot(st.n) > 0.0 {
+                            push_infinite(st, ctx, s.dir, s.weight * inv);
+                        }
+                    }
+                } else {
+                    let n = if st.diffuse_depth > 0 {
+                        *low_samples
+                    } else {
+                        *samples
+                    };
+                    for i in 0..n {
+                        let u1 = st.random(i, 0, n) as f32;
+                        let u2 = st.random(i, 1, n) as f32;
+                        let (dir, rad, pdf) = ibl.sample(u1, u2);
+                        if pdf > 0.0 && dir.dot(st.ng) > 0.0 && dir.dot(st.n) > 0.0 {
+                            push_infinite(st, ctx, dir, rad / (n as f32 * pdf));
+                        }
+                    }
+                }
+            }
         }
+    }
+}
+
+/// A sample toward an infinitely distant source: the shadow ray stops at
+/// `f32::MAX` so that the sky itself (hit only by unbounded rays) does not
+/// shadow it, as in Sunflow.
+fn push_infinite(st: &ShadingState, ctx: &mut Ctx, dir: Vec3, c: Rgb) {
+    let mut ray = Ray::new(st.p, dir);
+    ray.tmax = f32::MAX;
+    let tr = ctx.transmission(&ray, st);
+    if tr != Vec3::ZERO {
+        ctx.samples.push(LightSample {
+            dir,
+            diffuse: c * tr,
+            specular: c * tr,
+        });
     }
 }
 

@@ -92,6 +92,11 @@ pub enum Shader {
     Background {
         color: Rgb,
     },
+    /// The sky of a sunsky or ibl light (lights index), seen wherever
+    /// emitters are included.
+    Sky {
+        light: u32,
+    },
 }
 
 impl Shader {
@@ -233,6 +238,7 @@ impl Shader {
             }
             Shader::CornellBox { light } => ctx.rd.cornell_radiance(*light, st, ctx),
             Shader::Background { color } => *color,
+            Shader::Sky { light } => ctx.rd.sky_radiance(*light, st.ray.d),
         }
     }
 }
