@@ -213,7 +213,14 @@ impl Shader {
             Shader::ShowPrimitiveId => debug::primitive_id(st),
             Shader::QuickGray => {
                 if !st.has_normal {
-                    return Vec3::ZERO;
+                    // Applied (as an override) to the background or sky: show
+                    // that surface's own shader instead, as Sunflow does.
+                    return match st.shader {
+                        Some(s) if !std::ptr::eq(&ctx.rd.shaders[s as usize], self) => {
+                            ctx.rd.shade(s, st, ctx)
+                        }
+                        _ => Vec3::ZERO,
+                    };
                 }
                 st.faceforward();
                 st.init_light_samples(ctx);
