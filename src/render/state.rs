@@ -195,9 +195,9 @@ impl ShadingState {
     /// `getRandom(j, i, n)`: rotated stratified / Halton points).
     pub fn random(&self, j: u32, i: u32, n: u32) -> f64 {
         match i {
-            0 => qmc::mod1(self.q0 + j as f64 / n as f64),
-            1 => qmc::mod1(self.q1 + qmc::halton(0, j)),
-            _ => qmc::mod1(
+            0 => frac(self.q0 + j as f64 / n as f64),
+            1 => frac(self.q1 + qmc::halton(0, j)),
+            _ => frac(
                 qmc::halton((self.qd + i) as usize, self.qi)
                     + qmc::halton((self.qd + i - 1) as usize, j),
             ),
@@ -305,6 +305,13 @@ impl ShadingState {
     pub fn refraction_origin(&self) -> Vec3 {
         self.p - self.ng * (2.0 * self.bias)
     }
+}
+
+/// Fractional part of a non-negative number (a cast instead of `floor`,
+/// which is a library call without SSE4.1).
+#[inline(always)]
+fn frac(x: f64) -> f64 {
+    x - (x as u64) as f64
 }
 
 /// Java's `Math.ulp(float)`.

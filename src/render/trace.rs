@@ -13,6 +13,8 @@ pub struct Ctx<'a> {
     pub rd: &'a RenderData,
     pub samples: Vec<LightSample>,
     pub stats: BucketStats,
+    /// The instance that blocked the last shadow ray (a cache hint).
+    last_blocker: u32,
 }
 
 /// What a camera sample saw, for the adaptive sampler.
@@ -33,6 +35,7 @@ impl<'a> Ctx<'a> {
             rd,
             samples: Vec::with_capacity(256),
             stats: BucketStats::default(),
+            last_blocker: Hit::NONE_INST,
         }
     }
 
@@ -47,7 +50,7 @@ impl<'a> Ctx<'a> {
     pub fn occluded(&mut self, ray: &Ray) -> bool {
         self.stats.rays += 1;
         self.stats.shadow_rays += 1;
-        self.rd.world.occluded(ray)
+        self.rd.world.occluded(ray, &mut self.last_blocker)
     }
 
     /// Fraction of light passing along a shadow ray: 1 when nothing blocks

@@ -26,6 +26,11 @@ pub fn solve_quadratic(a: f64, b: f64, c: f64) -> Option<(f64, f64)> {
 
 #[inline]
 fn sphere_t(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
+    // Cheap f32 rejection of clear misses before the f64 solve.
+    let (a32, b32, c32) = (d.dot(d), d.dot(o), o.dot(o) - 1.0);
+    if b32 * b32 - a32 * c32 < -1e-4 * (b32 * b32).max(a32 * c32.abs()) {
+        return f32::INFINITY;
+    }
     let a = d.dot(d) as f64;
     let b = 2.0 * d.dot(o) as f64;
     let c = o.dot(o) as f64 - 1.0;
@@ -51,6 +56,23 @@ fn sphere_t(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
 
 pub fn sphere_intersect(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
     sphere_t(o, d, tmin, tmax)
+}
+
+/// Whether the unit sphere blocks the ray within (tmin, tmax): shadow rays
+/// only need a yes/no, so f32 is enough here.
+#[inline]
+pub fn sphere_occludes(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> bool {
+    let a = d.dot(d);
+    let b = d.dot(o);
+    let c = o.dot(o) - 1.0;
+    let disc = b * b - a * c;
+    if disc < 0.0 {
+        return false;
+    }
+    let s = disc.sqrt();
+    let t0 = (-b - s) / a;
+    let t1 = (-b + s) / a;
+    (t0 > tmin && t0 < tmax) || (t1 > tmin && t1 < tmax)
 }
 
 /// Sunflow's sphere frame: normal from the object point, uv from spherical

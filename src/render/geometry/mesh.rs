@@ -10,16 +10,70 @@ use std::time::Duration;
 pub type Blas = obvhs::cwbvh::CwBvh;
 
 /// Meshes this small are tested triangle by triangle (cheaper than a traversal).
-const SMALL_MESH: usize = 12;
+const SMALL_MESH: usize = 4;
 
-/// One triangle in BVH order, laid out for Möller–Trumbore.
+/// One triangle in BVH order as the rows of the affine map that takes it to
+/// the unit triangle (Baldwin–Weber): row 2 gives the plane distance so a
+/// ray is rejected with one dot product and one division before any
+/// barycentric work; rows 0 and 1 give the barycentrics of vertices 1 and 2.
 #[derive(Clone, Copy, Debug)]
 struct RtTri {
-    v0: [f32; 3],
-    e1: [f32; 3],
-    e2: [f32; 3],
+    rows: [[f32; 4]; 3],
     /// Index in the mesh's own triangle list.
     index: u32,
+}
+
+impl RtTri {
+    fn new(v0: Vec3, v1: Vec3, v2: Vec3, index: u32) -> RtTri {
+        let (e1, e2) = (v1 - v0, v2 - v0);
+        let n = e1.cross(e2);
+        let a = n.abs();
+        // Complete (e1, e2) with the unit axis of the largest normal
+        // component; that 3x3 matrix has determinant n[k].
+        let k = if a.x >= a.y && a.x >= a.z {
+            0
+        } else if a.y >= a.z {
+            1
+        } else {
+            2
+        };
+        let mut ek = Vec3::ZERO;
+        ek[k] = 1.0;
+        let nk = n[k];
+        let (r0, r1, r2) = if nk != 0.0 {
+            (e2.cross(ek) / nk, ek.cross(e1) / nk, n / nk)
+        } else {
+            // Degenerate (zero-area) triangle: never hit.
+            (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO)
+        };
+        let row = |r: Vec3| [r.x, r.y, r.z, -r.dot(v0)];
+        RtTri {
+            rows: [row(r0), row(r1), row(r2)],
+            index,
+        }
+    }
+}
+
+/// Ray/triangle test returning (t, u, v), u weighting vertex 1 and v vertex 2.
+#[inline(always)]
+fn intersect_tri(tri: &RtTri, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
+    let [r0, r1, r2] = &tri.rows;
+    let to = r2[0] * o.x + r2[1] * o.y + r2[2] * o.z + r2[3];
+    let td = r2[0] * d.x + r2[1] * d.y + r2[2] * d.z;
+    let t = -to / td;
+    if !(t > tmin && t < tmax) {
+        return None;
+    }
+    let p = o + d * t;
+    let u = r0[0] * p.x + r0[1] * p.y + r0[2] * p.z + r0[3];
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let v = r1[0] * p.x + r1[1] * p.y + r1[2] * p.z + r1[3];
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    Some((t, u, v))
 }
 
 pub struct Mesh {
@@ -31,36 +85,6 @@ pub struct Mesh {
     bvh: Blas,
     tris: Vec<RtTri>,
     pub bounds: (Vec3, Vec3),
-}
-
-/// Ray/triangle test returning (t, u, v), u weighting vertex 1 and v vertex 2.
-#[inline(always)]
-fn intersect_tri(tri: &RtTri, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
-    let v0 = Vec3A::from(tri.v0);
-    let e1 = Vec3A::from(tri.e1);
-    let e2 = Vec3A::from(tri.e2);
-    let pvec = d.cross(e2);
-    let det = e1.dot(pvec);
-    if det == 0.0 || !det.is_finite() {
-        return None;
-    }
-    let inv = 1.0 / det;
-    let tvec = o - v0;
-    let u = tvec.dot(pvec) * inv;
-    if !(0.0..=1.0).contains(&u) {
-        return None;
-    }
-    let qvec = tvec.cross(e1);
-    let v = d.dot(qvec) * inv;
-    if v < 0.0 || u + v > 1.0 {
-        return None;
-    }
-    let t = e2.dot(qvec) * inv;
-    if t > tmin && t < tmax {
-        Some((t, u, v))
-    } else {
-        None
-    }
 }
 
 impl Mesh {
@@ -110,12 +134,7 @@ impl Mesh {
             .iter()
             .map(|&i| {
                 let t = &tri_list[i as usize];
-                RtTri {
-                    v0: t.v0.into(),
-                    e1: (t.v1 - t.v0).into(),
-                    e2: (t.v2 - t.v0).into(),
-                    index: i,
-                }
+                RtTri::new(t.v0.into(), t.v1.into(), t.v2.into(), i)
             })
             .collect();
         drop(tri_list);

@@ -8,7 +8,7 @@ pub mod mesh;
 
 use crate::render::math::{Onb, Ray, Xform};
 use analytic::PlaneShape;
-use glam::{Mat4, Vec2, Vec3, Vec3A};
+use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
 use mesh::Mesh;
 use obvhs::{aabb::Aabb, BvhBuildParams};
 use std::time::Duration;
@@ -120,6 +120,7 @@ impl Shape {
     fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
         match self {
             Shape::Mesh(m) => m.occluded(o, d, tmin, tmax),
+            Shape::Sphere => analytic::sphere_occludes(o.into(), d.into(), tmin, tmax),
             _ => {
                 let mut h = Hit::none();
                 self.intersect(o, d, tmin, tmax, &mut h) < tmax
@@ -162,17 +163,90 @@ pub struct World {
     /// With only a few bounded instances a linear scan with box tests beats
     /// a top-level traversal; then these replace `tlas`.
     few: Vec<u32>,
-    few_bounds: Vec<Aabb>,
+    few_boxes: Vec<Box4>,
+    /// Per instance: world centre and squared radius when it is a sphere
+    /// under a similarity transform (shadow rays then skip the transform).
+    world_spheres: Vec<Option<(Vec3A, f32)>>,
 }
 
-/// Ray/box slab test over [tmin, tmax].
+/// Whether a world-space sphere blocks the ray within (tmin, tmax).
 #[inline(always)]
-fn slab(b: &Aabb, o: Vec3A, inv: Vec3A, tmin: f32, tmax: f32) -> bool {
-    let t0 = (b.min - o) * inv;
-    let t1 = (b.max - o) * inv;
-    let near = t0.min(t1).max_element().max(tmin);
-    let far = t0.max(t1).min_element().min(tmax);
-    near <= far
+fn sphere_blocks(c: Vec3A, r2: f32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
+    let oc = o - c;
+    let a = d.dot(d);
+    let b = d.dot(oc);
+    let disc = b * b - a * (oc.dot(oc) - r2);
+    if disc < 0.0 {
+        return false;
+    }
+    let s = disc.sqrt();
+    let t0 = (-b - s) / a;
+    let t1 = (-b + s) / a;
+    (t0 > tmin && t0 < tmax) || (t1 > tmin && t1 < tmax)
+}
+
+/// Centre and squared radius of a unit sphere under `m`, if `m` keeps it a
+/// sphere (uniform scale times rotation, plus translation).
+fn similarity_sphere(m: &Mat4) -> Option<(Vec3A, f32)> {
+    let (x, y, z) = (
+        m.x_axis.truncate(),
+        m.y_axis.truncate(),
+        m.z_axis.truncate(),
+    );
+    let (lx, ly, lz) = (x.length_squared(), y.length_squared(), z.length_squared());
+    let tol = 1e-6 * lx.max(ly).max(lz);
+    let ortho = x.dot(y).abs() <= tol && y.dot(z).abs() <= tol && x.dot(z).abs() <= tol;
+    if ortho && (lx - ly).abs() <= tol && (lx - lz).abs() <= tol && m.row(3) == glam::Vec4::W {
+        Some((Vec3A::from(m.w_axis.truncate()), lx))
+    } else {
+        None
+    }
+}
+
+/// Four instance bounding boxes in SIMD lanes (unused lanes are empty
+/// boxes that no ray enters).
+#[derive(Clone, Copy, Debug)]
+struct Box4 {
+    lo: [Vec4; 3],
+    hi: [Vec4; 3],
+}
+
+impl Box4 {
+    fn pack(boxes: &[Aabb]) -> Vec<Box4> {
+        boxes
+            .chunks(4)
+            .map(|c| {
+                let mut lo = [Vec4::splat(f32::INFINITY); 3];
+                let mut hi = [Vec4::splat(f32::NEG_INFINITY); 3];
+                for (k, b) in c.iter().enumerate() {
+                    for a in 0..3 {
+                        lo[a][k] = b.min[a];
+                        hi[a][k] = b.max[a];
+                    }
+                }
+                Box4 { lo, hi }
+            })
+            .collect()
+    }
+
+    /// Bit k set when the ray's [tmin, tmax] overlaps box k.
+    #[inline(always)]
+    fn hits(&self, o: &[Vec4; 3], inv: &[Vec4; 3], tmin: f32, tmax: f32) -> u32 {
+        let mut near = Vec4::splat(tmin);
+        let mut far = Vec4::splat(tmax);
+        for a in 0..3 {
+            let t0 = (self.lo[a] - o[a]) * inv[a];
+            let t1 = (self.hi[a] - o[a]) * inv[a];
+            near = near.max(t0.min(t1));
+            far = far.min(t0.max(t1));
+        }
+        near.cmple(far).bitmask()
+    }
+}
+
+#[inline(always)]
+fn splat3(v: Vec3A) -> [Vec4; 3] {
+    [Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z)]
 }
 
 /// Up to this many bounded instances skip the top-level BVH.
@@ -214,10 +288,17 @@ impl World {
                 },
             }
         }
-        let (mut few, mut few_bounds) = (Vec::new(), Vec::new());
+        let world_spheres = instances
+            .iter()
+            .map(|inst| match shapes[inst.shape as usize] {
+                Shape::Sphere => similarity_sphere(&inst.xform.o2w),
+                _ => None,
+            })
+            .collect();
+        let (mut few, mut few_boxes) = (Vec::new(), Vec::new());
         let (tlas, tlas_inst) = if aabbs.len() <= FEW_INSTANCES {
             few = ids;
-            few_bounds = aabbs;
+            few_boxes = Box4::pack(&aabbs);
             (None, Vec::new())
         } else {
             let bvh = obvhs::cwbvh::builder::build_cwbvh(
@@ -240,7 +321,8 @@ impl World {
             unbounded,
             infinite,
             few,
-            few_bounds,
+            few_boxes,
+            world_spheres,
         }
     }
 
@@ -279,6 +361,9 @@ impl World {
 
     #[inline(always)]
     fn blocks(&self, i: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
+        if let Some((c, r2)) = self.world_spheres[i as usize] {
+            return sphere_blocks(c, r2, o, d, tmin, tmax);
+        }
         let inst = &self.instances[i as usize];
         let (lo, ld) = Self::local(inst, o, d);
         self.shapes[inst.shape as usize].occluded(lo, ld, tmin, tmax)
@@ -306,9 +391,13 @@ impl World {
                 }
             });
         } else if !self.few.is_empty() {
-            let inv = d.recip();
-            for (k, &i) in self.few.iter().enumerate() {
-                if slab(&self.few_bounds[k], o, inv, tmin, tmax) {
+            let (o4, inv4) = (splat3(o), splat3(d.recip()));
+            for (g, b) in self.few_boxes.iter().enumerate() {
+                let mut m = b.hits(&o4, &inv4, tmin, tmax);
+                while m != 0 {
+                    let k = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let i = self.few[4 * g + k];
                     let t = self.hit_instance(i, o, d, tmin, tmax, &mut hit);
                     tmax = tmax.min(t);
                 }
@@ -332,31 +421,57 @@ impl World {
     /// (tmax = ∞) is always blocked when an infinite instance exists, as in
     /// Sunflow (this is what makes unlimited ambient occlusion go dark under
     /// a sky or background; see `shaders`).
-    pub fn occluded(&self, ray: &Ray) -> bool {
+    ///
+    /// `hint` is the instance that blocked the previous shadow ray of this
+    /// thread (or `Hit::NONE_INST`); it is tested first, since consecutive
+    /// light samples of one shading point are usually blocked by the same
+    /// object, and updated with the blocker found.
+    pub fn occluded(&self, ray: &Ray, hint: &mut u32) -> bool {
         if ray.tmax == f32::INFINITY && self.infinite.is_some() {
             return true;
         }
         let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
         let (tmin, tmax) = (ray.tmin, ray.tmax);
+        if *hint != Hit::NONE_INST && self.blocks(*hint, o, d, tmin, tmax) {
+            return true;
+        }
         for &i in &self.unbounded {
             if self.blocks(i, o, d, tmin, tmax) {
+                *hint = i;
                 return true;
             }
         }
         if let Some(tlas) = &self.tlas {
             let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
-            !tlas.ray_traverse_miss(r, |_, id| {
-                if self.blocks(self.tlas_inst[id], o, d, tmin, tmax) {
+            let mut found = Hit::NONE_INST;
+            let miss = tlas.ray_traverse_miss(r, |_, id| {
+                let i = self.tlas_inst[id];
+                if self.blocks(i, o, d, tmin, tmax) {
+                    found = i;
                     tmin
                 } else {
                     f32::INFINITY
                 }
-            })
+            });
+            if !miss {
+                *hint = found;
+            }
+            !miss
         } else {
-            let inv = d.recip();
-            self.few.iter().enumerate().any(|(k, &i)| {
-                slab(&self.few_bounds[k], o, inv, tmin, tmax) && self.blocks(i, o, d, tmin, tmax)
-            })
+            let (o4, inv4) = (splat3(o), splat3(d.recip()));
+            for (g, b) in self.few_boxes.iter().enumerate() {
+                let mut m = b.hits(&o4, &inv4, tmin, tmax);
+                while m != 0 {
+                    let k = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let i = self.few[4 * g + k];
+                    if self.blocks(i, o, d, tmin, tmax) {
+                        *hint = i;
+                        return true;
+                    }
+                }
+            }
+            false
         }
     }
 

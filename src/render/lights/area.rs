@@ -53,6 +53,7 @@ impl TriangleLight {
             let ng = self.normals[ti];
             let v0 = self.points[tri[0] as usize];
             let mut p0 = v0 - p;
+            let plane = p0.dot(ng);
             // Facing away from the shading point: the back side emits nothing.
             if p0.dot(ng) >= 0.0 {
                 continue;
@@ -113,10 +114,14 @@ impl TriangleLight {
                 let sz = (1.0 - z * z).max(0.0).sqrt();
                 let nd = (nc - p1 * d).normalize_or_zero();
                 let dir = p1 * z + nd * sz;
-                if dir.dot(n) > 0.0 && dir.dot(st.ng) > 0.0 && dir.dot(ng) < 0.0 {
-                    let Some(t) = self.hit_triangle(ti, p, dir) else {
+                let dn = dir.dot(ng);
+                if dir.dot(n) > 0.0 && dir.dot(st.ng) > 0.0 && dn < 0.0 {
+                    // The direction lies inside the triangle's spherical
+                    // image, so only the distance to its plane is needed.
+                    let t = plane / dn;
+                    if !(t > 0.0 && t.is_finite()) {
                         continue;
-                    };
+                    }
                     let mut ray = Ray::new(p, dir);
                     // Stop just short of the emitter so it cannot shadow itself.
                     ray.tmax = t * (1.0 - 1e-4);
@@ -131,31 +136,6 @@ impl TriangleLight {
                 }
             }
         }
-    }
-
-    fn hit_triangle(&self, ti: usize, o: Vec3, d: Vec3) -> Option<f32> {
-        let t = self.triangles[ti];
-        let v0 = self.points[t[0] as usize];
-        let e1 = self.points[t[1] as usize] - v0;
-        let e2 = self.points[t[2] as usize] - v0;
-        let pv = d.cross(e2);
-        let det = e1.dot(pv);
-        if det == 0.0 {
-            return None;
-        }
-        let inv = 1.0 / det;
-        let tv = o - v0;
-        let u = tv.dot(pv) * inv;
-        if !(-1e-6..=1.0 + 1e-6).contains(&u) {
-            return None;
-        }
-        let qv = tv.cross(e1);
-        let v = d.dot(qv) * inv;
-        if v < -1e-6 || u + v > 1.0 + 1e-6 {
-            return None;
-        }
-        let t = e2.dot(qv) * inv;
-        (t > 0.0).then_some(t)
     }
 
     /// Total emitted power estimate (radiance × area × π), for photon splits.
