@@ -203,12 +203,12 @@ fn similarity_sphere(m: &Mat4) -> Option<(Vec3A, f32)> {
     }
 }
 
-/// Four instance bounding boxes in SIMD lanes (unused lanes are empty
-/// boxes that no ray enters).
+/// Four instance bounding boxes in SIMD lanes; `lanes` masks the used ones.
 #[derive(Clone, Copy, Debug)]
 struct Box4 {
     lo: [Vec4; 3],
     hi: [Vec4; 3],
+    lanes: u32,
 }
 
 impl Box4 {
@@ -224,7 +224,11 @@ impl Box4 {
                         hi[a][k] = b.max[a];
                     }
                 }
-                Box4 { lo, hi }
+                Box4 {
+                    lo,
+                    hi,
+                    lanes: (1u32 << c.len()) - 1,
+                }
             })
             .collect()
     }
@@ -240,7 +244,7 @@ impl Box4 {
             near = near.max(t0.min(t1));
             far = far.min(t0.max(t1));
         }
-        near.cmple(far).bitmask()
+        near.cmple(far).bitmask() & self.lanes
     }
 }
 
