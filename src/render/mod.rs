@@ -153,6 +153,26 @@ impl BuiltScene {
     pub fn warnings(&self) -> &[String] {
         &self.data.warnings
     }
+    /// Trace one camera ray through each pixel centre of rows `y0..y1`,
+    /// closest hit only (no shading): the primary-ray throughput measure of
+    /// the benchmarks. Returns (rays, hits).
+    pub fn trace_camera_rays(&self, y0: u32, y1: u32) -> (u64, u64) {
+        let d = &self.data;
+        let (mut rays, mut hits) = (0u64, 0u64);
+        for y in y0..y1.min(d.height) {
+            let ry = d.height as f32 - (y as f32 + 0.5);
+            for x in 0..d.width {
+                if let Some(r) = d
+                    .camera
+                    .ray(x as f32 + 0.5, ry, d.width, d.height, 0.5, 0.5, 0.0)
+                {
+                    rays += 1;
+                    hits += d.world.trace(&r).is_hit() as u64;
+                }
+            }
+        }
+        (rays, hits)
+    }
     /// Number of triangles in the acceleration structures (each geometry once).
     pub fn triangle_count(&self) -> u64 {
         self.data.triangle_count()
