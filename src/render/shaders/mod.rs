@@ -92,6 +92,11 @@ pub enum Shader {
     Background {
         color: Rgb,
     },
+    /// The sky of a sunsky or ibl light (lights index), seen wherever
+    /// emitters are included.
+    Sky {
+        light: u32,
+    },
 }
 
 impl Shader {
@@ -208,7 +213,14 @@ impl Shader {
             Shader::ShowPrimitiveId => debug::primitive_id(st),
             Shader::QuickGray => {
                 if !st.has_normal {
-                    return Vec3::ZERO;
+                    // Applied (as an override) to the background or sky: show
+                    // that surface's own shader instead, as Sunflow does.
+                    return match st.shader {
+                        Some(s) if !std::ptr::eq(&ctx.rd.shaders[s as usize], self) => {
+                            ctx.rd.shade(s, st, ctx)
+                        }
+                        _ => Vec3::ZERO,
+                    };
                 }
                 st.faceforward();
                 st.init_light_samples(ctx);
@@ -233,6 +245,7 @@ impl Shader {
             }
             Shader::CornellBox { light } => ctx.rd.cornell_radiance(*light, st, ctx),
             Shader::Background { color } => *color,
+            Shader::Sky { light } => ctx.rd.sky_radiance(*light, st.ray.d),
         }
     }
 }
