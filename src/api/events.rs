@@ -3,7 +3,9 @@
 //! The stream opens with a `status` event (the job object as it is now), then
 //! sends a `bucket` event per stored bucket and a `status` event per state
 //! change, and ends after the job reaches a final state (or is deleted, with a
-//! `deleted` event). Works with `curl -N`.
+//! `deleted` event). Works with `curl -N`. Events of other processes arrive
+//! through the farm's event bus; a periodic look at the job ends the stream
+//! even if its final event was lost (e.g. while the bus reconnected).
 use super::model::JobView;
 use super::{AppError, AppState};
 use crate::farm::FarmEvent;
@@ -11,7 +13,11 @@ use axum::extract::{Path, State};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use futures_util::Stream;
 use std::convert::Infallible;
+use std::time::Duration;
 use tokio::sync::broadcast::error::RecvError;
+
+/// How often an open stream checks whether its job ended unnoticed.
+const RESYNC_EVERY: Duration = Duration::from_secs(2);
 
 fn status_event(view: &JobView) -> Event {
     Event::default()
@@ -38,9 +44,25 @@ pub async fn stream(
         if job.status.is_terminal() {
             return;
         }
+        let mut resync_timer = tokio::time::interval(RESYNC_EVERY);
+        resync_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        resync_timer.tick().await;
         loop {
             let received = tokio::select! {
                 r = rx.recv() => r,
+                _ = resync_timer.tick() => {
+                    match farm.store().job(&id).await {
+                        Ok(Some(job)) if job.status.is_terminal() => {
+                            yield Ok(status_event(&JobView::new(&job, None, None)));
+                            break;
+                        }
+                        Ok(None) => {
+                            yield Ok(Event::default().event("deleted").data(serde_json::json!({ "id": id }).to_string()));
+                            break;
+                        }
+                        _ => continue,
+                    }
+                }
                 _ = shutdown.cancelled() => break,
             };
             let resync = match received {

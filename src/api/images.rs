@@ -1,12 +1,12 @@
 //! Result images: `image.exr` (float RGBA), `image.png` (sRGB), and
 //! `preview.png` (the finished buckets so far, the rest transparent).
 use super::{AppError, AppState};
+use crate::farm::ResultImage;
 use crate::store::{JobRecord, JobStatus};
 use axum::body::Body;
 use axum::extract::{Path, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use std::path::PathBuf;
 
 async fn completed_job(state: &AppState, id: &str) -> Result<JobRecord, AppError> {
     let job = state
@@ -24,16 +24,19 @@ async fn completed_job(state: &AppState, id: &str) -> Result<JobRecord, AppError
     Ok(job)
 }
 
-async fn send_file(
-    path: PathBuf,
+async fn send_result(
+    state: &AppState,
+    job: &JobRecord,
+    image: ResultImage,
     content_type: &'static str,
     download: String,
 ) -> Result<Response, AppError> {
-    let file = tokio::fs::File::open(&path)
+    let result = state
+        .farm
+        .open_result(&job.id, image)
         .await
-        .map_err(|e| AppError::Internal(format!("opening {}: {e}", path.display())))?;
-    let len = file.metadata().await.map(|m| m.len()).ok();
-    let body = Body::from_stream(tokio_util::io::ReaderStream::new(file));
+        .map_err(|e| AppError::Internal(e.to_string()))?;
+    let body = Body::from_stream(result.chunks);
     let mut response = (
         [
             (header::CONTENT_TYPE, content_type.to_string()),
@@ -45,7 +48,7 @@ async fn send_file(
         body,
     )
         .into_response();
-    if let Some(len) = len {
+    if let Some(len) = result.len {
         response
             .headers_mut()
             .insert(header::CONTENT_LENGTH, len.into());
@@ -59,8 +62,8 @@ pub async fn exr(
     Path(id): Path<String>,
 ) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
-    let path = state.farm.job_paths(&job.id).image_exr();
-    send_file(path, "image/x-exr", format!("{}.exr", job.id)).await
+    let name = format!("{}.exr", job.id);
+    send_result(&state, &job, ResultImage::Exr, "image/x-exr", name).await
 }
 
 /// `GET /v1/jobs/{id}/image.png` — 409 until completed.
@@ -69,8 +72,8 @@ pub async fn png(
     Path(id): Path<String>,
 ) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
-    let path = state.farm.job_paths(&job.id).image_png();
-    send_file(path, "image/png", format!("{}.png", job.id)).await
+    let name = format!("{}.png", job.id);
+    send_result(&state, &job, ResultImage::Png, "image/png", name).await
 }
 
 /// `GET /v1/jobs/{id}/preview.png` — the image so far, in any state.
@@ -84,21 +87,20 @@ pub async fn preview(
         .await?
         .ok_or_else(|| AppError::job_not_found(&id))?;
     if job.status == JobStatus::Completed {
-        let path = state.farm.job_paths(&job.id).image_png();
-        return send_file(path, "image/png", format!("{}-preview.png", job.id)).await;
+        let name = format!("{}-preview.png", job.id);
+        return send_result(&state, &job, ResultImage::Png, "image/png", name).await;
     }
     let buckets = store.buckets_of(&id).await?;
-    let paths = state.farm.job_paths(&job.id);
-    let (w, h) = (job.width as u32, job.height as u32);
-    // File reads and PNG encoding: off the async threads, not render work.
-    let png = tokio::task::spawn_blocking(move || {
-        let film = crate::farm::film_from_tiles(&paths, w, h, &buckets)
-            .map_err(|e| format!("reading tiles: {e}"))?;
-        crate::farm::encode_png(&film)
-    })
-    .await
-    .map_err(|e| AppError::Internal(e.to_string()))?
-    .map_err(AppError::Internal)?;
+    let film = state
+        .farm
+        .film_of(&job, &buckets)
+        .await
+        .map_err(AppError::Internal)?;
+    // PNG encoding: off the async threads, not render work.
+    let png = tokio::task::spawn_blocking(move || crate::farm::encode_png(&film))
+        .await
+        .map_err(|e| AppError::Internal(e.to_string()))?
+        .map_err(AppError::Internal)?;
     Ok((
         [
             (header::CONTENT_TYPE, "image/png"),

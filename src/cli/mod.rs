@@ -6,10 +6,12 @@ use std::process::ExitCode;
 mod check;
 mod render;
 mod serve;
+mod worker;
 
 pub use check::CheckArgs;
 pub use render::RenderArgs;
 pub use serve::ServeArgs;
+pub use worker::WorkerArgs;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -30,6 +32,8 @@ pub enum Command {
     Render(RenderArgs),
     /// Parse and validate a scene; print a summary or `file:line:col: message`.
     Check(CheckArgs),
+    /// Render buckets of a shared PostgreSQL farm (no HTTP).
+    Worker(WorkerArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -38,5 +42,6 @@ pub fn main() -> ExitCode {
         Command::Serve(args) => serve::run(args),
         Command::Render(args) => render::run(args),
         Command::Check(args) => check::run(args),
+        Command::Worker(args) => worker::run(args),
     }
 }

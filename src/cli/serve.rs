@@ -21,12 +21,21 @@ pub struct ServeArgs {
     /// Address to listen on.
     #[arg(long, env = "SUNFARM_LISTEN", default_value = "127.0.0.1:8080")]
     pub listen: SocketAddr,
-    /// Data folder: sunfarm.db (SQLite, WAL) and jobs/<id>/ (scenes, tiles, images).
+    /// Data folder: sunfarm.db (SQLite, WAL) and jobs/<id>/ (scenes, tiles,
+    /// images). With PostgreSQL only this process's cache: give each process its own.
     #[arg(long, env = "SUNFARM_DATA", default_value = "./sunfarm-data")]
     pub data: PathBuf,
-    /// Render threads; 0 = one per core.
-    #[arg(long, env = "SUNFARM_THREADS", default_value_t = 0)]
-    pub threads: usize,
+    /// Database: sqlite://PATH (default: DATA/sunfarm.db) or postgres://… (scale-out:
+    /// any number of servers and `sunfarm worker`s share it).
+    #[arg(long, env = "SUNFARM_DATABASE_URL", hide_env_values = true)]
+    pub database_url: Option<String>,
+    /// Render threads [default: one per core]; 0 = API only (workers render).
+    #[arg(long, env = "SUNFARM_THREADS")]
+    pub threads: Option<usize>,
+    /// Seconds a bucket lease lasts without renewal (a dead process's buckets
+    /// go back to the queue after this).
+    #[arg(long, env = "SUNFARM_LEASE_SECONDS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
+    pub lease_seconds: u64,
     /// Require `Authorization: Bearer <TOKEN>` on /v1/* and /metrics.
     #[arg(long, env = "SUNFARM_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
@@ -48,7 +57,7 @@ pub struct ServeArgs {
     pub log_format: LogFormat,
 }
 
-fn init_logging(format: LogFormat) {
+pub(super) fn init_logging(format: LogFormat) {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| EnvFilter::new("info,sqlx=warn,tower_http=warn"));
@@ -64,7 +73,7 @@ fn init_logging(format: LogFormat) {
 }
 
 /// Resolves on SIGTERM (what Kubernetes and Docker send) or SIGINT (Ctrl-C).
-async fn shutdown_signal() {
+pub(super) async fn shutdown_signal() {
     use tokio::signal::unix::{signal, SignalKind};
     let mut term = signal(SignalKind::terminate()).expect("SIGTERM handler");
     let mut int = signal(SignalKind::interrupt()).expect("SIGINT handler");
@@ -77,7 +86,11 @@ async fn shutdown_signal() {
 pub fn run(args: ServeArgs) -> ExitCode {
     init_logging(args.log_format);
     let mut farm = FarmConfig::new(&args.data);
-    farm.threads = args.threads;
+    farm.database_url = args.database_url.filter(|u| !u.is_empty());
+    if let Some(threads) = args.threads {
+        farm.threads = threads;
+    }
+    farm.lease = Duration::from_secs(args.lease_seconds);
     farm.max_pixels = args.max_pixels;
     farm.max_samples_per_pixel = args.max_samples;
     farm.shutdown_grace = Duration::from_secs(args.shutdown_grace);

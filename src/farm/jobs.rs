@@ -159,6 +159,7 @@ impl Submission {
             warnings: scene_warnings,
             created_at: now_ms(),
             buckets,
+            files: farm.files_to_store(&self.id)?,
         };
         let job = farm
             .store()

@@ -1,12 +1,19 @@
-//! The render farm inside `sunfarm serve`: job submission and files
-//! ([`jobs`]), the bucket scheduler ([`scheduler`]), the rayon render workers
-//! and tile files ([`worker`], [`tiles`]), job events and metrics.
+//! The render farm inside `sunfarm serve` and `sunfarm worker`: job
+//! submission and files ([`jobs`]), the bucket scheduler ([`scheduler`]), the
+//! rayon render workers and tiles ([`worker`], [`tiles`]), where files live
+//! ([`storage`]), job events ([`events`]) and metrics.
 //!
-//! Work flows: submit → job row + bucket rows (queued) → the scheduler leases
-//! buckets (highest priority, oldest job first) and renders them on a rayon
-//! pool of `threads` → each finished tile is written to `DATA/jobs/ID/tiles/`
-//! and recorded in the database in one step → the last bucket triggers the
-//! assembly of `image.exr` and `image.png`.
+//! Work flows: submit → job row + bucket rows (queued) → the scheduler of
+//! every process with render threads leases buckets (highest priority,
+//! oldest job first) and renders them on a rayon pool of `threads` → each
+//! finished tile is stored and recorded in the database in one step → the
+//! last bucket triggers the assembly of `image.exr` and `image.png`, claimed
+//! by exactly one process.
+//!
+//! One code path for both databases: with SQLite one `serve` process does
+//! everything with files under `DATA/`; with PostgreSQL any number of API
+//! replicas (`serve --threads 0`) and `worker` processes share the database,
+//! which then also holds the files and carries the events.
 use crate::render::BuiltScene;
 use crate::store::{JobStatus, Store};
 use serde::Serialize;
@@ -15,32 +22,65 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use tokio::sync::{broadcast, Notify, OnceCell};
+use tokio::sync::{broadcast, mpsc, Notify, OnceCell};
 use tokio_util::sync::CancellationToken;
 
+mod events;
 pub mod jobs;
 pub mod metrics;
 mod scheduler;
+pub mod storage;
 pub mod tiles;
 mod worker;
 
 pub use jobs::{sanitize_asset_path, Submission, SubmitError};
 pub use metrics::Metrics;
+pub use storage::{ResultImage, Storage};
 pub use worker::{encode_png, film_from_tiles};
 
-/// Everything `sunfarm serve` is configured with, besides HTTP settings.
+/// What kind of process runs the farm (recorded in the `workers` table).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProcessKind {
+    /// `sunfarm serve`: the HTTP API, rendering too unless `threads` is 0.
+    Serve,
+    /// `sunfarm worker`: rendering only.
+    Worker,
+}
+
+impl ProcessKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ProcessKind::Serve => "serve",
+            ProcessKind::Worker => "worker",
+        }
+    }
+}
+
+/// Everything `sunfarm serve` and `sunfarm worker` are configured with,
+/// besides HTTP settings.
 #[derive(Clone, Debug)]
 pub struct FarmConfig {
-    /// Holds `sunfarm.db` and `jobs/`.
+    /// Holds `sunfarm.db` and `jobs/` (with PostgreSQL: this process's
+    /// cache of job files).
     pub data_dir: PathBuf,
-    /// Render threads (the rayon pool size); 0 = one per core.
+    /// `sqlite://…` or `postgres://…`; `None`: SQLite at `DATA/sunfarm.db`.
+    pub database_url: Option<String>,
+    pub kind: ProcessKind,
+    /// Render threads (the scheduler's buckets in flight); 0 = none, an
+    /// API-only server. [`FarmConfig::new`] sets one per core.
     pub threads: usize,
+    /// Name of this process in the `workers` table and its default lease
+    /// owner id; default: the host name (with PostgreSQL, plus the process
+    /// id, so processes on one host differ).
+    pub name: Option<String>,
     /// Largest accepted image, in pixels.
     pub max_pixels: u64,
     /// Largest accepted samples per pixel (`4^aa_max × samples`).
     pub max_samples_per_pixel: u64,
-    /// Lease owner id of this process; default `serve:<hostname>`, stable across
-    /// restarts so a restarted server takes its own stale leases back at once.
+    /// Lease owner id of this process; default `KIND:NAME` (see `name`),
+    /// stable across restarts of a single SQLite server or a container (its
+    /// process id is 1), so a restarted process takes its own stale leases
+    /// back at once.
     pub worker_id: Option<String>,
     /// How long a bucket lease lasts without renewal.
     pub lease: Duration,
@@ -66,7 +106,10 @@ impl FarmConfig {
     pub fn new(data_dir: impl Into<PathBuf>) -> FarmConfig {
         FarmConfig {
             data_dir: data_dir.into(),
-            threads: 0,
+            database_url: None,
+            kind: ProcessKind::Serve,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            name: None,
             max_pixels: 67_108_864,
             max_samples_per_pixel: 65_536,
             worker_id: None,
@@ -79,7 +122,7 @@ impl FarmConfig {
 }
 
 /// Something that happened to a job, for SSE clients.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 #[serde(tag = "type", rename_all = "lowercase")]
 pub enum FarmEvent {
     /// A bucket's tile is stored.
@@ -161,6 +204,9 @@ pub(crate) struct FarmShared {
     pub threads: usize,
     pub worker_id: String,
     pub store: Store,
+    pub storage: Storage,
+    /// Events for other processes (PostgreSQL), sent by [`events::run_notifier`].
+    pub outbox: Option<mpsc::UnboundedSender<FarmEvent>>,
     pub pool: rayon::ThreadPool,
     pub events: broadcast::Sender<FarmEvent>,
     pub metrics: Metrics,
@@ -190,32 +236,50 @@ pub enum FarmError {
 }
 
 impl Farm {
-    /// Opens the database under `config.data_dir`, recovers from any earlier
-    /// crash (stale leases, half-assembled images, orphan folders) and starts
-    /// the scheduler.
+    /// Opens the database (`config.database_url`, else SQLite under
+    /// `config.data_dir`), recovers from any earlier crash (stale leases,
+    /// half-assembled images, orphan folders) and starts the scheduler.
     pub async fn start(config: FarmConfig) -> Result<Farm, FarmError> {
         std::fs::create_dir_all(config.data_dir.join("jobs"))?;
-        let store = Store::open_sqlite(&config.data_dir.join("sunfarm.db")).await?;
-        let threads = if config.threads == 0 {
-            std::thread::available_parallelism().map_or(1, |n| n.get())
-        } else {
-            config.threads
+        let store = match &config.database_url {
+            Some(url) => Store::connect(url).await?,
+            None => Store::open_sqlite(&config.data_dir.join("sunfarm.db")).await?,
         };
+        let storage = match store.backend() {
+            crate::store::Backend::Sqlite => Storage::Files,
+            crate::store::Backend::Postgres => Storage::Database,
+        };
+        let threads = config.threads;
+        // Even an API-only server needs a thread: submissions are parsed and
+        // built, and images assembled, off the async threads.
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
+            .num_threads(threads.max(1))
             .thread_name(|i| format!("sunfarm-render-{i}"))
             .start_handler(|_| lower_thread_priority())
             .build()
             .map_err(|e| FarmError::Pool(e.to_string()))?;
+        let name = config.name.clone().unwrap_or_else(|| match storage {
+            Storage::Files => hostname(),
+            Storage::Database => format!("{}-{}", hostname(), std::process::id()),
+        });
         let worker_id = config
             .worker_id
             .clone()
-            .unwrap_or_else(|| format!("serve:{}", hostname()));
+            .unwrap_or_else(|| format!("{}:{name}", config.kind.as_str()));
         let (events, _) = broadcast::channel(4096);
+        let (outbox, outbox_rx) = match storage {
+            Storage::Database => {
+                let (tx, rx) = mpsc::unbounded_channel();
+                (Some(tx), Some(rx))
+            }
+            Storage::Files => (None, None),
+        };
         let shared = Arc::new(FarmShared {
             threads,
             worker_id,
             store,
+            storage,
+            outbox,
             pool,
             events,
             metrics: Metrics::new(),
@@ -227,7 +291,11 @@ impl Farm {
             config,
         });
         let farm = Farm { shared };
-        farm.recover().await?;
+        farm.recover(&name).await?;
+        if let Some(rx) = outbox_rx {
+            tokio::spawn(events::run_notifier(farm.clone(), rx));
+            tokio::spawn(events::run_listener(farm.clone()));
+        }
         let handle = tokio::spawn(scheduler::run(farm.clone()));
         *farm.shared.dispatcher_done.lock().unwrap() = Some(handle);
         Ok(farm)
@@ -243,6 +311,11 @@ impl Farm {
 
     pub fn threads(&self) -> usize {
         self.shared.threads
+    }
+
+    /// This process's lease owner id.
+    pub fn worker_id(&self) -> &str {
+        &self.shared.worker_id
     }
 
     pub fn metrics(&self) -> &Metrics {
@@ -277,11 +350,14 @@ impl Farm {
     }
 
     /// Forgets a job's in-memory state (its built scene is freed once the
-    /// last in-flight bucket drops it).
+    /// last in-flight bucket drops it) and, with database storage, this
+    /// process's copy of its files.
     pub(crate) fn drop_slot(&self, id: &str) {
-        if let Some(slot) = self.shared.slots.lock().unwrap().remove(id) {
+        let slot = self.shared.slots.lock().unwrap().remove(id);
+        if let Some(slot) = slot {
             slot.canceled.store(true, Ordering::SeqCst);
         }
+        self.forget_local_files(id);
     }
 
     /// Logs one line per job state change and tells SSE clients.
@@ -290,7 +366,7 @@ impl Farm {
             Some(from) => tracing::info!(job = %id, %from, %to, "job state changed"),
             None => tracing::info!(job = %id, %to, "job state changed"),
         }
-        let _ = self.shared.events.send(FarmEvent::Status {
+        self.publish(FarmEvent::Status {
             job_id: id.to_string(),
             status: to,
         });
@@ -343,7 +419,7 @@ impl Farm {
             }
         }
         tracing::info!(job = %id, "job deleted");
-        let _ = self.shared.events.send(FarmEvent::Deleted {
+        self.publish(FarmEvent::Deleted {
             job_id: id.to_string(),
         });
         Ok(existed)
@@ -382,12 +458,13 @@ impl Farm {
     }
 
     /// Startup recovery after a clean stop or a crash.
-    async fn recover(&self) -> Result<(), FarmError> {
+    async fn recover(&self, name: &str) -> Result<(), FarmError> {
         let store = self.store();
         let now = crate::store::now_ms();
         let me = &self.shared.worker_id;
+        let kind = self.shared.config.kind.as_str();
         store
-            .register_worker(me, &hostname(), "serve", self.shared.threads as i64, now)
+            .register_worker(me, name, kind, self.shared.threads as i64, now)
             .await?;
         let mine = store.release_leases_of(me).await?;
         let expired = store.reclaim_expired_leases(now).await?;
@@ -398,14 +475,22 @@ impl Farm {
                 "returned bucket leases of an earlier run to the queue"
             );
         }
-        // Folders without a job row: a crash during submit or delete.
+        // Folders without a job row: a crash during submit or delete. With
+        // database storage the folders are this process's cache (each process
+        // has its own data folder), so cached files of ended jobs go too.
         let known: HashSet<String> = store.job_ids().await?.into_iter().collect();
         let jobs_dir = self.shared.config.data_dir.join("jobs");
         for entry in std::fs::read_dir(&jobs_dir)? {
             let entry = entry?;
             let name = entry.file_name().to_string_lossy().into_owned();
-            if !known.contains(&name) {
-                tracing::info!(folder = %name, "removing job folder without a job");
+            let stale = !known.contains(&name)
+                || (self.storage() == Storage::Database
+                    && store
+                        .job(&name)
+                        .await?
+                        .is_none_or(|j| j.status.is_terminal()));
+            if stale {
+                tracing::info!(folder = %name, "removing job folder without an active job");
                 remove_dir_if_exists(&entry.path())?;
             }
         }

@@ -9,6 +9,7 @@
 use super::worker::{self, RenderOutcome};
 use super::{Farm, FarmEvent};
 use crate::store::{now_ms, BucketClaim, CompleteOutcome, FailOutcome, JobStatus};
+use std::collections::HashSet;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::Duration;
@@ -27,6 +28,8 @@ pub(super) async fn run(farm: Farm) {
     let lease_ms = shared.config.lease.as_millis() as i64;
     let (tx, mut rx) = mpsc::unbounded_channel::<Finished>();
     let mut in_flight = 0usize;
+    // The buckets being rendered: the leases to renew.
+    let mut leased: HashSet<(String, i64)> = HashSet::new();
     let mut stopping_at: Option<Instant> = None;
     // Lease upkeep well within the lease time.
     let mut upkeep = tokio::time::interval(shared.config.lease / 3);
@@ -43,6 +46,7 @@ pub(super) async fn run(farm: Farm) {
                 {
                     Ok(Some(claim)) => {
                         in_flight += 1;
+                        leased.insert((claim.job_id.clone(), claim.idx));
                         shared.metrics.in_flight.set(in_flight as i64);
                         tokio::spawn(start_bucket(farm.clone(), claim, tx.clone()));
                     }
@@ -61,11 +65,12 @@ pub(super) async fn run(farm: Farm) {
         tokio::select! {
             Some(done) = rx.recv() => {
                 in_flight -= 1;
+                leased.remove(&(done.claim.job_id.clone(), done.claim.idx));
                 shared.metrics.in_flight.set(in_flight as i64);
                 farm.record(done).await;
             }
             _ = shared.wake.notified(), if stopping_at.is_none() => {}
-            _ = upkeep.tick() => farm.upkeep().await,
+            _ = upkeep.tick() => farm.upkeep(&leased).await,
             _ = shared.shutdown.cancelled(), if stopping_at.is_none() => {
                 tracing::info!(in_flight, "shutdown: no more claims; waiting for in-flight buckets");
                 stopping_at = Some(Instant::now() + shared.config.shutdown_grace);
@@ -109,8 +114,8 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
                 Ok(None) => return Err("job deleted".to_string()),
                 Err(e) => return Err(format!("database: {e}")),
             };
-            farm.build_stored_job(&id, &job.scene_file, job.buckets_total)
-                .await
+            let scene = farm.local_scene(&id, &job.scene_file).await?;
+            farm.build_stored_job(scene, job.buckets_total).await
         })
         .await
         .clone();
@@ -141,13 +146,14 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
     let final_path = farm.job_paths(&id).tile(claim.idx);
     let idx = claim.idx as usize;
     let slot_for_pool = slot.clone();
+    let storage = farm.storage();
     let result = farm
         .on_render_pool(move || {
             // Cancel takes effect within one bucket: queued renders are skipped.
             if slot_for_pool.canceled.load(Ordering::SeqCst) {
                 return RenderOutcome::Skipped;
             }
-            worker::render_bucket(&built, idx, &final_path, inject)
+            worker::render_bucket(&built, idx, storage, final_path, inject)
         })
         .await;
     result.unwrap_or_else(RenderOutcome::Failed)
@@ -161,20 +167,9 @@ impl Farm {
         let me = shared.worker_id.as_str();
         let id = claim.job_id.as_str();
         match outcome {
-            RenderOutcome::Rendered { temp, rays, millis } => {
-                let final_path = self.job_paths(id).tile(claim.idx);
-                let temp_for_commit = temp.clone();
-                let result = shared
-                    .store
-                    .complete_bucket(
-                        id,
-                        claim.idx,
-                        me,
-                        rays as i64,
-                        millis as i64,
-                        now_ms(),
-                        || super::tiles::commit(&temp_for_commit, &final_path),
-                    )
+            RenderOutcome::Rendered { tile, rays, millis } => {
+                let result = self
+                    .record_tile(&claim, &tile, rays as i64, millis as i64)
                     .await;
                 match result {
                     Ok(CompleteOutcome::Recorded {
@@ -183,7 +178,7 @@ impl Farm {
                         status,
                     }) => {
                         shared.metrics.bucket_rendered(rays, millis);
-                        let _ = shared.events.send(FarmEvent::Bucket {
+                        self.publish(FarmEvent::Bucket {
                             job_id: id.to_string(),
                             index: claim.idx,
                             x: claim.x,
@@ -199,11 +194,11 @@ impl Farm {
                         }
                     }
                     Ok(CompleteOutcome::LeaseLost) => {
-                        let _ = std::fs::remove_file(&temp);
+                        tile.discard();
                         tracing::warn!(job = %id, bucket = claim.idx, "lease lost; result dropped");
                     }
                     Err(e) => {
-                        let _ = std::fs::remove_file(&temp);
+                        tile.discard();
                         tracing::error!(job = %id, bucket = claim.idx, error = %e, "recording bucket failed");
                         let _ = shared.store.release_bucket(id, claim.idx, me).await;
                     }
@@ -234,14 +229,16 @@ impl Farm {
         }
     }
 
-    /// Lease renewal, reclaiming leases of dead workers, heartbeat.
-    async fn upkeep(&self) {
+    /// Renewal of the leases of the buckets in flight, reclaiming leases of
+    /// dead workers, heartbeat.
+    async fn upkeep(&self, leased: &HashSet<(String, i64)>) {
         let shared = &self.shared;
         let now = now_ms();
         let lease_ms = shared.config.lease.as_millis() as i64;
+        let leased: Vec<(String, i64)> = leased.iter().cloned().collect();
         if let Err(e) = shared
             .store
-            .renew_leases(&shared.worker_id, now + lease_ms)
+            .renew_leases(&shared.worker_id, now + lease_ms, &leased)
             .await
         {
             tracing::error!(error = %e, "renewing leases failed");
@@ -313,18 +310,15 @@ impl Farm {
                 .map_err(|e| e.to_string())?
                 .ok_or("job deleted")?;
             let buckets = store.buckets_of(id).await.map_err(|e| e.to_string())?;
+            let film = self.film_of(&job, &buckets).await?;
             let paths = self.job_paths(id);
-            self.on_render_pool(move || {
-                let film =
-                    worker::film_from_tiles(&paths, job.width as u32, job.height as u32, &buckets)
-                        .map_err(|e| format!("reading tiles: {e}"))?;
-                worker::write_final_images(&paths, &film)
-            })
-            .await?
+            std::fs::create_dir_all(&paths.dir).map_err(|e| e.to_string())?;
+            self.on_render_pool(move || worker::write_final_images(&paths, &film))
+                .await?
         }
         .await;
         match result {
-            Ok(()) => match store.complete_job(id, &me, now_ms()).await {
+            Ok(()) => match self.store_results(id, &me).await {
                 Ok(true) => self.job_changed(id, Some(JobStatus::Rendering), JobStatus::Completed),
                 Ok(false) => {}
                 Err(e) => tracing::error!(job = %id, error = %e, "completing job failed"),
@@ -350,7 +344,7 @@ impl Farm {
             .values()
             .filter(|s| s.built.initialized())
             .count();
-        if held < self.shared.threads.max(2) {
+        if self.shared.threads > 0 && held < self.shared.threads.max(2) {
             let _ = self.slot(id).built.set(Ok(built));
         }
     }

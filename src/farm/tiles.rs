@@ -6,7 +6,7 @@
 //! place and fsyncs the folder, so a tile file either is complete or absent.
 use crate::render::{BucketRect, Tile};
 use std::fs::File;
-use std::io::{self, BufWriter, Read, Write};
+use std::io::{self, Read, Write};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"SFTILE01";
@@ -19,10 +19,8 @@ pub fn temp_path(final_path: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
-/// Writes `tile` to `path` and flushes it to disk. Never creates folders: a
-/// job deleted while its bucket rendered makes this fail instead of
-/// resurrecting the job folder.
-pub fn write(path: &Path, tile: &Tile) -> io::Result<()> {
+/// The tile file format as bytes (also the `tiles` table's values).
+pub fn encode(tile: &Tile) -> io::Result<Vec<u8>> {
     let r = tile.rect;
     if tile.pixels.len() != r.pixel_count() {
         return Err(io::Error::other(format!(
@@ -32,18 +30,26 @@ pub fn write(path: &Path, tile: &Tile) -> io::Result<()> {
             r.height
         )));
     }
-    let file = File::create(path)?;
-    let mut out = BufWriter::with_capacity(64 * 1024, file);
-    out.write_all(MAGIC)?;
+    let mut out = Vec::with_capacity(HEADER + 16 * tile.pixels.len());
+    out.extend_from_slice(MAGIC);
     for v in [r.x0, r.y0, r.width, r.height] {
-        out.write_all(&v.to_le_bytes())?;
+        out.extend_from_slice(&v.to_le_bytes());
     }
     for px in &tile.pixels {
         for c in px {
-            out.write_all(&c.to_le_bytes())?;
+            out.extend_from_slice(&c.to_le_bytes());
         }
     }
-    let file = out.into_inner().map_err(|e| e.into_error())?;
+    Ok(out)
+}
+
+/// Writes `tile` to `path` and flushes it to disk. Never creates folders: a
+/// job deleted while its bucket rendered makes this fail instead of
+/// resurrecting the job folder.
+pub fn write(path: &Path, tile: &Tile) -> io::Result<()> {
+    let bytes = encode(tile)?;
+    let mut file = File::create(path)?;
+    file.write_all(&bytes)?;
     file.sync_all()
 }
 
@@ -60,14 +66,18 @@ pub fn commit(temp: &Path, final_path: &Path) -> io::Result<()> {
 pub fn read(path: &Path) -> io::Result<Tile> {
     let mut bytes = Vec::new();
     File::open(path)?.read_to_end(&mut bytes)?;
-    let bad = |what: &str| {
+    decode(&bytes).map_err(|what| {
         io::Error::new(
             io::ErrorKind::InvalidData,
             format!("{}: {what}", path.display()),
         )
-    };
+    })
+}
+
+/// Decodes [`encode`]d bytes.
+pub fn decode(bytes: &[u8]) -> Result<Tile, &'static str> {
     if bytes.len() < HEADER || &bytes[..8] != MAGIC {
-        return Err(bad("not a tile file"));
+        return Err("not a tile file");
     }
     let word = |i: usize| u32::from_le_bytes(bytes[8 + 4 * i..12 + 4 * i].try_into().unwrap());
     let rect = BucketRect {
@@ -78,7 +88,7 @@ pub fn read(path: &Path) -> io::Result<Tile> {
     };
     let n = rect.pixel_count();
     if bytes.len() != HEADER + n * 16 {
-        return Err(bad("truncated tile file"));
+        return Err("truncated tile file");
     }
     let pixels = bytes[HEADER..]
         .chunks_exact(16)
@@ -120,6 +130,10 @@ mod tests {
         let back = read(&path).unwrap();
         assert_eq!(back.rect, tile.rect);
         assert_eq!(back.pixels, tile.pixels);
+        let bytes = encode(&tile).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), bytes);
+        assert_eq!(decode(&bytes).unwrap().pixels, tile.pixels);
+        assert!(decode(&bytes[..30]).is_err());
 
         let bytes = std::fs::read(&path).unwrap();
         std::fs::write(&path, &bytes[..bytes.len() - 4]).unwrap();

@@ -1,11 +1,11 @@
 //! CPU work on the rayon render pool: building scenes, rendering buckets,
 //! assembling images. Each entry point hands its closure to the pool and
 //! awaits the answer, so tokio threads never render.
+use super::storage::{StagedTile, Storage};
 use super::{tiles, Farm, JobPaths};
 use crate::render::{BuiltScene, Film, Tile};
 use crate::store::BucketRecord;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 use tokio::sync::oneshot;
@@ -24,15 +24,13 @@ impl Farm {
         rx.await.map_err(|_| "render pool stopped".to_string())?
     }
 
-    /// Parses and builds a stored job's scene (after a restart, or when the
-    /// build from submission was not kept).
+    /// Parses and builds a stored job's scene (after a restart, in another
+    /// process, or when the build from submission was not kept).
     pub(crate) async fn build_stored_job(
         &self,
-        id: &str,
-        scene_file: &str,
+        path: std::path::PathBuf,
         buckets_total: i64,
     ) -> Result<Arc<BuiltScene>, String> {
-        let path = self.job_paths(id).scene_dir().join(scene_file);
         let built = self
             .on_render_pool(move || -> Result<BuiltScene, String> {
                 let scene = crate::scene::parse_file(&path).map_err(|e| e.to_string())?;
@@ -52,9 +50,9 @@ impl Farm {
 
 /// What a render-pool bucket task reports.
 pub(crate) enum RenderOutcome {
-    /// The tile is written (not yet committed) at `temp`.
+    /// The tile is ready to be recorded.
     Rendered {
-        temp: std::path::PathBuf,
+        tile: StagedTile,
         rays: u64,
         millis: u64,
     },
@@ -63,12 +61,13 @@ pub(crate) enum RenderOutcome {
     Skipped,
 }
 
-/// Renders bucket `idx` and writes its tile next to its final place. Runs on
-/// the render pool. A panic in the renderer becomes `Failed`.
+/// Renders bucket `idx` and stages its tile (written next to `final_path`,
+/// or encoded). Runs on the render pool. A panic in the renderer becomes `Failed`.
 pub(crate) fn render_bucket(
     built: &BuiltScene,
     idx: usize,
-    final_path: &Path,
+    storage: Storage,
+    final_path: std::path::PathBuf,
     inject_panic: bool,
 ) -> RenderOutcome {
     let start = Instant::now();
@@ -90,17 +89,13 @@ pub(crate) fn render_bucket(
             tile.rect, expect
         ));
     }
-    let temp = tiles::temp_path(final_path);
-    match tiles::write(&temp, &tile) {
-        Ok(()) => RenderOutcome::Rendered {
-            temp,
+    match StagedTile::stage(storage, final_path, &tile) {
+        Ok(staged) => RenderOutcome::Rendered {
+            tile: staged,
             rays: tile.stats.rays,
             millis,
         },
-        Err(e) => {
-            let _ = std::fs::remove_file(&temp);
-            RenderOutcome::Failed(format!("storing tile: {e}"))
-        }
+        Err(e) => RenderOutcome::Failed(format!("storing tile: {e}")),
     }
 }
 

@@ -46,6 +46,20 @@ pub struct BucketSummary {
     pub failures: i64,
 }
 
+/// A rendered bucket, as its lease owner reports it.
+#[derive(Clone, Copy, Debug)]
+pub struct BucketDone<'a> {
+    pub job_id: &'a str,
+    pub idx: i64,
+    pub owner: &'a str,
+    pub rays: i64,
+    pub render_ms: i64,
+    pub now: i64,
+    /// The encoded tile, stored in the `tiles` table (database storage);
+    /// `None` with file storage.
+    pub tile: Option<&'a [u8]>,
+}
+
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum CompleteOutcome {
     /// Recorded; the job now has `done` of `total` buckets.
@@ -121,30 +135,50 @@ impl Store {
         }))
     }
 
-    /// Extends every lease `owner` holds. Returns how many it holds.
-    pub async fn renew_leases(&self, owner: &str, expires: i64) -> StoreResult<u64> {
-        Ok(sqlx::query(
-            "UPDATE buckets SET lease_expires = $2 WHERE owner = $1 AND state = 'leased'",
-        )
-        .bind(owner)
-        .bind(expires)
-        .execute(self.pool())
-        .await?
-        .rows_affected())
+    /// Extends the leases `owner` holds on `buckets` (job id, index): the
+    /// buckets it is rendering now. Only those, so a lease the owner forgot
+    /// (a completion whose commit failed) still expires. Returns how many.
+    pub async fn renew_leases(
+        &self,
+        owner: &str,
+        expires: i64,
+        buckets: &[(String, i64)],
+    ) -> StoreResult<u64> {
+        let mut renewed = 0;
+        // Bounded statements: well under any bound-parameter limit.
+        for chunk in buckets.chunks(200) {
+            let mut sql = String::from(
+                "UPDATE buckets SET lease_expires = $2 WHERE owner = $1 AND state = 'leased' AND (",
+            );
+            for i in 0..chunk.len() {
+                if i > 0 {
+                    sql.push_str(" OR ");
+                }
+                sql.push_str(&format!(
+                    "(job_id = ${} AND idx = ${})",
+                    3 + 2 * i,
+                    4 + 2 * i
+                ));
+            }
+            sql.push(')');
+            let mut query = sqlx::query(&sql).bind(owner).bind(expires);
+            for (job_id, idx) in chunk {
+                query = query.bind(job_id.as_str()).bind(*idx);
+            }
+            renewed += query.execute(self.pool()).await?.rows_affected();
+        }
+        Ok(renewed)
     }
 
-    /// Records a rendered bucket while `owner` still holds its lease. `persist`
-    /// runs inside the transaction after the bucket row is updated and before
-    /// commit (it moves the tile file into place): a crash between the two
-    /// leaves the bucket leased, so it is rendered again rather than lost.
+    /// Records a rendered bucket while its owner still holds the lease: the
+    /// bucket row, the owner's progress counters and (with database storage)
+    /// the tile, in one transaction. `persist` runs inside the transaction
+    /// before commit (file storage moves the tile file into place there): a
+    /// crash between the two leaves the bucket leased, so it is rendered
+    /// again rather than lost.
     pub async fn complete_bucket(
         &self,
-        job_id: &str,
-        idx: i64,
-        owner: &str,
-        rays: i64,
-        render_ms: i64,
-        now: i64,
+        done: &BucketDone<'_>,
         persist: impl FnOnce() -> std::io::Result<()>,
     ) -> StoreResult<CompleteOutcome> {
         let mut tx = self.pool().begin().await?;
@@ -153,12 +187,12 @@ impl Store {
                  renders = renders + 1, rays = $4, render_ms = $5, finished_at = $6
              WHERE job_id = $1 AND idx = $2 AND owner = $3 AND state = 'leased'",
         )
-        .bind(job_id)
-        .bind(idx)
-        .bind(owner)
-        .bind(rays)
-        .bind(render_ms)
-        .bind(now)
+        .bind(done.job_id)
+        .bind(done.idx)
+        .bind(done.owner)
+        .bind(done.rays)
+        .bind(done.render_ms)
+        .bind(done.now)
         .execute(&mut *tx)
         .await?
         .rows_affected()
@@ -167,29 +201,57 @@ impl Store {
             tx.rollback().await?;
             return Ok(CompleteOutcome::LeaseLost);
         }
-        let row = sqlx::query(
-            "UPDATE jobs SET buckets_done = buckets_done + 1, rays = rays + $2,
-                 render_ms = render_ms + $3
-             WHERE id = $1
-             RETURNING buckets_done, buckets_total, status",
+        if let Some(tile) = done.tile {
+            sqlx::query(
+                "INSERT INTO tiles (job_id, idx, data) VALUES ($1, $2, $3)
+                 ON CONFLICT (job_id, idx) DO UPDATE SET data = excluded.data",
+            )
+            .bind(done.job_id)
+            .bind(done.idx)
+            .bind(tile)
+            .execute(&mut *tx)
+            .await?;
+        }
+        sqlx::query(
+            "INSERT INTO job_progress (job_id, owner, buckets_done, rays, render_ms)
+             VALUES ($1, $2, 1, $3, $4)
+             ON CONFLICT (job_id, owner) DO UPDATE SET
+                 buckets_done = job_progress.buckets_done + 1,
+                 rays = job_progress.rays + excluded.rays,
+                 render_ms = job_progress.render_ms + excluded.render_ms",
         )
-        .bind(job_id)
-        .bind(rays)
-        .bind(render_ms)
-        .fetch_one(&mut *tx)
+        .bind(done.job_id)
+        .bind(done.owner)
+        .bind(done.rays)
+        .bind(done.render_ms)
+        .execute(&mut *tx)
         .await?;
-        let status: String = row.try_get("status")?;
-        let outcome = CompleteOutcome::Recorded {
-            done: row.try_get("buckets_done")?,
-            total: row.try_get("buckets_total")?,
-            status: status.parse().map_err(StoreError::Corrupt)?,
-        };
         if let Err(e) = persist() {
             tx.rollback().await?;
             return Err(e.into());
         }
         tx.commit().await?;
-        Ok(outcome)
+        // Read after commit, so of two owners finishing a job's last buckets
+        // at once, the later one sees the job complete.
+        let row = sqlx::query(
+            "SELECT buckets_total, status,
+                 (SELECT CAST(COALESCE(SUM(p.buckets_done), 0) AS BIGINT) FROM job_progress p
+                  WHERE p.job_id = jobs.id) AS buckets_done
+             FROM jobs WHERE id = $1",
+        )
+        .bind(done.job_id)
+        .fetch_optional(self.pool())
+        .await?;
+        let Some(row) = row else {
+            // Deleted right after the commit.
+            return Ok(CompleteOutcome::LeaseLost);
+        };
+        let status: String = row.try_get("status")?;
+        Ok(CompleteOutcome::Recorded {
+            done: row.try_get("buckets_done")?,
+            total: row.try_get("buckets_total")?,
+            status: status.parse().map_err(StoreError::Corrupt)?,
+        })
     }
 
     /// Records a failed render. After `max_failures` failures of one bucket

@@ -45,6 +45,9 @@ pub struct NewJob {
     pub warnings: serde_json::Value,
     pub created_at: i64,
     pub buckets: Vec<NewBucket>,
+    /// Files stored with the job in `job_files` (database storage): path
+    /// there (`scene/…`) and the local file to read. Empty with file storage.
+    pub files: Vec<(String, std::path::PathBuf)>,
 }
 
 /// `GET /v1/jobs` query: newest first, optionally one status, keyset-paginated
@@ -57,8 +60,20 @@ pub struct ListFilter {
     pub limit: i64,
 }
 
+/// The columns of [`JobRecord`], for `SELECT … FROM jobs`. Progress is the sum
+/// of the job's per-owner counters (see the scale-out migration).
 pub(super) const JOB_COLUMNS: &str = "id, name, status, priority, scene_file, width, height, \
-     buckets_total, buckets_done, warnings, error, rays, render_ms, created_at, started_at, finished_at";
+     buckets_total, warnings, error, created_at, started_at, finished_at, \
+     (SELECT CAST(COALESCE(SUM(p.buckets_done), 0) AS BIGINT) FROM job_progress p \
+        WHERE p.job_id = jobs.id) AS buckets_done, \
+     (SELECT CAST(COALESCE(SUM(p.rays), 0) AS BIGINT) FROM job_progress p \
+        WHERE p.job_id = jobs.id) AS rays, \
+     (SELECT CAST(COALESCE(SUM(p.render_ms), 0) AS BIGINT) FROM job_progress p \
+        WHERE p.job_id = jobs.id) AS render_ms";
+
+/// SQL condition: every bucket of the job in `jobs` is done.
+pub(super) const ALL_BUCKETS_DONE: &str = "NOT EXISTS (SELECT 1 FROM buckets d \
+     WHERE d.job_id = jobs.id AND d.state IN ('queued', 'leased'))";
 
 fn job_from_row(row: &AnyRow) -> StoreResult<JobRecord> {
     let status: String = row.try_get("status")?;
@@ -94,8 +109,8 @@ impl Store {
         let warnings = job.warnings.to_string();
         sqlx::query(
             "INSERT INTO jobs (id, name, status, priority, scene_file, width, height,
-                 buckets_total, buckets_done, warnings, created_at)
-             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, 0, $8, $9)",
+                 buckets_total, warnings, created_at)
+             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9)",
         )
         .bind(&job.id)
         .bind(&job.name)
@@ -138,6 +153,9 @@ impl Store {
                     .bind(b.h);
             }
             query.execute(&mut *tx).await?;
+        }
+        for (path, source) in &job.files {
+            super::blobs::put_file(&mut *tx, &job.id, path, source).await?;
         }
         tx.commit().await?;
         self.job(&job.id)
@@ -211,10 +229,12 @@ impl Store {
     pub async fn delete_job(&self, id: &str) -> StoreResult<bool> {
         let mut tx = self.pool().begin().await?;
         // Explicit, so it does not depend on the backend enforcing the cascade.
-        sqlx::query("DELETE FROM buckets WHERE job_id = $1")
-            .bind(id)
-            .execute(&mut *tx)
-            .await?;
+        for table in ["tiles", "job_files", "job_progress", "buckets"] {
+            sqlx::query(&format!("DELETE FROM {table} WHERE job_id = $1"))
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
+        }
         let gone = sqlx::query("DELETE FROM jobs WHERE id = $1")
             .bind(id)
             .execute(&mut *tx)
@@ -273,11 +293,11 @@ impl Store {
         now: i64,
         expires: i64,
     ) -> StoreResult<bool> {
-        Ok(sqlx::query(
+        Ok(sqlx::query(&format!(
             "UPDATE jobs SET assembler = $2, assemble_expires = $3
-             WHERE id = $1 AND status = 'rendering' AND buckets_done = buckets_total
-               AND (assembler IS NULL OR assembler = $2 OR assemble_expires < $4)",
-        )
+                 WHERE id = $1 AND status = 'rendering' AND {ALL_BUCKETS_DONE}
+                   AND (assembler IS NULL OR assembler = $2 OR assemble_expires < $4)"
+        ))
         .bind(id)
         .bind(owner)
         .bind(expires)
@@ -307,11 +327,11 @@ impl Store {
     /// Jobs whose buckets are all done but whose image nobody is assembling
     /// (e.g. the process crashed while assembling).
     pub async fn jobs_awaiting_assembly(&self, owner: &str, now: i64) -> StoreResult<Vec<String>> {
-        let rows = sqlx::query(
-            "SELECT id FROM jobs WHERE status = 'rendering' AND buckets_done = buckets_total
-               AND (assembler IS NULL OR assembler = $1 OR assemble_expires < $2)
-             ORDER BY priority DESC, created_at, id",
-        )
+        let rows = sqlx::query(&format!(
+            "SELECT id FROM jobs WHERE status = 'rendering' AND {ALL_BUCKETS_DONE}
+                   AND (assembler IS NULL OR assembler = $1 OR assemble_expires < $2)
+                 ORDER BY priority DESC, created_at, id"
+        ))
         .bind(owner)
         .bind(now)
         .fetch_all(self.pool())

@@ -5,11 +5,15 @@
 //! share one code path; the few statements that must differ per backend ask
 //! [`Backend`].
 //!
-//! Lease protocol (the same for the embedded scheduler and future remote
-//! workers): a worker claims the next bucket with one atomic `UPDATE`, which sets
-//! `owner` and `lease_expires`; it renews its leases while rendering; it
-//! completes a bucket only while it still owns it. Expired leases are returned
-//! to the queue by anyone.
+//! Lease protocol (the same for the embedded scheduler and remote `sunfarm
+//! worker`s): a worker claims the next bucket with one atomic `UPDATE`, which
+//! sets `owner` and `lease_expires`; it renews the leases of the buckets it is
+//! rendering; it completes a bucket only while it still owns it. Expired
+//! leases are returned to the queue by anyone.
+//!
+//! With PostgreSQL the database is also the shared storage ([`blobs`]: scene
+//! files, tiles, final images) and the event bus between processes
+//! ([`Listener`], `NOTIFY`).
 use serde::Serialize;
 use sqlx::any::{AnyConnectOptions, AnyPoolOptions};
 use sqlx::AnyPool;
@@ -17,11 +21,17 @@ use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
 
+pub mod blobs;
 mod buckets;
 mod jobs;
+mod notify;
+pub mod temp_db;
 
-pub use buckets::{BucketClaim, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome};
+pub use buckets::{
+    BucketClaim, BucketDone, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome,
+};
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
+pub use notify::Listener;
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -113,6 +123,13 @@ static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
 pub struct Store {
     pool: AnyPool,
     backend: Backend,
+    /// PostgreSQL only: connections for LISTEN/NOTIFY (see [`notify`]).
+    notify_pool: Option<sqlx::PgPool>,
+}
+
+/// Whether a database URL selects PostgreSQL (else SQLite).
+pub fn is_postgres_url(url: &str) -> bool {
+    url.starts_with("postgres:") || url.starts_with("postgresql:")
 }
 
 impl Store {
@@ -125,15 +142,20 @@ impl Store {
 
     /// Connects to `sqlite://…` or `postgres://…` and applies migrations.
     pub async fn connect(url: &str) -> StoreResult<Store> {
+        Store::connect_with(url, 8).await
+    }
+
+    /// [`Store::connect`] with a pool of at most `max_connections`.
+    pub async fn connect_with(url: &str, max_connections: u32) -> StoreResult<Store> {
         sqlx::any::install_default_drivers();
-        let backend = if url.starts_with("postgres:") || url.starts_with("postgresql:") {
+        let backend = if is_postgres_url(url) {
             Backend::Postgres
         } else {
             Backend::Sqlite
         };
         let options = AnyConnectOptions::from_str(url)?;
         let pool = AnyPoolOptions::new()
-            .max_connections(8)
+            .max_connections(max_connections.max(1))
             .min_connections(1)
             .acquire_timeout(Duration::from_secs(30))
             .after_connect(move |conn, _meta| {
@@ -163,7 +185,15 @@ impl Store {
                 .await?;
         }
         MIGRATOR.run(&pool).await?;
-        Ok(Store { pool, backend })
+        let notify_pool = match backend {
+            Backend::Postgres => Some(notify::connect_pool(url)?),
+            Backend::Sqlite => None,
+        };
+        Ok(Store {
+            pool,
+            backend,
+            notify_pool,
+        })
     }
 
     pub fn backend(&self) -> Backend {
@@ -182,6 +212,9 @@ impl Store {
 
     /// Waits for open connections to finish and closes them (checkpoints the WAL).
     pub async fn close(&self) {
+        if let Some(pool) = &self.notify_pool {
+            pool.close().await;
+        }
         self.pool.close().await;
     }
 

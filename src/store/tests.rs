@@ -1,28 +1,75 @@
 //! Store tests against a real SQLite file.
 use super::*;
 
-/// A fresh store: a SQLite file, or, with `SUNFARM_TEST_POSTGRES_URL` set, a
-/// fresh schema in that PostgreSQL database (the same tests check that the
-/// schema and queries are portable).
-async fn temp_store() -> (tempfile::TempDir, Store) {
-    let dir = tempfile::tempdir().unwrap();
-    if let Ok(url) = std::env::var("SUNFARM_TEST_POSTGRES_URL") {
-        use sqlx::Connection;
-        sqlx::any::install_default_drivers();
-        let schema = format!("t_{}", uuid::Uuid::now_v7().simple());
-        let mut conn = sqlx::AnyConnection::connect(&url).await.unwrap();
-        sqlx::query(&format!("CREATE SCHEMA {schema}"))
-            .execute(&mut conn)
-            .await
-            .unwrap();
-        let sep = if url.contains('?') { '&' } else { '?' };
-        let url = format!("{url}{sep}options=-csearch_path%3D{schema}");
-        return (dir, Store::connect(&url).await.unwrap());
+#[derive(Clone, Copy, Debug)]
+enum Db {
+    Sqlite,
+    Postgres,
+}
+
+/// Keeps a test's database alive.
+struct Guard {
+    dir: tempfile::TempDir,
+    _db: Option<temp_db::TempDatabase>,
+}
+
+impl Guard {
+    fn path(&self) -> &std::path::Path {
+        self.dir.path()
     }
-    let store = Store::open_sqlite(&dir.path().join("sunfarm.db"))
-        .await
-        .unwrap();
-    (dir, store)
+}
+
+/// A fresh store: a SQLite file, or a fresh PostgreSQL database (see
+/// [`temp_db::server_url`]); every test runs on both, which keeps the schema
+/// and queries portable.
+async fn temp_store(db: Db) -> (Guard, Store) {
+    let dir = tempfile::tempdir().unwrap();
+    match db {
+        Db::Sqlite => {
+            let store = Store::open_sqlite(&dir.path().join("sunfarm.db"))
+                .await
+                .unwrap();
+            (Guard { dir, _db: None }, store)
+        }
+        Db::Postgres => {
+            let pg = temp_db::TempDatabase::create()
+                .await
+                .expect("PostgreSQL for the store tests (set SUNFARM_TEST_POSTGRES_URL)");
+            let store = Store::connect(pg.url()).await.unwrap();
+            (Guard { dir, _db: Some(pg) }, store)
+        }
+    }
+}
+
+/// Runs each listed `async fn name(db: Db)` as a test on SQLite and on PostgreSQL.
+macro_rules! on_both_backends {
+    ($($name:ident),* $(,)?) => {
+        mod sqlite {
+            $( #[tokio::test] async fn $name() { super::$name(super::Db::Sqlite).await; } )*
+        }
+        mod postgres {
+            $( #[tokio::test] async fn $name() { super::$name(super::Db::Postgres).await; } )*
+        }
+    };
+}
+
+fn done<'a>(
+    job_id: &'a str,
+    idx: i64,
+    owner: &'a str,
+    rays: i64,
+    ms: i64,
+    now: i64,
+) -> BucketDone<'a> {
+    BucketDone {
+        job_id,
+        idx,
+        owner,
+        rays,
+        render_ms: ms,
+        now,
+        tile: None,
+    }
 }
 
 fn new_job(id: &str, priority: i64, created_at: i64, buckets: usize) -> NewJob {
@@ -43,12 +90,12 @@ fn new_job(id: &str, priority: i64, created_at: i64, buckets: usize) -> NewJob {
                 h: 16,
             })
             .collect(),
+        files: Vec::new(),
     }
 }
 
-#[tokio::test]
-async fn opens_in_wal_mode_and_reopens() {
-    let (dir, store) = temp_store().await;
+async fn opens_in_wal_mode_and_reopens(db: Db) {
+    let (dir, store) = temp_store(db).await;
     if store.backend() != Backend::Sqlite {
         return;
     }
@@ -69,9 +116,8 @@ async fn opens_in_wal_mode_and_reopens() {
     assert_eq!(job.status, JobStatus::Queued);
 }
 
-#[tokio::test]
-async fn claims_by_priority_then_age_then_bucket_order() {
-    let (_dir, store) = temp_store().await;
+async fn claims_by_priority_then_age_then_bucket_order(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store
         .insert_job(&new_job("old-low", 10, 1, 2))
         .await
@@ -99,9 +145,8 @@ async fn claims_by_priority_then_age_then_bucket_order() {
     assert_eq!(order, expect);
 }
 
-#[tokio::test]
-async fn priority_change_reorders_remaining_buckets() {
-    let (_dir, store) = temp_store().await;
+async fn priority_change_reorders_remaining_buckets(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 2)).await.unwrap();
     store.insert_job(&new_job("b", 50, 2, 2)).await.unwrap();
     assert_eq!(
@@ -118,9 +163,8 @@ async fn priority_change_reorders_remaining_buckets() {
     assert_eq!((next.job_id.as_str(), next.idx), ("b", 0));
 }
 
-#[tokio::test]
-async fn canceled_and_finished_jobs_are_not_claimed() {
-    let (_dir, store) = temp_store().await;
+async fn canceled_and_finished_jobs_are_not_claimed(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 2)).await.unwrap();
     let (job, changed) = store.cancel_job("a", 5).await.unwrap().unwrap();
     assert!(changed);
@@ -132,16 +176,15 @@ async fn canceled_and_finished_jobs_are_not_claimed() {
     assert!(store.cancel_job("nope", 6).await.unwrap().is_none());
 }
 
-#[tokio::test]
-async fn complete_counts_renders_and_drops_lost_leases() {
-    let (_dir, store) = temp_store().await;
+async fn complete_counts_renders_and_drops_lost_leases(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 2)).await.unwrap();
     let c0 = store.claim_bucket("w1", 0, 10).await.unwrap().unwrap();
     assert!(store.mark_rendering("a", 0).await.unwrap());
     assert!(!store.mark_rendering("a", 0).await.unwrap());
     let mut persisted = false;
     let out = store
-        .complete_bucket("a", c0.idx, "w1", 100, 7, 1, || {
+        .complete_bucket(&done("a", c0.idx, "w1", 100, 7, 1), || {
             persisted = true;
             Ok(())
         })
@@ -162,14 +205,14 @@ async fn complete_counts_renders_and_drops_lost_leases() {
     let c1b = store.claim_bucket("w2", 11, 10).await.unwrap().unwrap();
     assert_eq!((c1b.idx, c1b.attempts), (c1.idx, 2));
     let lost = store
-        .complete_bucket("a", c1.idx, "w1", 5, 5, 12, || {
+        .complete_bucket(&done("a", c1.idx, "w1", 5, 5, 12), || {
             panic!("a lost lease must not persist")
         })
         .await
         .unwrap();
     assert_eq!(lost, CompleteOutcome::LeaseLost);
     let out = store
-        .complete_bucket("a", c1.idx, "w2", 50, 3, 13, || Ok(()))
+        .complete_bucket(&done("a", c1.idx, "w2", 50, 3, 13), || Ok(()))
         .await
         .unwrap();
     assert!(matches!(
@@ -186,13 +229,12 @@ async fn complete_counts_renders_and_drops_lost_leases() {
     assert_eq!((job.rays, job.render_ms), (150, 10));
 }
 
-#[tokio::test]
-async fn failed_persist_rolls_back() {
-    let (_dir, store) = temp_store().await;
+async fn failed_persist_rolls_back(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 1)).await.unwrap();
     let c = store.claim_bucket("w", 0, 10).await.unwrap().unwrap();
     let err = store
-        .complete_bucket("a", c.idx, "w", 1, 1, 1, || {
+        .complete_bucket(&done("a", c.idx, "w", 1, 1, 1), || {
             Err(std::io::Error::other("disk full"))
         })
         .await;
@@ -202,9 +244,8 @@ async fn failed_persist_rolls_back() {
     assert_eq!(store.job("a").await.unwrap().unwrap().buckets_done, 0);
 }
 
-#[tokio::test]
-async fn failures_retry_then_fail_the_job() {
-    let (_dir, store) = temp_store().await;
+async fn failures_retry_then_fail_the_job(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 1)).await.unwrap();
     for attempt in 1..=3 {
         let c = store.claim_bucket("w", 0, 10).await.unwrap().unwrap();
@@ -226,28 +267,30 @@ async fn failures_retry_then_fail_the_job() {
     assert!(store.claim_bucket("w", 0, 10).await.unwrap().is_none());
 }
 
-#[tokio::test]
-async fn release_and_renew_leases() {
-    let (_dir, store) = temp_store().await;
+async fn release_and_renew_leases(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 3)).await.unwrap();
-    store.claim_bucket("w", 0, 10).await.unwrap().unwrap();
+    let b = store.claim_bucket("w", 0, 10).await.unwrap().unwrap();
     let c = store.claim_bucket("w", 0, 10).await.unwrap().unwrap();
-    assert_eq!(store.renew_leases("w", 1000).await.unwrap(), 2);
+    let both = [("a".to_string(), b.idx), ("a".to_string(), c.idx)];
+    assert_eq!(store.renew_leases("w", 1000, &both).await.unwrap(), 2);
+    // Only the owner renews, and only the buckets it names.
+    assert_eq!(store.renew_leases("other", 2000, &both).await.unwrap(), 0);
+    assert_eq!(store.renew_leases("w", 1000, &[]).await.unwrap(), 0);
     assert_eq!(store.reclaim_expired_leases(500).await.unwrap(), 0);
     assert!(store.release_bucket("a", c.idx, "w").await.unwrap());
     assert_eq!(store.release_leases_of("w").await.unwrap(), 1);
     assert_eq!(store.queue_depth().await.unwrap(), 3);
 }
 
-#[tokio::test]
-async fn assembly_is_claimed_once() {
-    let (_dir, store) = temp_store().await;
+async fn assembly_is_claimed_once(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 1)).await.unwrap();
     let c = store.claim_bucket("w", 0, 10).await.unwrap().unwrap();
     store.mark_rendering("a", 0).await.unwrap();
     assert!(!store.claim_assembly("a", "w", 0, 100).await.unwrap());
     store
-        .complete_bucket("a", c.idx, "w", 1, 1, 1, || Ok(()))
+        .complete_bucket(&done("a", c.idx, "w", 1, 1, 1), || Ok(()))
         .await
         .unwrap();
     assert_eq!(
@@ -265,9 +308,8 @@ async fn assembly_is_claimed_once() {
     );
 }
 
-#[tokio::test]
-async fn list_filters_and_paginates_newest_first() {
-    let (_dir, store) = temp_store().await;
+async fn list_filters_and_paginates_newest_first(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     for (i, id) in ["j1", "j2", "j3", "j4", "j5"].iter().enumerate() {
         store
             .insert_job(&new_job(id, 50, i as i64, 1))
@@ -301,9 +343,8 @@ async fn list_filters_and_paginates_newest_first() {
     assert!(counts.contains(&(JobStatus::Failed, 0)));
 }
 
-#[tokio::test]
-async fn delete_removes_job_and_buckets() {
-    let (_dir, store) = temp_store().await;
+async fn delete_removes_job_and_buckets(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 300)).await.unwrap();
     assert_eq!(store.buckets_of("a").await.unwrap().len(), 300);
     assert!(store.delete_job("a").await.unwrap());
@@ -312,9 +353,8 @@ async fn delete_removes_job_and_buckets() {
     assert!(store.buckets_of("a").await.unwrap().is_empty());
 }
 
-#[tokio::test]
-async fn concurrent_claimers_never_share_a_bucket() {
-    let (_dir, store) = temp_store().await;
+async fn concurrent_claimers_never_share_a_bucket(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 60)).await.unwrap();
     let mut tasks = Vec::new();
     for w in 0..6 {
@@ -336,9 +376,8 @@ async fn concurrent_claimers_never_share_a_bucket() {
     assert_eq!(all, (0..60).collect::<Vec<i64>>());
 }
 
-#[tokio::test]
-async fn workers_register_and_heartbeat() {
-    let (_dir, store) = temp_store().await;
+async fn workers_register_and_heartbeat(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store
         .register_worker("serve:h", "h", "serve", 2, 1)
         .await
@@ -359,9 +398,8 @@ async fn workers_register_and_heartbeat() {
     assert_eq!((threads, stopped), (4, None));
 }
 
-#[tokio::test]
-async fn a_job_with_fewer_buckets_than_threads_leaves_room_for_the_next() {
-    let (_dir, store) = temp_store().await;
+async fn a_job_with_fewer_buckets_than_threads_leaves_room_for_the_next(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("first", 50, 1, 1)).await.unwrap();
     store
         .insert_job(&new_job("second", 50, 2, 3))
@@ -373,9 +411,8 @@ async fn a_job_with_fewer_buckets_than_threads_leaves_room_for_the_next() {
     assert_eq!((a.job_id.as_str(), b.job_id.as_str()), ("first", "second"));
 }
 
-#[tokio::test]
-async fn bucket_summary_counts_renders_and_failures() {
-    let (_dir, store) = temp_store().await;
+async fn bucket_summary_counts_renders_and_failures(db: Db) {
+    let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 3)).await.unwrap();
     assert_eq!(
         store.bucket_summary("a").await.unwrap(),
@@ -385,7 +422,7 @@ async fn bucket_summary_counts_renders_and_failures() {
     store.fail_bucket("a", c.idx, "w", "x", 4, 0).await.unwrap();
     while let Some(c) = store.claim_bucket("w", 0, 10).await.unwrap() {
         store
-            .complete_bucket("a", c.idx, "w", 1, 1, 1, || Ok(()))
+            .complete_bucket(&done("a", c.idx, "w", 1, 1, 1), || Ok(()))
             .await
             .unwrap();
     }
@@ -395,3 +432,151 @@ async fn bucket_summary_counts_renders_and_failures() {
         (1, 1, 3, 1)
     );
 }
+
+async fn files_tiles_and_results_round_trip(db: Db) {
+    let (dir, store) = temp_store(db).await;
+    let big: Vec<u8> = (0..blobs::PART_BYTES * 2 + 5)
+        .map(|i| (i % 251) as u8)
+        .collect();
+    let files = [
+        ("scene/scene.sc", b"image {}".to_vec()),
+        ("scene/tex/empty.png", Vec::new()),
+        ("scene/mesh.obj", big.clone()),
+    ];
+    let mut job = new_job("a", 50, 1, 2);
+    for (path, bytes) in &files {
+        let local = dir.path().join(path.replace('/', "_"));
+        std::fs::write(&local, bytes).unwrap();
+        job.files.push((path.to_string(), local));
+    }
+    store.insert_job(&job).await.unwrap();
+    let listed = store.job_files("a", blobs::SCENE_PREFIX).await.unwrap();
+    let expect: Vec<(String, i64)> = vec![
+        ("scene/mesh.obj".into(), big.len() as i64),
+        ("scene/scene.sc".into(), 8),
+        ("scene/tex/empty.png".into(), 0),
+    ];
+    assert_eq!(listed, expect);
+    assert_eq!(
+        store.job_file_parts("a", "scene/mesh.obj").await.unwrap(),
+        3
+    );
+    for (path, bytes) in &files {
+        let back = dir.path().join("back");
+        store.read_job_file_to("a", path, &back).await.unwrap();
+        assert_eq!(&std::fs::read(&back).unwrap(), bytes, "{path}");
+    }
+
+    // A tile is stored with its bucket, and only by the lease owner.
+    let c0 = store.claim_bucket("w1", 0, 10).await.unwrap().unwrap();
+    let c1 = store.claim_bucket("w1", 0, 10).await.unwrap().unwrap();
+    store.mark_rendering("a", 0).await.unwrap();
+    let mut d = done("a", c0.idx, "w1", 1, 1, 1);
+    d.tile = Some(b"tile zero");
+    store.complete_bucket(&d, || Ok(())).await.unwrap();
+    let mut lost = done("a", c1.idx, "intruder", 1, 1, 1);
+    lost.tile = Some(b"not mine");
+    assert_eq!(
+        store.complete_bucket(&lost, || Ok(())).await.unwrap(),
+        CompleteOutcome::LeaseLost
+    );
+    assert_eq!(
+        store.tiles_of("a").await.unwrap(),
+        vec![(c0.idx, b"tile zero".to_vec())]
+    );
+    let mut d = done("a", c1.idx, "w1", 1, 1, 2);
+    d.tile = Some(b"tile one");
+    store.complete_bucket(&d, || Ok(())).await.unwrap();
+    assert_eq!(store.tiles_of("a").await.unwrap().len(), 2);
+
+    // Results are stored only by the assembler, together with completion.
+    let exr = dir.path().join("image.exr");
+    std::fs::write(&exr, b"exr bytes").unwrap();
+    let results = [("result/image.exr".to_string(), exr.as_path())];
+    assert!(!store
+        .complete_job_with_files("a", "w1", 5, &results)
+        .await
+        .unwrap());
+    assert!(store.job_files("a", "result/").await.unwrap().is_empty());
+    assert!(store.claim_assembly("a", "w1", 3, 100).await.unwrap());
+    assert!(store
+        .complete_job_with_files("a", "w1", 5, &results)
+        .await
+        .unwrap());
+    let job = store.job("a").await.unwrap().unwrap();
+    assert_eq!((job.status, job.buckets_done), (JobStatus::Completed, 2));
+    assert_eq!(
+        store
+            .job_file_part("a", "result/image.exr", 0)
+            .await
+            .unwrap(),
+        b"exr bytes"
+    );
+
+    assert!(store.delete_job("a").await.unwrap());
+    assert!(store.tiles_of("a").await.unwrap().is_empty());
+    assert!(store.job_files("a", "").await.unwrap().is_empty());
+}
+
+async fn progress_sums_over_owners(db: Db) {
+    let (_dir, store) = temp_store(db).await;
+    store.insert_job(&new_job("a", 50, 1, 3)).await.unwrap();
+    for (owner, rays) in [("w1", 10), ("w2", 20), ("w1", 30)] {
+        let c = store.claim_bucket(owner, 0, 10).await.unwrap().unwrap();
+        let out = store
+            .complete_bucket(&done("a", c.idx, owner, rays, rays / 10, 1), || Ok(()))
+            .await
+            .unwrap();
+        assert!(matches!(out, CompleteOutcome::Recorded { total: 3, .. }));
+    }
+    let job = store.job("a").await.unwrap().unwrap();
+    assert_eq!((job.buckets_done, job.rays, job.render_ms), (3, 60, 6));
+    let filter = ListFilter {
+        limit: 5,
+        ..Default::default()
+    };
+    assert_eq!(store.list_jobs(&filter).await.unwrap()[0].buckets_done, 3);
+}
+
+async fn notifications_reach_every_listener(db: Db) {
+    let (_dir, store) = temp_store(db).await;
+    let Some(mut first) = store.listen().await.unwrap() else {
+        // SQLite: one process, nothing to listen to.
+        assert!(matches!(db, Db::Sqlite));
+        store.notify("ignored").await.unwrap();
+        return;
+    };
+    let mut second = store.listen().await.unwrap().unwrap();
+    store.notify("hello").await.unwrap();
+    store.notify("again").await.unwrap();
+    for listener in [&mut first, &mut second] {
+        for expect in ["hello", "again"] {
+            let got = tokio::time::timeout(std::time::Duration::from_secs(10), listener.recv())
+                .await
+                .unwrap()
+                .unwrap();
+            assert_eq!(got.as_deref(), Some(expect));
+        }
+    }
+}
+
+on_both_backends!(
+    opens_in_wal_mode_and_reopens,
+    claims_by_priority_then_age_then_bucket_order,
+    priority_change_reorders_remaining_buckets,
+    canceled_and_finished_jobs_are_not_claimed,
+    complete_counts_renders_and_drops_lost_leases,
+    failed_persist_rolls_back,
+    failures_retry_then_fail_the_job,
+    release_and_renew_leases,
+    assembly_is_claimed_once,
+    list_filters_and_paginates_newest_first,
+    delete_removes_job_and_buckets,
+    concurrent_claimers_never_share_a_bucket,
+    workers_register_and_heartbeat,
+    a_job_with_fewer_buckets_than_threads_leaves_room_for_the_next,
+    bucket_summary_counts_renders_and_failures,
+    files_tiles_and_results_round_trip,
+    progress_sums_over_owners,
+    notifications_reach_every_listener,
+);

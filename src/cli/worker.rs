@@ -1,0 +1,102 @@
+//! `sunfarm worker`: a render-only process of a PostgreSQL farm. It runs the
+//! same farm as `sunfarm serve` (the same scheduler, leases and storage),
+//! without HTTP.
+use super::serve::{init_logging, shutdown_signal, LogFormat};
+use crate::farm::{Farm, FarmConfig, ProcessKind};
+use clap::Args;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Args, Debug)]
+pub struct WorkerArgs {
+    /// The farm's database: postgres://… (the one the servers use).
+    #[arg(long, env = "SUNFARM_DATABASE_URL", hide_env_values = true)]
+    pub database_url: String,
+    /// Render threads [default: one per core].
+    #[arg(long, env = "SUNFARM_THREADS", value_parser = clap::value_parser!(u64).range(1..))]
+    pub threads: Option<u64>,
+    /// Worker name (unique per farm; its lease owner id is `worker:NAME`)
+    /// [default: HOSTNAME-PID].
+    #[arg(long, env = "SUNFARM_WORKER_NAME")]
+    pub name: Option<String>,
+    /// Seconds a bucket lease lasts without renewal; a killed worker's
+    /// buckets are rendered again by others after this.
+    #[arg(long, env = "SUNFARM_LEASE_SECONDS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
+    pub lease_seconds: u64,
+    /// Cache folder for job scenes [default: a fresh folder in the temporary
+    /// directory, removed on exit].
+    #[arg(long, env = "SUNFARM_DATA")]
+    pub data: Option<PathBuf>,
+    /// Seconds to let in-flight buckets finish on SIGTERM/SIGINT before
+    /// releasing their leases.
+    #[arg(long, env = "SUNFARM_SHUTDOWN_GRACE", default_value_t = 20)]
+    pub shutdown_grace: u64,
+    /// Log format.
+    #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
+    pub log_format: LogFormat,
+}
+
+pub fn run(args: WorkerArgs) -> ExitCode {
+    init_logging(args.log_format);
+    if !crate::store::is_postgres_url(&args.database_url) {
+        eprintln!(
+            "sunfarm worker: --database-url must be postgres://… (with SQLite, `sunfarm serve` renders itself)"
+        );
+        return ExitCode::from(2);
+    }
+    let temp_cache = args.data.is_none();
+    let data = args.data.unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("sunfarm-worker-{}", std::process::id()))
+    });
+    let mut config = FarmConfig::new(&data);
+    config.database_url = Some(args.database_url);
+    config.kind = ProcessKind::Worker;
+    config.name = args.name.filter(|n| !n.is_empty());
+    if let Some(threads) = args.threads {
+        config.threads = threads as usize;
+    }
+    config.lease = Duration::from_secs(args.lease_seconds);
+    config.shutdown_grace = Duration::from_secs(args.shutdown_grace);
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .worker_threads(2)
+        .thread_name("sunfarm-worker")
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("sunfarm worker: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let result = runtime.block_on(async move {
+        let farm = Farm::start(config).await.map_err(|e| e.to_string())?;
+        tracing::info!(
+            id = %farm.worker_id(),
+            threads = farm.threads(),
+            "sunfarm worker ready"
+        );
+        let stop = farm.shutdown_token();
+        tokio::select! {
+            _ = shutdown_signal() => {}
+            _ = stop.cancelled() => {}
+        }
+        tracing::info!("shutting down");
+        farm.shutdown().await;
+        farm.close().await;
+        Ok::<(), String>(())
+    });
+    runtime.shutdown_timeout(Duration::from_secs(1));
+    if temp_cache {
+        let _ = std::fs::remove_dir_all(&data);
+    }
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!(error = %e, "sunfarm worker failed");
+            eprintln!("sunfarm worker: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
