@@ -1,0 +1,514 @@
+//! Scale-out with real processes on a fresh PostgreSQL database each: API
+//! servers (`serve --threads 0`) and `sunfarm worker`s share the database;
+//! workers SIGKILLed mid-render, a SIGKILLed server, two API replicas.
+//!
+//! Needs PostgreSQL (`.ci/run` starts it; `SUNFARM_TEST_POSTGRES_URL` names
+//! another server than the local default).
+mod common;
+
+use common::*;
+use serde_json::Value;
+use sqlx::Row;
+use std::collections::BTreeSet;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::{mpsc, Arc, Mutex};
+use std::time::{Duration, Instant};
+use sunfarm::store::temp_db::TempDatabase;
+
+/// Short leases, so a killed worker's buckets come back quickly.
+const LEASE_SECONDS: &str = "2";
+
+/// A running `sunfarm` process; killed when dropped.
+struct Proc {
+    child: Child,
+    /// `http://addr` for servers.
+    base: String,
+    log: Arc<Mutex<Vec<String>>>,
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Proc {
+    fn sigkill(&mut self) {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap();
+    }
+
+    fn log(&self) -> String {
+        self.log.lock().unwrap().join("\n")
+    }
+}
+
+/// Starts `sunfarm ARGS` and waits for the log line containing `ready`.
+fn spawn(args: &[&str], ready: &str) -> Proc {
+    let mut cmd = Command::new(sunfarm_bin());
+    cmd.args(args)
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    for var in [
+        "SUNFARM_TOKEN",
+        "SUNFARM_DATABASE_URL",
+        "SUNFARM_THREADS",
+        "SUNFARM_DATA",
+        "SUNFARM_WORKER_NAME",
+        "SUNFARM_LEASE_SECONDS",
+    ] {
+        cmd.env_remove(var);
+    }
+    let mut child = cmd.spawn().unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel::<String>();
+    let log = Arc::new(Mutex::new(Vec::new()));
+    let log_w = log.clone();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            log_w.lock().unwrap().push(line.clone());
+            let _ = tx.send(line);
+        }
+    });
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let line = rx
+            .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+            .unwrap_or_else(|_| panic!("`sunfarm {}` never got ready", args.join(" ")));
+        if line.contains(ready) {
+            let base = line
+                .split("listen=")
+                .nth(1)
+                .and_then(|rest| rest.split_whitespace().next())
+                .map(|addr| format!("http://{addr}"))
+                .unwrap_or_default();
+            return Proc { child, base, log };
+        }
+    }
+}
+
+fn spawn_server(db: &str, data: &Path) -> Proc {
+    let data = data.to_str().unwrap();
+    spawn(
+        &[
+            "serve",
+            "--listen",
+            "127.0.0.1:0",
+            "--threads",
+            "0",
+            "--database-url",
+            db,
+            "--data",
+            data,
+            "--lease-seconds",
+            LEASE_SECONDS,
+        ],
+        "sunfarm serve ready",
+    )
+}
+
+fn spawn_worker(db: &str, name: &str) -> Proc {
+    spawn(
+        &[
+            "worker",
+            "--database-url",
+            db,
+            "--threads",
+            "1",
+            "--name",
+            name,
+            "--lease-seconds",
+            LEASE_SECONDS,
+        ],
+        "sunfarm worker ready",
+    )
+}
+
+/// A scene of `bucket`-pixel buckets, slower with `aa` supersampling.
+fn scene(width: u32, height: u32, aa: (i32, i32), bucket: u32) -> String {
+    tiny_scene_with(width, height, aa).replace("bucket 16 row", &format!("bucket {bucket} row"))
+}
+
+fn tiny_scene_with(width: u32, height: u32, aa: (i32, i32)) -> String {
+    scene_with_floor(width, height, aa, "texture tex/checker.png")
+}
+
+fn upload(scene: &str) -> reqwest::multipart::Form {
+    reqwest::multipart::Form::new()
+        .part(
+            "scene",
+            reqwest::multipart::Part::text(scene.to_string()).file_name("floor.sc"),
+        )
+        .part(
+            "asset",
+            reqwest::multipart::Part::bytes(checker_png()).file_name("tex/checker.png"),
+        )
+}
+
+/// The scene and its texture in a folder, as uploaded.
+fn scene_folder(scene: &str) -> tempfile::TempDir {
+    let png = checker_png();
+    write_scene_folder(&[("floor.sc", scene.as_bytes()), ("tex/checker.png", &png)])
+}
+
+async fn submit(client: &reqwest::Client, base: &str, scene: &str) -> Value {
+    let r = client
+        .post(format!("{base}/v1/jobs"))
+        .multipart(upload(scene))
+        .send()
+        .await
+        .unwrap();
+    let status = r.status();
+    let body: Value = r.json().await.unwrap();
+    assert_eq!(status, 201, "{body}");
+    body
+}
+
+async fn get_job(client: &reqwest::Client, base: &str, id: &str) -> Value {
+    let r = client
+        .get(format!("{base}/v1/jobs/{id}"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    r.json().await.unwrap()
+}
+
+async fn wait_completed(client: &reqwest::Client, base: &str, id: &str) -> Value {
+    let deadline = Instant::now() + Duration::from_secs(180);
+    loop {
+        let job = get_job(client, base, id).await;
+        match job["status"].as_str().unwrap() {
+            "completed" => return job,
+            "failed" | "canceled" => panic!("job ended: {job}"),
+            _ => {}
+        }
+        assert!(Instant::now() < deadline, "timed out: {job}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+async fn exr_of(client: &reqwest::Client, base: &str, id: &str) -> (u32, u32, Vec<[f32; 4]>) {
+    let r = client
+        .get(format!("{base}/v1/jobs/{id}/image.exr"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    decode_exr(&r.bytes().await.unwrap())
+}
+
+/// Per bucket: (index, attempts, renders).
+async fn bucket_rows(db: &sqlx::PgPool, id: &str) -> Vec<(i64, i64, i64)> {
+    sqlx::query("SELECT idx, attempts, renders FROM buckets WHERE job_id = $1 ORDER BY idx")
+        .bind(id)
+        .fetch_all(db)
+        .await
+        .unwrap()
+        .iter()
+        .map(|r| (r.get("idx"), r.get("attempts"), r.get("renders")))
+        .collect()
+}
+
+async fn leased_by(db: &sqlx::PgPool, id: &str, owner: &str) -> Vec<i64> {
+    sqlx::query("SELECT idx FROM buckets WHERE job_id = $1 AND owner = $2 AND state = 'leased'")
+        .bind(id)
+        .bind(owner)
+        .fetch_all(db)
+        .await
+        .unwrap()
+        .iter()
+        .map(|r| r.get("idx"))
+        .collect()
+}
+
+/// Lease owners that stored at least one bucket of the job.
+async fn owners_with_progress(db: &sqlx::PgPool, id: &str) -> BTreeSet<String> {
+    sqlx::query("SELECT owner FROM job_progress WHERE job_id = $1 AND buckets_done > 0")
+        .bind(id)
+        .fetch_all(db)
+        .await
+        .unwrap()
+        .iter()
+        .map(|r| r.get("owner"))
+        .collect()
+}
+
+async fn database() -> (TempDatabase, sqlx::PgPool) {
+    let db = TempDatabase::create()
+        .await
+        .expect("PostgreSQL for the scale-out tests (.ci/run starts it)");
+    let pool = sqlx::PgPool::connect(db.url()).await.unwrap();
+    (db, pool)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn three_workers_render_a_job_like_sunfarm_render() {
+    let (db, pool) = database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let server = spawn_server(db.url(), &dir.path().join("server"));
+    let _workers: Vec<Proc> = ["w1", "w2", "w3"]
+        .iter()
+        .map(|n| spawn_worker(db.url(), n))
+        .collect();
+    let client = reqwest::Client::new();
+    let text = scene(96, 64, (0, 1), 16);
+    let job = submit(&client, &server.base, &text).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let done = wait_completed(&client, &server.base, &id).await;
+    assert_each_bucket_rendered_once(&done);
+
+    // Identical to `sunfarm render` of the same upload.
+    let folder = scene_folder(&text);
+    let out = folder.path().join("out.exr");
+    let status = Command::new(sunfarm_bin())
+        .args(["render", "--quiet", "-o"])
+        .arg(&out)
+        .arg(folder.path().join("floor.sc"))
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let farm = exr_of(&client, &server.base, &id).await;
+    assert_eq!(farm, decode_exr(&std::fs::read(&out).unwrap()));
+
+    // The frame was split across processes; the API server rendered nothing.
+    let owners = owners_with_progress(&pool, &id).await;
+    assert!(owners.len() >= 2, "only {owners:?} rendered");
+    assert!(
+        owners.iter().all(|o| o.starts_with("worker:w")),
+        "{owners:?}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_killed_workers_buckets_are_rendered_again_after_its_lease_expires() {
+    let (db, pool) = database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let server = spawn_server(db.url(), &dir.path().join("server"));
+    let mut victim = spawn_worker(db.url(), "victim");
+    let client = reqwest::Client::new();
+    // Few, slow buckets: the victim is mid-bucket when it dies.
+    let text = scene(128, 96, (1, 2), 32);
+    let job = submit(&client, &server.base, &text).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while leased_by(&pool, &id, "worker:victim").await.is_empty() {
+        assert!(
+            Instant::now() < deadline,
+            "the victim never claimed a bucket"
+        );
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    victim.sigkill();
+    // Its leases outlive it until they expire.
+    let stranded = leased_by(&pool, &id, "worker:victim").await;
+    assert!(!stranded.is_empty(), "the victim finished its bucket first");
+    let _others: Vec<Proc> = ["w1", "w2"]
+        .iter()
+        .map(|n| spawn_worker(db.url(), n))
+        .collect();
+
+    let done = wait_completed(&client, &server.base, &id).await;
+    assert_each_bucket_rendered_once(&done);
+    let rows = bucket_rows(&pool, &id).await;
+    for idx in &stranded {
+        let (_, attempts, renders) = rows[*idx as usize];
+        assert!(
+            attempts >= 2,
+            "bucket {idx} was not claimed again: {rows:?}"
+        );
+        assert_eq!(renders, 1, "bucket {idx}");
+    }
+    assert!(rows.iter().all(|&(_, _, renders)| renders == 1), "{rows:?}");
+    let folder = scene_folder(&text);
+    assert_eq!(
+        exr_of(&client, &server.base, &id).await,
+        reference_render(&folder.path().join("floor.sc")),
+        "the final image differs from an uninterrupted render"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn workers_finish_while_the_server_is_dead_and_a_new_server_reports_it() {
+    let (db, pool) = database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let mut server = spawn_server(db.url(), &dir.path().join("first"));
+    let client = reqwest::Client::new();
+    let text = scene(128, 96, (0, 1), 16);
+    let job = submit(&client, &server.base, &text).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    server.sigkill();
+    // Workers started after the server died find the job in the database.
+    let _workers: Vec<Proc> = ["w1", "w2"]
+        .iter()
+        .map(|n| spawn_worker(db.url(), n))
+        .collect();
+    let deadline = Instant::now() + Duration::from_secs(180);
+    loop {
+        let row = sqlx::query("SELECT status FROM jobs WHERE id = $1")
+            .bind(&id)
+            .fetch_one(&pool)
+            .await
+            .unwrap();
+        let status: String = row.get("status");
+        if status == "completed" {
+            break;
+        }
+        assert!(Instant::now() < deadline, "job is still {status}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let restarted = spawn_server(db.url(), &dir.path().join("second"));
+    let done = get_job(&client, &restarted.base, &id).await;
+    assert_eq!(done["status"], "completed", "{done}");
+    assert_each_bucket_rendered_once(&done);
+    let folder = scene_folder(&text);
+    assert_eq!(
+        exr_of(&client, &restarted.base, &id).await,
+        reference_render(&folder.path().join("floor.sc"))
+    );
+    let r = client
+        .get(format!("{}/v1/jobs/{id}/preview.png", restarted.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_api_replicas_serve_the_job_and_its_events() {
+    let (db, _pool) = database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let a = spawn_server(db.url(), &dir.path().join("a"));
+    let b = spawn_server(db.url(), &dir.path().join("b"));
+    let client = reqwest::Client::new();
+    let text = scene(96, 64, (0, 0), 16);
+    let job = submit(&client, &a.base, &text).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let total = job["buckets_total"].as_i64().unwrap();
+    // No worker yet: the job waits, and both replicas know it.
+    let seen_by_b = get_job(&client, &b.base, &id).await;
+    assert_eq!(seen_by_b["status"], "queued");
+    let mut streams = Vec::new();
+    for base in [&a.base, &b.base] {
+        let r = client
+            .get(format!("{base}/v1/jobs/{id}/events"))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200);
+        streams.push(tokio::spawn(read_sse(r, Duration::from_secs(120))));
+    }
+    // Let both streams subscribe before anything renders.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let _worker = spawn_worker(db.url(), "w1");
+    for (stream, name) in streams.into_iter().zip(["a", "b"]) {
+        let events = stream.await.unwrap();
+        let buckets: BTreeSet<i64> = events
+            .iter()
+            .filter(|e| e.event == "bucket")
+            .map(|e| e.data["index"].as_i64().unwrap())
+            .collect();
+        assert_eq!(
+            buckets,
+            (0..total).collect::<BTreeSet<i64>>(),
+            "replica {name}: {events:?}"
+        );
+        let last = events.last().unwrap();
+        assert_eq!(
+            (last.event.as_str(), last.data["status"].as_str()),
+            ("status", Some("completed")),
+            "replica {name}"
+        );
+        let statuses: Vec<&str> = events
+            .iter()
+            .filter(|e| e.event == "status")
+            .filter_map(|e| e.data["status"].as_str())
+            .collect();
+        assert!(
+            statuses.contains(&"rendering"),
+            "replica {name}: {statuses:?}"
+        );
+    }
+    assert_eq!(
+        exr_of(&client, &a.base, &id).await,
+        exr_of(&client, &b.base, &id).await
+    );
+    let listed: Value = client
+        .get(format!("{}/v1/jobs", b.base))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(listed["jobs"][0]["id"], id.as_str());
+    let (a_log, b_log) = (a.log(), b.log());
+    assert!(
+        !a_log.contains("ERROR") && !b_log.contains("ERROR"),
+        "{a_log}\n{b_log}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cancel_on_one_replica_stops_the_workers() {
+    let (db, pool) = database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let a = spawn_server(db.url(), &dir.path().join("a"));
+    let b = spawn_server(db.url(), &dir.path().join("b"));
+    let _worker = spawn_worker(db.url(), "w1");
+    let client = reqwest::Client::new();
+    let text = scene(128, 96, (1, 2), 16);
+    let job = submit(&client, &a.base, &text).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while get_job(&client, &a.base, &id).await["buckets_done"]
+        .as_i64()
+        .unwrap()
+        < 1
+    {
+        assert!(Instant::now() < deadline);
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    let r = client
+        .post(format!("{}/v1/jobs/{id}/cancel", b.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let at_cancel = get_job(&client, &a.base, &id).await["buckets_done"]
+        .as_i64()
+        .unwrap();
+    // Within about one bucket the worker holds no lease of the job and
+    // renders no more of it (the one in flight, and one claimed while the
+    // cancel committed, may still finish).
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut quiet_since: Option<Instant> = None;
+    let mut last = at_cancel;
+    loop {
+        let done = get_job(&client, &a.base, &id).await["buckets_done"]
+            .as_i64()
+            .unwrap();
+        let idle = leased_by(&pool, &id, "worker:w1").await.is_empty() && done == last;
+        last = done;
+        match (idle, quiet_since) {
+            (true, Some(t)) if t.elapsed() > Duration::from_millis(700) => break,
+            (true, None) => quiet_since = Some(Instant::now()),
+            (false, _) => quiet_since = None,
+            _ => {}
+        }
+        assert!(Instant::now() < deadline, "the worker kept rendering");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let job = get_job(&client, &a.base, &id).await;
+    assert_eq!(job["status"], "canceled");
+    let done = job["buckets_done"].as_i64().unwrap();
+    assert!(
+        done <= at_cancel + 2,
+        "{done} buckets done, {at_cancel} at cancel"
+    );
+    assert!(done < job["buckets_total"].as_i64().unwrap());
+}
