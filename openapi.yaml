@@ -20,6 +20,7 @@ tags:
   - name: jobs
   - name: results
   - name: operations
+  - name: dashboard
 
 paths:
   /v1/jobs:
@@ -322,6 +323,49 @@ paths:
           content:
             application/yaml:
               schema: { type: string }
+
+  /:
+    get:
+      tags: [dashboard]
+      operationId: dashboard
+      summary: The browser dashboard
+      description: |
+        One HTML page (job list, job page with live preview, upload form).
+        It calls the `/v1` API with `fetch`; with `--token` the page asks for
+        the token once and sends it as `Authorization: Bearer`. No auth
+        needed for the page itself.
+      security: []
+      responses:
+        "200":
+          description: The dashboard page.
+          content:
+            text/html:
+              schema: { type: string }
+
+  /dashboard/{file}:
+    get:
+      tags: [dashboard]
+      operationId: dashboardAsset
+      summary: The dashboard's script and style sheet
+      security: []
+      parameters:
+        - name: file
+          in: path
+          required: true
+          schema: { type: string, enum: [app.js, app.css] }
+      responses:
+        "200":
+          description: The file.
+          content:
+            text/javascript:
+              schema: { type: string }
+            text/css:
+              schema: { type: string }
+        "404":
+          description: No such file.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Error" }
 
 components:
   securitySchemes:

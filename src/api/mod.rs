@@ -19,6 +19,7 @@ use std::time::Duration;
 use subtle::ConstantTimeEq;
 use tower_http::trace::TraceLayer;
 
+mod dashboard;
 mod error;
 mod events;
 mod health;
@@ -114,6 +115,7 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
     .add("GET", "/healthz", false, get(health::healthz))
     .add("GET", "/readyz", false, get(health::readyz))
     .add("GET", "/openapi.yaml", false, get(health::openapi));
+    let table = dashboard::routes(table);
     let routes = table.routes;
     let Some(state) = state else {
         return (Router::new(), routes);

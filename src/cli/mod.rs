@@ -1,4 +1,4 @@
-//! Command line: `sunfarm serve | render | check`. Each subcommand's flags are
+//! Command line: `sunfarm serve | render | check | submit`. Each subcommand's flags are
 //! declared here (so `--help` documents all of them) and handled in its own file.
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -6,10 +6,12 @@ use std::process::ExitCode;
 mod check;
 mod render;
 mod serve;
+mod submit;
 
 pub use check::CheckArgs;
 pub use render::RenderArgs;
 pub use serve::ServeArgs;
+pub use submit::SubmitArgs;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -30,6 +32,9 @@ pub enum Command {
     Render(RenderArgs),
     /// Parse and validate a scene; print a summary or `file:line:col: message`.
     Check(CheckArgs),
+    /// Upload a scene and the files it references to a server; print the job
+    /// id; with --wait, follow it and download the image.
+    Submit(SubmitArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -38,5 +43,6 @@ pub fn main() -> ExitCode {
         Command::Serve(args) => serve::run(args),
         Command::Render(args) => render::run(args),
         Command::Check(args) => check::run(args),
+        Command::Submit(args) => submit::run(args),
     }
 }

@@ -1,0 +1,633 @@
+// sunfarm dashboard: a job list, a job page with a live preview, and an upload
+// form, over the /v1 API. Everything goes through fetch() so that the token
+// (kept in localStorage) travels as `Authorization: Bearer`, also for the event
+// stream (read from the response body: EventSource cannot send headers) and
+// for images (loaded as blobs). Untrusted text is only ever set as textContent.
+
+const $ = (id) => document.getElementById(id);
+const TOKEN_KEY = "sunfarm.token";
+const FINAL = new Set(["completed", "failed", "canceled"]);
+const PREVIEW_INTERVAL_MS = 400; // at most one preview.png per this while rendering
+const LIST_INTERVAL_MS = 2000;
+
+// ---------- API ----------
+
+class ApiError extends Error {
+  constructor(status, body) {
+    const e = (body && body.error) || {};
+    super(e.message || `HTTP ${status}`);
+    this.status = status;
+    this.code = e.code || "http_error";
+    this.file = e.file || null;
+    this.line = e.line || null;
+    this.column = e.column || null;
+  }
+  // `file:line:column: message` for scene errors, the message otherwise.
+  describe() {
+    if (this.file) {
+      const place = [this.file, this.line, this.column].filter((p) => p).join(":");
+      return `${place}: ${this.message}`;
+    }
+    return this.message;
+  }
+}
+
+function token() {
+  return localStorage.getItem(TOKEN_KEY) || "";
+}
+
+function authHeaders(extra = {}) {
+  const t = token();
+  return t ? { ...extra, Authorization: `Bearer ${t}` } : extra;
+}
+
+async function errorOf(res) {
+  let body = null;
+  try {
+    body = await res.json();
+  } catch (_) {
+    /* not JSON */
+  }
+  const err = new ApiError(res.status, body);
+  if (res.status === 401) askForToken();
+  return err;
+}
+
+async function api(path, { method = "GET", json, body, signal } = {}) {
+  const headers = authHeaders(json !== undefined ? { "Content-Type": "application/json" } : {});
+  const res = await fetch(path, {
+    method,
+    headers,
+    signal,
+    body: json !== undefined ? JSON.stringify(json) : body,
+  });
+  if (!res.ok) throw await errorOf(res);
+  return res.status === 204 ? null : res.json();
+}
+
+async function blobOf(path, signal) {
+  const res = await fetch(path, { headers: authHeaders(), signal, cache: "no-store" });
+  if (!res.ok) throw await errorOf(res);
+  return res.blob();
+}
+
+// Server-Sent Events from a fetch() body: yields {event, data}.
+async function* events(path, signal) {
+  const res = await fetch(path, {
+    headers: authHeaders({ Accept: "text/event-stream" }),
+    signal,
+    cache: "no-store",
+  });
+  if (!res.ok) throw await errorOf(res);
+  const reader = res.body.pipeThrough(new TextDecoderStream()).getReader();
+  let buffer = "";
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) return;
+    buffer += value;
+    buffer = buffer.replace(/\r\n?/g, "\n");
+    let end;
+    while ((end = buffer.indexOf("\n\n")) >= 0) {
+      const block = buffer.slice(0, end);
+      buffer = buffer.slice(end + 2);
+      let event = "message";
+      const data = [];
+      for (const line of block.split("\n")) {
+        if (line === "" || line.startsWith(":")) continue; // keep-alive comments
+        const colon = line.indexOf(":");
+        const field = colon < 0 ? line : line.slice(0, colon);
+        let val = colon < 0 ? "" : line.slice(colon + 1);
+        if (val.startsWith(" ")) val = val.slice(1);
+        if (field === "event") event = val;
+        else if (field === "data") data.push(val);
+      }
+      if (data.length) yield { event, data: data.join("\n") };
+    }
+  }
+}
+
+// ---------- small helpers ----------
+
+function el(tag, props = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [k, v] of Object.entries(props)) {
+    if (k === "class") node.className = v;
+    else if (k === "text") node.textContent = v;
+    else if (k.startsWith("data-")) node.setAttribute(k, v);
+    else node[k] = v;
+  }
+  node.append(...children);
+  return node;
+}
+
+function percent(progress) {
+  return `${Math.floor(progress * 100)} %`;
+}
+
+function when(iso) {
+  if (!iso) return "—";
+  const d = new Date(iso);
+  const today = new Date().toDateString() === d.toDateString();
+  return today ? d.toLocaleTimeString() : d.toLocaleString();
+}
+
+function seconds(s) {
+  if (s == null) return "—";
+  if (s < 60) return `${s.toFixed(1)} s`;
+  const m = Math.floor(s / 60);
+  return `${m} min ${Math.round(s - m * 60)} s`;
+}
+
+function badge(status) {
+  return el("span", { class: `badge ${status}`, text: status });
+}
+
+function showNotice(text) {
+  const n = $("notice");
+  n.textContent = text;
+  n.hidden = !text;
+}
+
+function askForToken() {
+  showNotice("This server needs an API token: enter it above and press Save.");
+  $("token").focus();
+}
+
+function showError(box, err) {
+  box.hidden = !err;
+  box.textContent = err ? (err instanceof ApiError ? err.describe() : String(err.message || err)) : "";
+}
+
+// ---------- token ----------
+
+function showTokenState() {
+  $("token-state").textContent = token() ? "token saved in this browser" : "no token";
+}
+
+$("token-form").addEventListener("submit", (e) => {
+  e.preventDefault();
+  const t = $("token").value.trim();
+  if (t) localStorage.setItem(TOKEN_KEY, t);
+  $("token").value = "";
+  showTokenState();
+  showNotice("");
+  route();
+});
+
+$("token-clear").addEventListener("click", () => {
+  localStorage.removeItem(TOKEN_KEY);
+  showTokenState();
+});
+
+// ---------- job list ----------
+
+const list = { timer: null, cursor: null, extra: [], loading: false };
+
+function jobRow(job) {
+  const progress = el("progress", { max: 1, value: job.progress });
+  progress.setAttribute("aria-label", `${job.name}: ${percent(job.progress)}`);
+  return el(
+    "tr",
+    { "data-id": job.id, "data-status": job.status },
+    el("td", {}, el("a", { href: `#/jobs/${job.id}`, text: job.name || job.id })),
+    el("td", {}, badge(job.status)),
+    el("td", { class: "num", text: String(job.priority) }),
+    el("td", { class: "progress-cell" }, progress, el("span", { text: percent(job.progress) })),
+    el("td", { text: when(job.created_at) }),
+    el("td", { text: when(job.started_at) }),
+    el("td", { text: when(job.finished_at) }),
+  );
+}
+
+function listQuery(cursor) {
+  const q = new URLSearchParams();
+  const status = $("status-filter").value;
+  if (status) q.set("status", status);
+  if (cursor) q.set("cursor", cursor);
+  q.set("limit", "50");
+  return `/v1/jobs?${q}`;
+}
+
+// Refreshes the first page; pages loaded with "older" stay below it.
+async function refreshList() {
+  if (list.loading) return;
+  list.loading = true;
+  try {
+    const page = await api(listQuery(null));
+    const jobs = page.jobs.concat(list.extra.filter((j) => !page.jobs.some((p) => p.id === j.id)));
+    $("jobs").tBodies[0].replaceChildren(...jobs.map(jobRow));
+    $("jobs-empty").hidden = jobs.length > 0;
+    if (!list.extra.length) list.cursor = page.next_cursor;
+    $("more").hidden = !list.cursor;
+    showNotice("");
+  } catch (err) {
+    if (err.status !== 401) showNotice(`Cannot load jobs: ${err.message}`);
+  } finally {
+    list.loading = false;
+  }
+}
+
+$("more").addEventListener("click", async () => {
+  try {
+    const page = await api(listQuery(list.cursor));
+    list.extra = list.extra.concat(page.jobs);
+    list.cursor = page.next_cursor;
+    await refreshList();
+  } catch (err) {
+    showNotice(`Cannot load jobs: ${err.message}`);
+  }
+});
+
+$("status-filter").addEventListener("change", () => {
+  list.extra = [];
+  list.cursor = null;
+  refreshList();
+});
+
+function startList() {
+  refreshList();
+  list.timer = setInterval(() => {
+    if (!document.hidden) refreshList();
+  }, LIST_INTERVAL_MS);
+}
+
+function stopList() {
+  clearInterval(list.timer);
+  list.timer = null;
+}
+
+// ---------- upload ----------
+
+// The files to send: the scene, and assets with their path relative to it.
+const upload = { scene: null, assets: [] };
+const SCENE_RE = /\.(sc|sca)$/i;
+
+// Paths the scene text names whose last part is `name` (a good first guess
+// for a file picked on its own: `tex/checker.png` for `checker.png`).
+async function guessPath(name) {
+  if (!upload.scene) return name;
+  const text = await upload.scene.text();
+  const tokens = text.match(/"[^"\n]*"|[^\s"{}]+/g) || [];
+  for (let t of tokens) {
+    t = t.replace(/^"|"$/g, "").replace(/\\/g, "/").replace(/^\/\//, "");
+    if (t === name || t.endsWith(`/${name}`)) return t.replace(/^\.\//, "");
+  }
+  return name;
+}
+
+function renderAssets() {
+  const body = $("asset-table").tBodies[0];
+  body.replaceChildren(
+    ...upload.assets.map((asset, i) => {
+      const input = el("input", { type: "text", value: asset.path, spellcheck: false });
+      input.setAttribute("aria-label", `Path of ${asset.file.name}`);
+      input.addEventListener("input", () => {
+        asset.path = input.value;
+        asset.edited = true;
+      });
+      const remove = el("button", { type: "button", text: "Remove" });
+      remove.setAttribute("aria-label", `Remove ${asset.file.name}`);
+      remove.addEventListener("click", () => {
+        upload.assets.splice(i, 1);
+        renderAssets();
+      });
+      return el("tr", {}, el("td", { text: asset.file.name }), el("td", {}, input), el("td", {}, remove));
+    }),
+  );
+  $("asset-table").hidden = upload.assets.length === 0;
+}
+
+async function regessPaths() {
+  for (const asset of upload.assets) {
+    if (!asset.edited && !asset.fromFolder) asset.path = await guessPath(asset.file.name);
+  }
+  renderAssets();
+}
+
+$("scene-input").addEventListener("change", async () => {
+  upload.scene = $("scene-input").files[0] || null;
+  upload.assets = upload.assets.filter((a) => !a.fromFolder);
+  $("folder-input").value = "";
+  hideFolderScene();
+  await regessPaths();
+});
+
+$("asset-input").addEventListener("change", async () => {
+  for (const file of $("asset-input").files) {
+    upload.assets.push({ file, path: await guessPath(file.name), edited: false, fromFolder: false });
+  }
+  $("asset-input").value = "";
+  renderAssets();
+});
+
+function hideFolderScene() {
+  $("folder-scene").hidden = true;
+  $("folder-scene-label").hidden = true;
+}
+
+// A picked folder: its scene file, and every other file under the scene's
+// own folder with its path relative to it (hidden files left out).
+function useFolderScene(files, scenePath) {
+  const dir = scenePath.includes("/") ? scenePath.slice(0, scenePath.lastIndexOf("/") + 1) : "";
+  upload.scene = files.find((f) => f.webkitRelativePath === scenePath);
+  upload.assets = upload.assets.filter((a) => !a.fromFolder);
+  for (const file of files) {
+    const rel = file.webkitRelativePath;
+    if (rel === scenePath || !rel.startsWith(dir)) continue;
+    const path = rel.slice(dir.length);
+    if (path.split("/").some((part) => part.startsWith("."))) continue;
+    upload.assets.push({ file, path, edited: false, fromFolder: true });
+  }
+  renderAssets();
+}
+
+$("folder-input").addEventListener("change", () => {
+  const files = [...$("folder-input").files];
+  if (!files.length) return;
+  $("scene-input").value = "";
+  // Shallowest scene first: the main scene rather than an included part.
+  const scenes = files
+    .map((f) => f.webkitRelativePath)
+    .filter((p) => SCENE_RE.test(p))
+    .sort((a, b) => a.split("/").length - b.split("/").length || a.localeCompare(b));
+  if (!scenes.length) {
+    showError($("upload-error"), new Error("That folder holds no .sc or .sca file."));
+    return;
+  }
+  showError($("upload-error"), null);
+  const select = $("folder-scene");
+  select.replaceChildren(...scenes.map((p) => el("option", { value: p, text: p })));
+  select.hidden = scenes.length < 2;
+  $("folder-scene-label").hidden = scenes.length < 2;
+  select.onchange = () => useFolderScene(files, select.value);
+  useFolderScene(files, scenes[0]);
+});
+
+$("upload-form").addEventListener("submit", async (e) => {
+  e.preventDefault();
+  const errorBox = $("upload-error");
+  showError(errorBox, null);
+  if (!upload.scene) {
+    showError(errorBox, new Error("Pick a scene file (or a folder with one) first."));
+    $("scene-input").focus();
+    return;
+  }
+  // Exactly what `curl -F scene=@x.sc -F asset=@tex/a.png;filename=tex/a.png` sends.
+  const form = new FormData();
+  form.append("scene", upload.scene, upload.scene.name);
+  for (const asset of upload.assets) form.append("asset", asset.file, asset.path.trim());
+  const name = $("job-name-input").value.trim();
+  if (name) form.append("name", name);
+  form.append("priority", $("priority-input").value || "50");
+  const button = $("submit-button");
+  button.disabled = true;
+  $("upload-state").textContent = "Uploading…";
+  try {
+    const job = await api("/v1/jobs", { method: "POST", body: form });
+    $("upload-state").textContent = `Submitted ${job.name}.`;
+    resetUpload();
+    location.hash = `#/jobs/${job.id}`;
+  } catch (err) {
+    $("upload-state").textContent = "";
+    showError(errorBox, err);
+  } finally {
+    button.disabled = false;
+  }
+});
+
+function resetUpload() {
+  upload.scene = null;
+  upload.assets = [];
+  for (const id of ["scene-input", "asset-input", "folder-input", "job-name-input"]) $(id).value = "";
+  hideFolderScene();
+  renderAssets();
+}
+
+// ---------- job page ----------
+
+const page = { id: null, job: null, abort: null, imageUrl: null, previewTimer: null, lastPreview: 0 };
+
+function fact(term, value) {
+  return [el("dt", { text: term }), el("dd", {}, value)];
+}
+
+function showJob(job) {
+  page.job = job;
+  $("job-name").textContent = job.name || job.id;
+  document.title = `${job.name || job.id} · sunfarm`;
+  $("job-progress").value = job.progress;
+  $("job-percent").textContent = percent(job.progress);
+  const stats = job.stats || {};
+  $("job-facts").replaceChildren(
+    ...fact("Status", badge(job.status)),
+    ...fact("Priority", String(job.priority)),
+    ...fact("Size", `${job.width} × ${job.height}`),
+    ...fact("Buckets", `${job.buckets_done} of ${job.buckets_total}`),
+    ...fact("Created", when(job.created_at)),
+    ...fact("Started", when(job.started_at)),
+    ...fact("Finished", when(job.finished_at)),
+    ...fact("Wall time", seconds(stats.wall_seconds)),
+    ...fact("Render time", seconds(stats.render_seconds)),
+    ...fact("Rays", (stats.rays || 0).toLocaleString()),
+    ...fact("Job id", el("code", { text: job.id })),
+  );
+  $("job-view").dataset.status = job.status;
+  const done = job.status === "completed";
+  for (const [id, link] of [["download-exr", job.links.image_exr], ["download-png", job.links.image_png]]) {
+    const a = $(id);
+    a.hidden = !done;
+    a.href = link;
+    a.download = `${job.name || job.id}.${id.endsWith("exr") ? "exr" : "png"}`;
+  }
+  const final = FINAL.has(job.status);
+  $("cancel-button").disabled = final;
+  $("priority-form").querySelector("button").disabled = final;
+  $("job-priority").disabled = final;
+  if (document.activeElement !== $("job-priority")) $("job-priority").value = job.priority;
+  const warnings = Array.isArray(job.warnings) ? job.warnings : [];
+  $("job-warnings").hidden = warnings.length === 0;
+  $("job-warnings").querySelector("ul").replaceChildren(
+    ...warnings.map((w) => el("li", { text: w.file ? `${w.file}:${w.line}:${w.column}: ${w.message}` : w.message || String(w) })),
+  );
+  const errBox = $("job-error");
+  errBox.hidden = !job.error;
+  errBox.textContent = job.error ? `Failed: ${job.error}` : "";
+}
+
+// The final image once completed, the preview so far otherwise.
+async function loadImage() {
+  const job = page.job;
+  if (!job) return;
+  const done = job.status === "completed";
+  page.lastPreview = Date.now();
+  try {
+    const blob = await blobOf(done ? job.links.image_png : job.links.preview_png, page.abort.signal);
+    if (!page.job || page.job.id !== job.id) return;
+    const url = URL.createObjectURL(blob);
+    const img = $("job-image");
+    img.onload = () => {
+      // Small images are shown larger, with crisp pixels.
+      const scale = Math.max(1, Math.floor(512 / img.naturalWidth));
+      img.style.width = `${img.naturalWidth * scale}px`;
+      img.classList.toggle("pixelated", scale > 1);
+    };
+    img.src = url;
+    if (page.imageUrl) URL.revokeObjectURL(page.imageUrl);
+    page.imageUrl = url;
+    img.dataset.kind = done ? "final" : "preview";
+    img.alt = done ? `Rendered image of ${job.name}` : `Preview of ${job.name}: ${job.buckets_done} of ${job.buckets_total} buckets`;
+    $("image-caption").textContent = done
+      ? `Final image, ${job.width} × ${job.height}.`
+      : `Preview: ${job.buckets_done} of ${job.buckets_total} buckets${FINAL.has(job.status) ? "" : ", filling in live"}.`;
+  } catch (err) {
+    if (err.name !== "AbortError") $("image-caption").textContent = `No image: ${err.message}`;
+  }
+}
+
+// Preview refreshes are throttled: many small buckets would otherwise ask
+// the server for one PNG each.
+function schedulePreview() {
+  if (page.previewTimer) return;
+  const wait = Math.max(0, PREVIEW_INTERVAL_MS - (Date.now() - page.lastPreview));
+  page.previewTimer = setTimeout(() => {
+    page.previewTimer = null;
+    loadImage();
+  }, wait);
+}
+
+async function followJob(id) {
+  const signal = page.abort.signal;
+  while (!signal.aborted && page.job && !FINAL.has(page.job.status)) {
+    try {
+      for await (const ev of events(`/v1/jobs/${id}/events`, signal)) {
+        if (ev.event === "status") {
+          const before = page.job.status;
+          showJob(JSON.parse(ev.data));
+          if (before !== page.job.status) schedulePreview();
+        } else if (ev.event === "bucket") {
+          const b = JSON.parse(ev.data);
+          showJob({ ...page.job, buckets_done: b.buckets_done, buckets_total: b.buckets_total, progress: b.progress });
+          schedulePreview();
+        } else if (ev.event === "deleted") {
+          showNotice("This job was deleted.");
+          location.hash = "#/";
+          return;
+        }
+      }
+      // The stream ended (job final or server stopping): read the truth.
+      showJob(await api(`/v1/jobs/${id}`, { signal }));
+    } catch (err) {
+      if (signal.aborted) return;
+      if (err.status === 404) {
+        showNotice("This job no longer exists.");
+        return;
+      }
+      if (err.status === 401) return;
+    }
+    if (!FINAL.has(page.job.status)) await new Promise((r) => setTimeout(r, 2000));
+  }
+  clearTimeout(page.previewTimer);
+  page.previewTimer = null;
+  if (!signal.aborted) await loadImage();
+}
+
+async function openJob(id) {
+  closeJob();
+  page.id = id;
+  page.abort = new AbortController();
+  showError($("job-error"), null);
+  $("job-image").removeAttribute("src");
+  $("image-caption").textContent = "";
+  try {
+    showJob(await api(`/v1/jobs/${id}`, { signal: page.abort.signal }));
+  } catch (err) {
+    if (err.name === "AbortError") return;
+    $("job-name").textContent = id;
+    showError($("job-error"), err);
+    return;
+  }
+  await loadImage();
+  followJob(id);
+}
+
+function closeJob() {
+  if (page.abort) page.abort.abort();
+  clearTimeout(page.previewTimer);
+  page.previewTimer = null;
+  page.job = null;
+  page.id = null;
+}
+
+async function jobAction(fn) {
+  showError($("job-error"), null);
+  try {
+    const job = await fn();
+    if (job) showJob(job);
+  } catch (err) {
+    showError($("job-error"), err);
+  }
+}
+
+$("cancel-button").addEventListener("click", () =>
+  jobAction(() => api(`/v1/jobs/${page.id}/cancel`, { method: "POST" })),
+);
+
+$("priority-form").addEventListener("submit", (e) => {
+  e.preventDefault();
+  const priority = Number($("job-priority").value);
+  jobAction(() => api(`/v1/jobs/${page.id}`, { method: "PATCH", json: { priority } }));
+});
+
+$("delete-button").addEventListener("click", () => $("delete-dialog").showModal());
+$("delete-keep").addEventListener("click", () => $("delete-dialog").close());
+$("delete-confirm").addEventListener("click", async () => {
+  $("delete-dialog").close();
+  const id = page.id;
+  await jobAction(async () => {
+    await api(`/v1/jobs/${id}`, { method: "DELETE" });
+    showNotice("Job deleted.");
+    location.hash = "#/";
+    return null;
+  });
+});
+
+// With a token, a plain link would arrive without it: fetch and save instead.
+for (const id of ["download-exr", "download-png"]) {
+  $(id).addEventListener("click", async (e) => {
+    if (!token()) return;
+    e.preventDefault();
+    const a = e.currentTarget;
+    try {
+      const url = URL.createObjectURL(await blobOf(a.href));
+      const save = el("a", { href: url, download: a.download });
+      document.body.append(save);
+      save.click();
+      save.remove();
+      setTimeout(() => URL.revokeObjectURL(url), 10000);
+    } catch (err) {
+      showError($("job-error"), err);
+    }
+  });
+}
+
+// ---------- routing: #/ (list) and #/jobs/ID ----------
+
+function route() {
+  const m = location.hash.match(/^#\/jobs\/([^/]+)$/);
+  const onJob = Boolean(m);
+  $("list-view").hidden = onJob;
+  $("job-view").hidden = !onJob;
+  if (onJob) {
+    stopList();
+    openJob(decodeURIComponent(m[1]));
+  } else {
+    closeJob();
+    if (list.timer) refreshList();
+    else startList();
+    document.title = "sunfarm";
+  }
+}
+
+window.addEventListener("hashchange", route);
+showTokenState();
+route();

@@ -1,0 +1,405 @@
+//! `sunfarm submit`: upload a scene with every file it references to a
+//! `sunfarm serve`, print the job id, and with `--wait` follow the job's
+//! event stream with a progress bar and download the result.
+//!
+//! The scene is parsed here first, with the same parser the server uses, so
+//! the upload holds exactly the files the scene names (includes, textures,
+//! meshes), each under its path relative to the scene, as `curl -F` would
+//! send them.
+use clap::Args;
+use eventsource_stream::Eventsource;
+use futures_util::StreamExt;
+use indicatif::{ProgressBar, ProgressStyle};
+use reqwest::multipart::{Form, Part};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+use tokio::io::AsyncWriteExt;
+
+#[derive(Args, Debug)]
+pub struct SubmitArgs {
+    /// Scene file (.sc or .sca); the files it references are sent with it.
+    pub scene: PathBuf,
+    /// Base URL of the `sunfarm serve` to submit to.
+    #[arg(long, env = "SUNFARM_SERVER", default_value = "http://127.0.0.1:8080")]
+    pub server: String,
+    /// Bearer token, when the server runs with `--token`.
+    #[arg(long, env = "SUNFARM_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Job name (default: the scene's file name).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Priority 0–100; higher renders first.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=100))]
+    pub priority: Option<u8>,
+    /// Follow the job with a progress bar until it ends, then download the
+    /// image (exit status 1 if it failed or was canceled).
+    #[arg(long)]
+    pub wait: bool,
+    /// Where to save the result: `.exr` (float RGBA) or `.png` (sRGB).
+    /// Implies `--wait`. Default with `--wait`: SCENE_NAME.exr here.
+    #[arg(short = 'o', long)]
+    pub output: Option<PathBuf>,
+}
+
+/// The fields of the server's job object this client reads.
+#[derive(Debug, Deserialize)]
+struct Job {
+    id: String,
+    name: String,
+    status: String,
+    buckets_done: u64,
+    buckets_total: u64,
+    error: Option<String>,
+    #[serde(default)]
+    warnings: serde_json::Value,
+    stats: Option<Stats>,
+}
+
+#[derive(Debug, Deserialize)]
+struct Stats {
+    wall_seconds: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+struct BucketEvent {
+    buckets_done: u64,
+    buckets_total: u64,
+}
+
+fn is_final(status: &str) -> bool {
+    matches!(status, "completed" | "failed" | "canceled")
+}
+
+/// A failure, already worded for the user.
+struct Failure(String);
+
+impl<E: std::fmt::Display> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure(e.to_string())
+    }
+}
+
+/// Which result route serves the file `output` names.
+fn result_kind(output: &Path) -> Result<&'static str, Failure> {
+    match output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("exr") => Ok("image.exr"),
+        Some("png") => Ok("image.png"),
+        _ => Err(Failure(format!(
+            "{}: the output must end in .exr or .png",
+            output.display()
+        ))),
+    }
+}
+
+struct Client {
+    http: reqwest::Client,
+    base: String,
+    token: Option<String>,
+}
+
+impl Client {
+    fn new(server: &str, token: Option<String>) -> Result<Client, Failure> {
+        // reqwest is built without a bundled crypto provider; use ring's.
+        let _ = rustls::crypto::ring::default_provider().install_default();
+        let http = reqwest::Client::builder()
+            .connect_timeout(Duration::from_secs(10))
+            .user_agent(concat!("sunfarm-submit/", env!("CARGO_PKG_VERSION")))
+            .build()?;
+        Ok(Client {
+            http,
+            base: server.trim_end_matches('/').to_string(),
+            token: token.filter(|t| !t.is_empty()),
+        })
+    }
+
+    fn request(&self, method: reqwest::Method, path: &str) -> reqwest::RequestBuilder {
+        let r = self.http.request(method, format!("{}{path}", self.base));
+        match &self.token {
+            Some(t) => r.bearer_auth(t),
+            None => r,
+        }
+    }
+
+    /// Sends, and turns any non-2xx answer into the server's error message.
+    async fn send(&self, req: reqwest::RequestBuilder) -> Result<reqwest::Response, Failure> {
+        let res = req
+            .send()
+            .await
+            .map_err(|e| Failure(format!("cannot reach {}: {}", self.base, error_chain(&e))))?;
+        if res.status().is_success() {
+            return Ok(res);
+        }
+        let status = res.status();
+        let body: serde_json::Value = res.json().await.unwrap_or_default();
+        let e = &body["error"];
+        let message = e["message"].as_str().unwrap_or("(no message)");
+        let text = match (e["file"].as_str(), e["line"].as_u64(), e["column"].as_u64()) {
+            (Some(file), Some(line), Some(col)) => format!("{file}:{line}:{col}: {message}"),
+            _ => format!("the server answered {status}: {message}"),
+        };
+        Err(Failure(text))
+    }
+
+    async fn job(&self, id: &str) -> Result<Job, Failure> {
+        let res = self
+            .send(self.request(reqwest::Method::GET, &format!("/v1/jobs/{id}")))
+            .await?;
+        Ok(res.json().await?)
+    }
+}
+
+/// `error: cause: cause` (reqwest hides the interesting part in sources).
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
+}
+
+/// A streamed multipart part for one file on disk.
+async fn file_part(path: &Path, name: &str) -> Result<Part, Failure> {
+    let file = tokio::fs::File::open(path)
+        .await
+        .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    let len = file.metadata().await?.len();
+    let body = reqwest::Body::wrap_stream(tokio_util::io::ReaderStream::new(file));
+    Ok(Part::stream_with_length(body, len)
+        .file_name(name.to_string())
+        .mime_str("application/octet-stream")?)
+}
+
+/// The scene and the files it references, as the server's multipart form.
+async fn upload_form(args: &SubmitArgs) -> Result<(Form, usize), Failure> {
+    let scene = crate::scene::parse_file(&args.scene).map_err(|e| Failure(e.to_string()))?;
+    let root = args.scene.parent().unwrap_or(Path::new("."));
+    let scene_name = args
+        .scene
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("scene.sc");
+    let mut form = Form::new().part("scene", file_part(&args.scene, scene_name).await?);
+    for asset in &scene.files {
+        let path = crate::scene::resolve_in(root, asset);
+        form = form.part("asset", file_part(&path, asset.as_str()).await?);
+    }
+    if let Some(name) = &args.name {
+        form = form.text("name", name.clone());
+    }
+    if let Some(p) = args.priority {
+        form = form.text("priority", p.to_string());
+    }
+    Ok((form, scene.files.len()))
+}
+
+fn print_warnings(job: &Job) {
+    for w in job.warnings.as_array().into_iter().flatten() {
+        let message = w["message"].as_str().unwrap_or("");
+        match (w["file"].as_str(), w["line"].as_u64(), w["column"].as_u64()) {
+            (Some(f), Some(l), Some(c)) => eprintln!("{f}:{l}:{c}: warning: {message}"),
+            _ => eprintln!("warning: {message}"),
+        }
+    }
+}
+
+fn progress_bar(job: &Job) -> ProgressBar {
+    let bar = ProgressBar::new(job.buckets_total.max(1));
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg:>9} [{bar:40}] {pos}/{len} buckets, {elapsed} (eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_position(job.buckets_done);
+    bar.set_message(job.status.clone());
+    bar.enable_steady_tick(Duration::from_millis(200));
+    bar
+}
+
+/// Follows the job's events until it ends; reconnects if the stream drops
+/// while the job still runs (a server restart, say).
+async fn follow(client: &Client, job: Job) -> Result<Job, Failure> {
+    let bar = progress_bar(&job);
+    let id = job.id.clone();
+    let mut last = job;
+    let mut failures = 0u32;
+    while !is_final(&last.status) {
+        let res = client
+            .send(
+                client
+                    .request(reqwest::Method::GET, &format!("/v1/jobs/{id}/events"))
+                    .header(reqwest::header::ACCEPT, "text/event-stream"),
+            )
+            .await;
+        match res {
+            Ok(res) => {
+                let mut stream = res.bytes_stream().eventsource();
+                while let Some(event) = stream.next().await {
+                    let Ok(event) = event else { break };
+                    match event.event.as_str() {
+                        "bucket" => {
+                            if let Ok(b) = serde_json::from_str::<BucketEvent>(&event.data) {
+                                bar.set_length(b.buckets_total.max(1));
+                                bar.set_position(b.buckets_done);
+                            }
+                        }
+                        "status" => {
+                            if let Ok(job) = serde_json::from_str::<Job>(&event.data) {
+                                bar.set_length(job.buckets_total.max(1));
+                                bar.set_position(job.buckets_done);
+                                bar.set_message(job.status.clone());
+                                last = job;
+                            }
+                        }
+                        "deleted" => {
+                            bar.abandon_with_message("deleted");
+                            return Err(Failure(format!("job {id} was deleted")));
+                        }
+                        _ => {}
+                    }
+                }
+                failures = 0;
+            }
+            Err(e) => {
+                failures += 1;
+                if failures >= 30 {
+                    bar.abandon();
+                    return Err(e);
+                }
+            }
+        }
+        // The stream ended: the job's own state says whether it is over.
+        match client.job(&id).await {
+            Ok(job) => last = job,
+            Err(e) if failures >= 30 => return Err(e),
+            Err(_) => failures += 1,
+        }
+        if !is_final(&last.status) {
+            tokio::time::sleep(Duration::from_secs(1)).await;
+        }
+    }
+    bar.set_position(last.buckets_done);
+    bar.finish_with_message(last.status.clone());
+    Ok(last)
+}
+
+/// Streams the result into `output` (through a temporary file beside it).
+async fn download(client: &Client, id: &str, output: &Path) -> Result<u64, Failure> {
+    let kind = result_kind(output)?;
+    let res = client
+        .send(client.request(reqwest::Method::GET, &format!("/v1/jobs/{id}/{kind}")))
+        .await?;
+    let mut tmp_name = output.as_os_str().to_owned();
+    tmp_name.push(".part");
+    let tmp = PathBuf::from(tmp_name);
+    let mut file = tokio::fs::File::create(&tmp)
+        .await
+        .map_err(|e| Failure(format!("{}: {e}", tmp.display())))?;
+    let mut body = res.bytes_stream();
+    let mut written = 0u64;
+    while let Some(chunk) = body.next().await {
+        let chunk = chunk?;
+        file.write_all(&chunk).await?;
+        written += chunk.len() as u64;
+    }
+    file.sync_all().await?;
+    drop(file);
+    tokio::fs::rename(&tmp, output)
+        .await
+        .map_err(|e| Failure(format!("{}: {e}", output.display())))?;
+    Ok(written)
+}
+
+async fn submit(args: SubmitArgs) -> Result<bool, Failure> {
+    let output = match (&args.output, args.wait) {
+        (Some(o), _) => Some(o.clone()),
+        (None, true) => {
+            let stem = args.scene.file_stem().unwrap_or_default();
+            Some(PathBuf::from(stem).with_extension("exr"))
+        }
+        (None, false) => None,
+    };
+    if let Some(o) = &output {
+        result_kind(o)?;
+    }
+    let client = Client::new(&args.server, args.token.clone())?;
+    let (form, assets) = upload_form(&args).await?;
+    let res = client
+        .send(
+            client
+                .request(reqwest::Method::POST, "/v1/jobs")
+                .multipart(form),
+        )
+        .await?;
+    let job: Job = res.json().await?;
+    println!("{}", job.id);
+    eprintln!(
+        "submitted {} as job {} ({} file{} besides the scene)",
+        job.name,
+        job.id,
+        assets,
+        if assets == 1 { "" } else { "s" }
+    );
+    print_warnings(&job);
+    let Some(output) = output else {
+        return Ok(true);
+    };
+    let job = follow(&client, job).await?;
+    let wall = job
+        .stats
+        .as_ref()
+        .and_then(|s| s.wall_seconds)
+        .map(|s| format!(" in {s:.1} s"))
+        .unwrap_or_default();
+    match job.status.as_str() {
+        "completed" => {
+            let bytes = download(&client, &job.id, &output).await?;
+            eprintln!(
+                "completed{wall}; wrote {} ({bytes} bytes)",
+                output.display()
+            );
+            Ok(true)
+        }
+        "failed" => {
+            let why = job.error.as_deref().unwrap_or("no reason given");
+            eprintln!("job {} failed{wall}: {why}", job.id);
+            Ok(false)
+        }
+        other => {
+            eprintln!("job {} ended {other}", job.id);
+            Ok(false)
+        }
+    }
+}
+
+pub fn run(args: SubmitArgs) -> ExitCode {
+    let runtime = match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("sunfarm submit: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(submit(args)) {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::FAILURE,
+        Err(Failure(message)) => {
+            eprintln!("sunfarm submit: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
