@@ -106,8 +106,6 @@ struct Client {
 
 impl Client {
     fn new(server: &str, token: Option<String>) -> Result<Client, Failure> {
-        // reqwest is built without a bundled crypto provider; use ring's.
-        let _ = rustls::crypto::ring::default_provider().install_default();
         let http = reqwest::Client::builder()
             .connect_timeout(Duration::from_secs(10))
             .user_agent(concat!("sunfarm-submit/", env!("CARGO_PKG_VERSION")))

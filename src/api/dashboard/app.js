@@ -405,7 +405,7 @@ function resetUpload() {
 
 // ---------- job page ----------
 
-const page = { id: null, job: null, abort: null, imageUrl: null, previewTimer: null, lastPreview: 0 };
+const page = { id: null, job: null, abort: null, imageUrl: null, previewTimer: null, lastPreview: 0, shownPriority: null };
 
 function fact(term, value) {
   return [el("dt", { text: term }), el("dd", {}, value)];
@@ -443,7 +443,11 @@ function showJob(job) {
   $("cancel-button").disabled = final;
   $("priority-form").querySelector("button").disabled = final;
   $("job-priority").disabled = final;
-  if (document.activeElement !== $("job-priority")) $("job-priority").value = job.priority;
+  // Only a change on the server overwrites what the user may be typing.
+  if (page.shownPriority !== job.priority) {
+    $("job-priority").value = job.priority;
+    page.shownPriority = job.priority;
+  }
   const warnings = Array.isArray(job.warnings) ? job.warnings : [];
   $("job-warnings").hidden = warnings.length === 0;
   $("job-warnings").querySelector("ul").replaceChildren(
@@ -556,6 +560,7 @@ function closeJob() {
   page.previewTimer = null;
   page.job = null;
   page.id = null;
+  page.shownPriority = null;
 }
 
 async function jobAction(fn) {

@@ -1,0 +1,552 @@
+//! The dashboard in a real browser: headless Chromium driven through
+//! ChromeDriver (WebDriver), against a real server on port 0 with a token.
+//!
+//! One test walks what a person does: enter the token, upload a scene with
+//! a texture through the form, watch the job reach 100 % and show its final
+//! image, see a scene error with its file and line, follow a second job's
+//! live preview, change its priority, cancel it, delete it, and filter the
+//! list. The job page's screenshot is kept as an artifact
+//! (`target/tmp/dashboard.png`; `SUNFARM_UPDATE_SCREENSHOT=1` also writes
+//! `docs/dashboard.png`).
+//!
+//! Needs `chromium` and `chromedriver` (Debian packages `chromium`,
+//! `chromium-driver`; `.ci/run` installs them). Without them the test says so
+//! loudly and skips. `SUNFARM_CHROMIUM` / `SUNFARM_CHROMEDRIVER` override the
+//! paths.
+mod common;
+
+use common::*;
+use fantoccini::{key::Key, Client, ClientBuilder, Locator};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use sunfarm::api::ApiConfig;
+
+const TOKEN: &str = "e2e-secret-token";
+
+fn find_program(env: &str, names: &[&str]) -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os(env) {
+        return Some(PathBuf::from(p));
+    }
+    let path = std::env::var_os("PATH")?;
+    for dir in std::env::split_paths(&path) {
+        for name in names {
+            let candidate = dir.join(name);
+            if candidate.is_file() {
+                return Some(candidate);
+            }
+        }
+    }
+    None
+}
+
+/// A ChromeDriver process, killed on drop.
+struct Driver {
+    child: Child,
+    url: String,
+}
+
+impl Drop for Driver {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+async fn start_driver(chromedriver: &Path) -> Driver {
+    // ChromeDriver wants a port number: take a free one from the kernel.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let child = Command::new(chromedriver)
+        .arg(format!("--port={port}"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("starting chromedriver");
+    let driver = Driver {
+        child,
+        url: format!("http://127.0.0.1:{port}"),
+    };
+    let http = reqwest::Client::new();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        if let Ok(r) = http.get(format!("{}/status", driver.url)).send().await {
+            if r.status() == 200 {
+                return driver;
+            }
+        }
+        assert!(Instant::now() < deadline, "chromedriver did not start");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+async fn open_browser(driver: &Driver, chromium: &Path, profile: &Path) -> Client {
+    let args = [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-dev-shm-usage",
+        "--window-size=1280,900",
+        "--lang=en-US",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([format!("--user-data-dir={}", profile.display())])
+    .collect::<Vec<_>>();
+    let caps = json!({
+        "browserName": "chrome",
+        "goog:chromeOptions": { "binary": chromium, "args": args },
+    });
+    let caps = caps.as_object().unwrap().clone();
+    ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
+        .capabilities(caps)
+        .connect(&driver.url)
+        .await
+        .expect("starting a Chromium session")
+}
+
+/// Evaluates `expr` in the page.
+async fn js(browser: &Client, expr: &str) -> Value {
+    browser
+        .execute(&format!("return ({expr});"), vec![])
+        .await
+        .unwrap_or_else(|e| panic!("evaluating {expr}: {e}"))
+}
+
+/// Waits until `expr` is truthy in the page; returns its value.
+async fn wait_js(browser: &Client, expr: &str, timeout: Duration) -> Value {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let v = js(browser, expr).await;
+        let truthy = match &v {
+            Value::Null => false,
+            Value::Bool(b) => *b,
+            Value::Number(n) => n.as_f64() != Some(0.0),
+            Value::String(s) => !s.is_empty(),
+            _ => true,
+        };
+        if truthy {
+            return v;
+        }
+        if Instant::now() > deadline {
+            let body = js(browser, "document.body.innerText").await;
+            panic!(
+                "timed out waiting for `{expr}`; page text:\n{}",
+                body.as_str().unwrap_or("")
+            );
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+async fn css(browser: &Client, selector: &str) -> fantoccini::elements::Element {
+    browser
+        .find(Locator::Css(selector))
+        .await
+        .unwrap_or_else(|e| panic!("finding {selector}: {e}"))
+}
+
+async fn text_of(browser: &Client, selector: &str) -> String {
+    css(browser, selector).await.text().await.unwrap()
+}
+
+fn save_png(path: &Path, png: &[u8]) {
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(path, png).unwrap();
+    eprintln!("screenshot: {}", path.display());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn dashboard_in_headless_chromium() {
+    let (Some(chromium), Some(chromedriver)) = (
+        find_program("SUNFARM_CHROMIUM", &["chromium", "chromium-browser"]),
+        find_program("SUNFARM_CHROMEDRIVER", &["chromedriver"]),
+    ) else {
+        eprintln!(
+            "\n!!!!!!!! SKIPPED dashboard_in_headless_chromium: chromium and chromedriver are not \
+             installed (apt-get install chromium chromium-driver) !!!!!!!!\n"
+        );
+        return;
+    };
+    let server = TestServer::start_with(
+        |_| {},
+        ApiConfig {
+            token: Some(TOKEN.into()),
+            ..ApiConfig::default()
+        },
+    )
+    .await;
+    let files = write_scene_folder(&[
+        ("floor.sc", textured_scene().as_bytes()),
+        ("tex/checker.png", &checker_png()),
+        ("broken.sc", b"image {\n  resolution 64 abc\n}\n"),
+        ("project/floor.sc", textured_scene().as_bytes()),
+        ("project/tex/checker.png", &checker_png()),
+        ("project/.hidden", b"not sent"),
+    ]);
+    let profile = tempfile::tempdir().unwrap();
+    let driver = start_driver(&chromedriver).await;
+    let browser = open_browser(&driver, &chromium, profile.path()).await;
+    let result = walk_through(&browser, &server, files.path()).await;
+    if result.is_err() {
+        if let Ok(png) = browser.screenshot().await {
+            save_png(
+                &Path::new(env!("CARGO_TARGET_TMPDIR")).join("dashboard-failure.png"),
+                &png,
+            );
+        }
+    }
+    let _ = browser.close().await;
+    drop(driver);
+    server.stop().await;
+    if let Err(panic) = result {
+        std::panic::resume_unwind(panic);
+    }
+}
+
+/// The steps; a panic is caught so the browser still closes.
+async fn walk_through(
+    browser: &Client,
+    server: &TestServer,
+    files: &Path,
+) -> Result<(), Box<dyn std::any::Any + Send>> {
+    use futures_util::FutureExt;
+    std::panic::AssertUnwindSafe(steps(browser, server, files))
+        .catch_unwind()
+        .await
+}
+
+async fn steps(browser: &Client, server: &TestServer, files: &Path) {
+    let long = Duration::from_secs(60);
+    let short = Duration::from_secs(10);
+    browser.goto(&server.url("/")).await.unwrap();
+    assert_eq!(browser.title().await.unwrap(), "sunfarm");
+
+    // Without the token the list answers 401 and the page asks for it.
+    wait_js(browser, "!document.getElementById('notice').hidden", short).await;
+    assert!(text_of(browser, "#notice").await.contains("API token"));
+    // Keyboard only: type the token and press Enter.
+    let token_input = css(browser, "#token").await;
+    token_input
+        .send_keys(&format!("{TOKEN}{}", char::from(Key::Enter)))
+        .await
+        .unwrap();
+    wait_js(browser, "document.getElementById('notice').hidden", short).await;
+    assert_eq!(
+        js(browser, "localStorage.getItem('sunfarm.token')").await,
+        TOKEN
+    );
+    assert!(text_of(browser, "#token-state").await.contains("saved"));
+
+    // Upload the scene and its texture as separate files: the page guesses
+    // the texture's path from the scene text.
+    css(browser, "#scene-input")
+        .await
+        .send_keys(files.join("floor.sc").to_str().unwrap())
+        .await
+        .unwrap();
+    css(browser, "#asset-input")
+        .await
+        .send_keys(files.join("tex/checker.png").to_str().unwrap())
+        .await
+        .unwrap();
+    wait_js(
+        browser,
+        "document.querySelector('#asset-table tbody input')?.value === 'tex/checker.png'",
+        short,
+    )
+    .await;
+    css(browser, "#job-name-input")
+        .await
+        .send_keys("textured floor")
+        .await
+        .unwrap();
+    css(browser, "#submit-button").await.click().await.unwrap();
+
+    // The form leads to the job page, which follows the job to the end.
+    let hash = wait_js(
+        browser,
+        "location.hash.startsWith('#/jobs/') && location.hash",
+        short,
+    )
+    .await;
+    let id = hash
+        .as_str()
+        .unwrap()
+        .trim_start_matches("#/jobs/")
+        .to_string();
+    wait_js(
+        browser,
+        "document.getElementById('job-view').dataset.status === 'completed'",
+        long,
+    )
+    .await;
+    assert_eq!(text_of(browser, "#job-percent").await, "100 %");
+    assert_eq!(
+        js(browser, "document.getElementById('job-progress').value").await,
+        1.0
+    );
+    assert_eq!(text_of(browser, "#job-name").await, "textured floor");
+    // The final image, decoded by the browser at the scene's size.
+    wait_js(
+        browser,
+        "(() => { const i = document.getElementById('job-image'); \
+         return i.dataset.kind === 'final' && i.complete && i.naturalWidth === 64 && i.naturalHeight === 48; })()",
+        short,
+    )
+    .await;
+    assert!(text_of(browser, "#image-caption")
+        .await
+        .contains("Final image"));
+    let facts = text_of(browser, "#job-facts").await;
+    assert!(facts.contains("64 × 48"), "{facts}");
+    assert!(facts.contains(&id), "{facts}");
+    for (link, route) in [
+        ("#download-exr", "image.exr"),
+        ("#download-png", "image.png"),
+    ] {
+        let a = css(browser, link).await;
+        assert!(a.is_displayed().await.unwrap(), "{link} hidden");
+        let href = a.prop("href").await.unwrap().unwrap();
+        assert_eq!(href, server.url(&format!("/v1/jobs/{id}/{route}")));
+    }
+    assert_eq!(
+        css(browser, "#cancel-button")
+            .await
+            .prop("disabled")
+            .await
+            .unwrap()
+            .as_deref(),
+        Some("true")
+    );
+    // The server agrees, and the texture really went along: the floor is
+    // not one flat colour.
+    let job = server.job(&id).await;
+    assert_eq!(job["status"], "completed");
+    assert_eq!(job["name"], "textured floor");
+    assert!(server.data_dir().join(format!("jobs/{id}")).exists());
+    let (status, exr) = server.get_bytes(&format!("/v1/jobs/{id}/image.exr")).await;
+    assert_eq!(status, 200);
+    let (_, _, pixels) = decode_exr(&exr);
+    let reference = reference_render(&files.join("floor.sc"));
+    assert_eq!(
+        pixels, reference.2,
+        "served image differs from a local render"
+    );
+
+    let shot = browser.screenshot().await.unwrap();
+    assert!(shot.starts_with(b"\x89PNG"));
+    save_png(
+        &Path::new(env!("CARGO_TARGET_TMPDIR")).join("dashboard.png"),
+        &shot,
+    );
+    if std::env::var_os("SUNFARM_UPDATE_SCREENSHOT").is_some() {
+        save_png(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/dashboard.png"),
+            &shot,
+        );
+    }
+
+    // Back to the list (a real link), where the job is listed as completed.
+    css(browser, "a[href='#/']").await.click().await.unwrap();
+    let row = format!("#jobs tr[data-id='{id}']");
+    wait_js(
+        browser,
+        &format!("document.querySelector(\"{row}\")?.dataset.status === 'completed'"),
+        short,
+    )
+    .await;
+    assert!(text_of(browser, &row).await.contains("100 %"));
+
+    // A scene error shows its file, line and column.
+    css(browser, "#scene-input")
+        .await
+        .send_keys(files.join("broken.sc").to_str().unwrap())
+        .await
+        .unwrap();
+    css(browser, "#submit-button").await.click().await.unwrap();
+    let error = wait_js(
+        browser,
+        "!document.getElementById('upload-error').hidden && document.getElementById('upload-error').textContent",
+        short,
+    )
+    .await;
+    let error = error.as_str().unwrap();
+    assert!(error.starts_with("broken.sc:2:17: "), "{error}");
+    assert!(error.contains("abc"), "{error}");
+    assert!(js(browser, "location.hash").await.as_str().unwrap() != format!("#/jobs/{id}"));
+    let list_shot = browser.screenshot().await.unwrap();
+    save_png(
+        &Path::new(env!("CARGO_TARGET_TMPDIR")).join("dashboard-list.png"),
+        &list_shot,
+    );
+
+    // The folder picker: the scene and every file under its folder, with
+    // paths relative to it (hidden files left out).
+    css(browser, "#folder-input")
+        .await
+        .send_keys(files.join("project").to_str().unwrap())
+        .await
+        .unwrap();
+    let paths = wait_js(
+        browser,
+        "[...document.querySelectorAll('#asset-table tbody input')].map((i) => i.value).join(',')",
+        short,
+    )
+    .await;
+    assert_eq!(paths, "tex/checker.png");
+    assert_eq!(
+        js(browser, "document.getElementById('upload-error').hidden").await,
+        true
+    );
+    css(browser, "#submit-button").await.click().await.unwrap();
+    let hash = wait_js(
+        browser,
+        "location.hash.startsWith('#/jobs/') && location.hash",
+        short,
+    )
+    .await;
+    let folder_id = hash
+        .as_str()
+        .unwrap()
+        .trim_start_matches("#/jobs/")
+        .to_string();
+    wait_js(
+        browser,
+        "document.getElementById('job-view').dataset.status === 'completed'",
+        long,
+    )
+    .await;
+    let job = server.job(&folder_id).await;
+    assert_eq!(job["name"], "floor.sc");
+    let uploaded = server.data_dir().join(format!("jobs/{folder_id}/scene"));
+    assert!(uploaded.join("tex/checker.png").is_file());
+    assert!(!uploaded.join(".hidden").exists());
+    css(browser, "a[href='#/']").await.click().await.unwrap();
+
+    // A second, slower job: follow its live preview, raise its priority, cancel it.
+    // 960x720 at 256 samples per pixel: tens of seconds on two threads, so
+    // it is still rendering when the test cancels it a few buckets in.
+    let slow_scene = scene_with_floor(960, 720, (4, 4), "diff 0.5 0.5 0.5");
+    let slow = server.submit_ok(&slow_scene, "?name=slow").await;
+    let slow_id = slow["id"].as_str().unwrap().to_string();
+    let slow_row = format!("#jobs tr[data-id='{slow_id}'] a");
+    wait_js(
+        browser,
+        &format!("document.querySelector(\"{slow_row}\")"),
+        short,
+    )
+    .await;
+    css(browser, &slow_row).await.click().await.unwrap();
+    wait_js(
+        browser,
+        "document.getElementById('job-view').dataset.status === 'rendering'",
+        long,
+    )
+    .await;
+    // Buckets arrive over the event stream and the preview fills in.
+    let done = wait_js(
+        browser,
+        "(() => { const i = document.getElementById('job-image'); \
+         const m = document.getElementById('job-facts').textContent.match(/Buckets(\\d+) of/); \
+         return i.dataset.kind === 'preview' && i.naturalWidth === 960 && m && Number(m[1]) >= 2 && Number(m[1]); })()",
+        long,
+    )
+    .await;
+    assert!(done.as_f64().unwrap() >= 2.0);
+    // ...and keeps filling in: a later preview holds more buckets.
+    let caption_buckets = "Number((document.getElementById('image-caption').textContent.match(/Preview: (\\d+) of/) || [])[1] || 0)";
+    let first = wait_js(browser, caption_buckets, short)
+        .await
+        .as_f64()
+        .unwrap();
+    wait_js(browser, &format!("{caption_buckets} > {first}"), long).await;
+    let percent = text_of(browser, "#job-percent").await;
+    assert_ne!(percent, "100 %");
+    let priority = css(browser, "#job-priority").await;
+    priority.clear().await.unwrap();
+    priority.send_keys("80").await.unwrap();
+    css(browser, "#priority-form button")
+        .await
+        .click()
+        .await
+        .unwrap();
+    wait_js(
+        browser,
+        "document.getElementById('job-facts').textContent.includes('Priority80')",
+        short,
+    )
+    .await;
+    assert_eq!(server.job(&slow_id).await["priority"], 80);
+
+    css(browser, "#cancel-button").await.click().await.unwrap();
+    wait_js(
+        browser,
+        "document.getElementById('job-view').dataset.status === 'canceled'",
+        short,
+    )
+    .await;
+    let canceled = server.job(&slow_id).await;
+    assert_eq!(canceled["status"], "canceled");
+    assert!(canceled["buckets_done"].as_i64() < canceled["buckets_total"].as_i64());
+    assert!(!css(browser, "#download-exr")
+        .await
+        .is_displayed()
+        .await
+        .unwrap());
+
+    // Delete it through the confirmation dialog; the page returns to the list.
+    css(browser, "#delete-button").await.click().await.unwrap();
+    wait_js(
+        browser,
+        "document.getElementById('delete-dialog').open",
+        short,
+    )
+    .await;
+    css(browser, "#delete-confirm").await.click().await.unwrap();
+    wait_js(browser, "location.hash === '#/'", short).await;
+    let (status, _) = server.get_bytes(&format!("/v1/jobs/{slow_id}")).await;
+    assert_eq!(status, 404);
+    wait_js(
+        browser,
+        &format!("!document.querySelector(\"#jobs tr[data-id='{slow_id}']\")"),
+        short,
+    )
+    .await;
+
+    // The status filter.
+    css(browser, "#status-filter")
+        .await
+        .select_by_value("canceled")
+        .await
+        .unwrap();
+    wait_js(
+        browser,
+        "!document.getElementById('jobs-empty').hidden",
+        short,
+    )
+    .await;
+    css(browser, "#status-filter")
+        .await
+        .select_by_value("completed")
+        .await
+        .unwrap();
+    wait_js(
+        browser,
+        &format!(
+            "(() => {{ const rows = [...document.querySelectorAll('#jobs tbody tr')]; \
+             return rows.length === 2 && rows.every((r) => r.dataset.status === 'completed') && \
+             rows[0].dataset.id === '{folder_id}' && rows[1].dataset.id === '{id}'; }})()"
+        ),
+        short,
+    )
+    .await;
+}
