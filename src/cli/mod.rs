@@ -1,4 +1,4 @@
-//! Command line: `sunfarm serve | render | check`. Each subcommand's flags are
+//! Command line: `sunfarm serve | render | check | submit`. Each subcommand's flags are
 //! declared here (so `--help` documents all of them) and handled in its own file.
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -7,11 +7,13 @@ mod check;
 mod render;
 mod serve;
 mod worker;
+mod submit;
 
 pub use check::CheckArgs;
 pub use render::RenderArgs;
 pub use serve::ServeArgs;
 pub use worker::WorkerArgs;
+pub use submit::SubmitArgs;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -34,6 +36,9 @@ pub enum Command {
     Check(CheckArgs),
     /// Render buckets of a shared PostgreSQL farm (no HTTP).
     Worker(WorkerArgs),
+    /// Upload a scene and the files it references to a server; print the job
+    /// id; with --wait, follow it and download the image.
+    Submit(SubmitArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -43,5 +48,6 @@ pub fn main() -> ExitCode {
         Command::Render(args) => render::run(args),
         Command::Check(args) => check::run(args),
         Command::Worker(args) => worker::run(args),
+        Command::Submit(args) => submit::run(args),
     }
 }
