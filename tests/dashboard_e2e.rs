@@ -513,6 +513,12 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path) {
     .await;
     css(browser, "#delete-confirm").await.click().await.unwrap();
     wait_js(browser, "location.hash === '#/'", short).await;
+    wait_js(
+        browser,
+        "document.getElementById('notice').textContent === 'Job deleted.'",
+        short,
+    )
+    .await;
     let (status, _) = server.get_bytes(&format!("/v1/jobs/{slow_id}")).await;
     assert_eq!(status, 404);
     wait_js(

@@ -52,6 +52,6 @@ async fn asset(Path(file): Path<String>) -> Result<Response, AppError> {
     match file.as_str() {
         "app.js" => Ok(embedded("text/javascript; charset=utf-8", APP_JS)),
         "app.css" => Ok(embedded("text/css; charset=utf-8", APP_CSS)),
-        _ => Err(AppError::NoRoute(format!("/dashboard/{file}"))),
+        _ => Err(AppError::NotFound(format!("no dashboard file {file:?}"))),
     }
 }

@@ -142,14 +142,21 @@ function badge(status) {
   return el("span", { class: `badge ${status}`, text: status });
 }
 
-function showNotice(text) {
+// One notice line at the top; `kind` lets a later success clear only its
+// own kind of problem (a list refresh must not hide "Job deleted.").
+function showNotice(text, kind = "info") {
   const n = $("notice");
   n.textContent = text;
   n.hidden = !text;
+  n.dataset.kind = kind;
+}
+
+function clearNotice(...kinds) {
+  if (kinds.includes($("notice").dataset.kind)) showNotice("");
 }
 
 function askForToken() {
-  showNotice("This server needs an API token: enter it above and press Save.");
+  showNotice("This server needs an API token: enter it above and press Save.", "auth");
   $("token").focus();
 }
 
@@ -181,7 +188,7 @@ $("token-clear").addEventListener("click", () => {
 
 // ---------- job list ----------
 
-const list = { timer: null, cursor: null, extra: [], loading: false };
+const list = { timer: null, cursor: null, extra: [], loading: false, again: false, shown: null };
 
 function jobRow(job) {
   const progress = el("progress", { max: 1, value: job.progress });
@@ -210,31 +217,43 @@ function listQuery(cursor) {
 
 // Refreshes the first page; pages loaded with "older" stay below it.
 async function refreshList() {
-  if (list.loading) return;
+  if (list.loading) {
+    list.again = true; // the filter changed mid-request: ask again after it
+    return;
+  }
   list.loading = true;
+  list.again = false;
   try {
-    const page = await api(listQuery(null));
-    const jobs = page.jobs.concat(list.extra.filter((j) => !page.jobs.some((p) => p.id === j.id)));
-    $("jobs").tBodies[0].replaceChildren(...jobs.map(jobRow));
+    const first = await api(listQuery(null));
+    const jobs = first.jobs.concat(list.extra.filter((j) => !first.jobs.some((p) => p.id === j.id)));
+    const shown = JSON.stringify(jobs);
+    if (shown !== list.shown) {
+      // Keep keyboard focus on the same job's link across the refresh.
+      const focused = document.activeElement?.closest?.("#jobs tr")?.dataset.id;
+      $("jobs").tBodies[0].replaceChildren(...jobs.map(jobRow));
+      list.shown = shown;
+      if (focused) document.querySelector(`#jobs tr[data-id="${CSS.escape(focused)}"] a`)?.focus();
+    }
     $("jobs-empty").hidden = jobs.length > 0;
-    if (!list.extra.length) list.cursor = page.next_cursor;
+    if (!list.extra.length) list.cursor = first.next_cursor;
     $("more").hidden = !list.cursor;
-    showNotice("");
+    clearNotice("auth", "list");
   } catch (err) {
-    if (err.status !== 401) showNotice(`Cannot load jobs: ${err.message}`);
+    if (err.status !== 401) showNotice(`Cannot load jobs: ${err.message}`, "list");
   } finally {
     list.loading = false;
+    if (list.again) refreshList();
   }
 }
 
 $("more").addEventListener("click", async () => {
   try {
-    const page = await api(listQuery(list.cursor));
-    list.extra = list.extra.concat(page.jobs);
-    list.cursor = page.next_cursor;
+    const older = await api(listQuery(list.cursor));
+    list.extra = list.extra.concat(older.jobs);
+    list.cursor = older.next_cursor;
     await refreshList();
   } catch (err) {
-    showNotice(`Cannot load jobs: ${err.message}`);
+    showNotice(`Cannot load jobs: ${err.message}`, "list");
   }
 });
 
@@ -297,7 +316,7 @@ function renderAssets() {
   $("asset-table").hidden = upload.assets.length === 0;
 }
 
-async function regessPaths() {
+async function reguessPaths() {
   for (const asset of upload.assets) {
     if (!asset.edited && !asset.fromFolder) asset.path = await guessPath(asset.file.name);
   }
@@ -309,7 +328,7 @@ $("scene-input").addEventListener("change", async () => {
   upload.assets = upload.assets.filter((a) => !a.fromFolder);
   $("folder-input").value = "";
   hideFolderScene();
-  await regessPaths();
+  await reguessPaths();
 });
 
 $("asset-input").addEventListener("change", async () => {
@@ -624,6 +643,7 @@ function route() {
   $("job-view").hidden = !onJob;
   if (onJob) {
     stopList();
+    clearNotice("info");
     openJob(decodeURIComponent(m[1]));
   } else {
     closeJob();
