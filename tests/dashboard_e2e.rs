@@ -84,7 +84,12 @@ async fn start_driver(chromedriver: &Path) -> Driver {
     }
 }
 
-async fn open_browser(driver: &Driver, chromium: &Path, profile: &Path) -> Client {
+async fn open_browser(
+    driver: &Driver,
+    chromium: &Path,
+    profile: &Path,
+    downloads: &Path,
+) -> Client {
     let args = [
         "--headless",
         "--no-sandbox",
@@ -103,7 +108,14 @@ async fn open_browser(driver: &Driver, chromium: &Path, profile: &Path) -> Clien
     .collect::<Vec<_>>();
     let caps = json!({
         "browserName": "chrome",
-        "goog:chromeOptions": { "binary": chromium, "args": args },
+        "goog:chromeOptions": {
+            "binary": chromium,
+            "args": args,
+            "prefs": {
+                "download.default_directory": downloads,
+                "download.prompt_for_download": false,
+            },
+        },
     });
     let caps = caps.as_object().unwrap().clone();
     ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
@@ -193,9 +205,10 @@ async fn dashboard_in_headless_chromium() {
         ("project/.hidden", b"not sent"),
     ]);
     let profile = tempfile::tempdir().unwrap();
+    let downloads = tempfile::tempdir().unwrap();
     let driver = start_driver(&chromedriver).await;
-    let browser = open_browser(&driver, &chromium, profile.path()).await;
-    let result = walk_through(&browser, &server, files.path()).await;
+    let browser = open_browser(&driver, &chromium, profile.path(), downloads.path()).await;
+    let result = walk_through(&browser, &server, files.path(), downloads.path()).await;
     if result.is_err() {
         if let Ok(png) = browser.screenshot().await {
             save_png(
@@ -217,14 +230,15 @@ async fn walk_through(
     browser: &Client,
     server: &TestServer,
     files: &Path,
+    downloads: &Path,
 ) -> Result<(), Box<dyn std::any::Any + Send>> {
     use futures_util::FutureExt;
-    std::panic::AssertUnwindSafe(steps(browser, server, files))
+    std::panic::AssertUnwindSafe(steps(browser, server, files, downloads))
         .catch_unwind()
         .await
 }
 
-async fn steps(browser: &Client, server: &TestServer, files: &Path) {
+async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &Path) {
     let long = Duration::from_secs(60);
     let short = Duration::from_secs(10);
     browser.goto(&server.url("/")).await.unwrap();
@@ -341,6 +355,19 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path) {
         pixels, reference.2,
         "served image differs from a local render"
     );
+
+    // The download link, token and all: the saved file is the served EXR.
+    css(browser, "#download-exr").await.click().await.unwrap();
+    let saved = downloads.join("textured floor.exr");
+    let deadline = Instant::now() + short;
+    while std::fs::read(&saved).ok().as_deref() != Some(&exr[..]) {
+        assert!(
+            Instant::now() < deadline,
+            "no download; folder holds {:?}",
+            std::fs::read_dir(downloads).unwrap().collect::<Vec<_>>()
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
 
     let shot = browser.screenshot().await.unwrap();
     assert!(shot.starts_with(b"\x89PNG"));
