@@ -431,6 +431,10 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     .await;
     assert_eq!(paths, "tex/checker.png");
     assert_eq!(
+        js(browser, "document.getElementById('folder-scene').value").await,
+        "project/floor.sc"
+    );
+    assert_eq!(
         js(browser, "document.getElementById('upload-error').hidden").await,
         true
     );

@@ -72,12 +72,24 @@ fn is_final(status: &str) -> bool {
     matches!(status, "completed" | "failed" | "canceled")
 }
 
-/// A failure, already worded for the user.
-struct Failure(String);
+/// A failure, already worded for the user; `status` when the server
+/// answered with an error status.
+struct Failure(String, Option<reqwest::StatusCode>);
 
 impl<E: std::fmt::Display> From<E> for Failure {
     fn from(e: E) -> Self {
-        Failure(e.to_string())
+        Failure(e.to_string(), None)
+    }
+}
+
+impl Failure {
+    fn new(message: String) -> Failure {
+        Failure(message, None)
+    }
+
+    /// Worth retrying: no answer, or the server unavailable for now.
+    fn is_transient(&self) -> bool {
+        self.1.is_none_or(|s| s.is_server_error())
     }
 }
 
@@ -91,7 +103,7 @@ fn result_kind(output: &Path) -> Result<&'static str, Failure> {
     {
         Some("exr") => Ok("image.exr"),
         Some("png") => Ok("image.png"),
-        _ => Err(Failure(format!(
+        _ => Err(Failure::new(format!(
             "{}: the output must end in .exr or .png",
             output.display()
         ))),
@@ -127,10 +139,9 @@ impl Client {
 
     /// Sends, and turns any non-2xx answer into the server's error message.
     async fn send(&self, req: reqwest::RequestBuilder) -> Result<reqwest::Response, Failure> {
-        let res = req
-            .send()
-            .await
-            .map_err(|e| Failure(format!("cannot reach {}: {}", self.base, error_chain(&e))))?;
+        let res = req.send().await.map_err(|e| {
+            Failure::new(format!("cannot reach {}: {}", self.base, error_chain(&e)))
+        })?;
         if res.status().is_success() {
             return Ok(res);
         }
@@ -142,7 +153,7 @@ impl Client {
             (Some(file), Some(line), Some(col)) => format!("{file}:{line}:{col}: {message}"),
             _ => format!("the server answered {status}: {message}"),
         };
-        Err(Failure(text))
+        Err(Failure(text, Some(status)))
     }
 
     async fn job(&self, id: &str) -> Result<Job, Failure> {
@@ -169,7 +180,7 @@ fn error_chain(e: &dyn std::error::Error) -> String {
 async fn file_part(path: &Path, name: &str) -> Result<Part, Failure> {
     let file = tokio::fs::File::open(path)
         .await
-        .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+        .map_err(|e| Failure::new(format!("{}: {e}", path.display())))?;
     let len = file.metadata().await?.len();
     let body = reqwest::Body::wrap_stream(tokio_util::io::ReaderStream::new(file));
     Ok(Part::stream_with_length(body, len)
@@ -179,7 +190,7 @@ async fn file_part(path: &Path, name: &str) -> Result<Part, Failure> {
 
 /// The scene and the files it references, as the server's multipart form.
 async fn upload_form(args: &SubmitArgs) -> Result<(Form, usize), Failure> {
-    let scene = crate::scene::parse_file(&args.scene).map_err(|e| Failure(e.to_string()))?;
+    let scene = crate::scene::parse_file(&args.scene).map_err(|e| Failure::new(e.to_string()))?;
     let root = args.scene.parent().unwrap_or(Path::new("."));
     let scene_name = args
         .scene
@@ -225,6 +236,9 @@ fn progress_bar(job: &Job) -> ProgressBar {
     bar
 }
 
+/// Consecutive failed reconnections (a second apart) before giving up.
+const MAX_FAILURES: u32 = 60;
+
 /// Follows the job's events until it ends; reconnects if the stream drops
 /// while the job still runs (a server restart, say).
 async fn follow(client: &Client, job: Job) -> Result<Job, Failure> {
@@ -262,7 +276,7 @@ async fn follow(client: &Client, job: Job) -> Result<Job, Failure> {
                         }
                         "deleted" => {
                             bar.abandon_with_message("deleted");
-                            return Err(Failure(format!("job {id} was deleted")));
+                            return Err(Failure::new(format!("job {id} was deleted")));
                         }
                         _ => {}
                     }
@@ -271,7 +285,7 @@ async fn follow(client: &Client, job: Job) -> Result<Job, Failure> {
             }
             Err(e) => {
                 failures += 1;
-                if failures >= 30 {
+                if !e.is_transient() || failures >= MAX_FAILURES {
                     bar.abandon();
                     return Err(e);
                 }
@@ -280,7 +294,10 @@ async fn follow(client: &Client, job: Job) -> Result<Job, Failure> {
         // The stream ended: the job's own state says whether it is over.
         match client.job(&id).await {
             Ok(job) => last = job,
-            Err(e) if failures >= 30 => return Err(e),
+            Err(e) if !e.is_transient() || failures >= MAX_FAILURES => {
+                bar.abandon();
+                return Err(e);
+            }
             Err(_) => failures += 1,
         }
         if !is_final(&last.status) {
@@ -303,7 +320,7 @@ async fn download(client: &Client, id: &str, output: &Path) -> Result<u64, Failu
     let tmp = PathBuf::from(tmp_name);
     let mut file = tokio::fs::File::create(&tmp)
         .await
-        .map_err(|e| Failure(format!("{}: {e}", tmp.display())))?;
+        .map_err(|e| Failure::new(format!("{}: {e}", tmp.display())))?;
     let mut body = res.bytes_stream();
     let mut written = 0u64;
     while let Some(chunk) = body.next().await {
@@ -315,7 +332,7 @@ async fn download(client: &Client, id: &str, output: &Path) -> Result<u64, Failu
     drop(file);
     tokio::fs::rename(&tmp, output)
         .await
-        .map_err(|e| Failure(format!("{}: {e}", output.display())))?;
+        .map_err(|e| Failure::new(format!("{}: {e}", output.display())))?;
     Ok(written)
 }
 
@@ -395,7 +412,7 @@ pub fn run(args: SubmitArgs) -> ExitCode {
     match runtime.block_on(submit(args)) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::FAILURE,
-        Err(Failure(message)) => {
+        Err(Failure(message, _)) => {
             eprintln!("sunfarm submit: {message}");
             ExitCode::FAILURE
         }

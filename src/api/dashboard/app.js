@@ -376,8 +376,9 @@ $("folder-input").addEventListener("change", () => {
   showError($("upload-error"), null);
   const select = $("folder-scene");
   select.replaceChildren(...scenes.map((p) => el("option", { value: p, text: p })));
-  select.hidden = scenes.length < 2;
-  $("folder-scene-label").hidden = scenes.length < 2;
+  // Shown even with one choice: it says which file goes as the scene.
+  select.hidden = false;
+  $("folder-scene-label").hidden = false;
   select.onchange = () => useFolderScene(files, select.value);
   useFolderScene(files, scenes[0]);
 });
