@@ -248,3 +248,59 @@ async fn submit_png_output_and_failures() {
 
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn submit_wait_follows_a_running_job_and_exits_1_when_it_is_canceled() {
+    let server = TestServer::start().await;
+    // 256 samples per pixel at 640x480: it renders for many seconds.
+    let dir = write_scene_folder(&[(
+        "slow.sc",
+        scene_with_floor(640, 480, (4, 4), "diff 0.5 0.5 0.5").as_bytes(),
+    )]);
+    let child = tokio::process::Command::new(sunfarm_bin())
+        .args(["submit", "slow.sc", "--wait", "--server", &server.base])
+        .env_remove("SUNFARM_TOKEN")
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()
+        .unwrap();
+    // The job appears, renders a few buckets, and is canceled from outside.
+    let id = loop {
+        let r = server
+            .req(reqwest::Method::GET, "/v1/jobs")
+            .send()
+            .await
+            .unwrap();
+        let page: serde_json::Value = r.json().await.unwrap();
+        if let Some(job) = page["jobs"].as_array().unwrap().first() {
+            break job["id"].as_str().unwrap().to_string();
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    };
+    server
+        .wait_job(&id, std::time::Duration::from_secs(60), |j| {
+            j["buckets_done"].as_i64().unwrap() >= 3
+        })
+        .await;
+    let r = server
+        .req(reqwest::Method::POST, &format!("/v1/jobs/{id}/cancel"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let out = tokio::time::timeout(std::time::Duration::from_secs(30), child.wait_with_output())
+        .await
+        .expect("submit --wait did not end after the cancel")
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{}", describe(&out));
+    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), id);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&format!("job {id} ended canceled")),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("slow.exr").exists());
+    server.stop().await;
+}
