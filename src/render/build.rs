@@ -55,6 +55,8 @@ pub struct RenderData {
     pub warnings: Vec<String>,
     /// Some shader lets shadow rays through (slow shadow path needed).
     pub has_transparency: bool,
+    /// GI engine, photon maps, irradiance cache (see `gi`).
+    pub gi: super::gi::Gi,
 }
 
 impl RenderData {
@@ -256,9 +258,9 @@ impl Builder<'_> {
                 fill: rgb(*fill),
                 cos_width: width.cos(),
             },
-            ShaderKind::ViewCaustics | ShaderKind::ViewIrradiance | ShaderKind::ViewGlobal => {
-                Shader::ViewBlack
-            }
+            ShaderKind::ViewCaustics => Shader::ViewCaustics,
+            ShaderKind::ViewIrradiance => Shader::ViewIrradiance,
+            ShaderKind::ViewGlobal => Shader::ViewGlobal,
             ShaderKind::ShowInstanceId => Shader::ShowInstanceId,
             ShaderKind::ShowNormals => Shader::ShowNormals,
             ShaderKind::ShowUvs => Shader::ShowUvs,
@@ -624,15 +626,6 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         let s = b.push_shader(Shader::Background { color: rgb(bg) });
         b.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)], None);
     }
-    if !matches!(scene.gi, scene::GiSettings::None) && scene.trace_depths.diffuse > 0 {
-        b.warnings.push(
-            "global illumination is not rendered by this version: direct lighting only".into(),
-        );
-    }
-    if scene.photons.caustics != scene::CausticMap::None {
-        b.warnings
-            .push("caustic photons are not rendered by this version".into());
-    }
     if scene.image.sampler != scene::Sampler::Bucket {
         b.warnings.push(format!(
             "sampler {:?} is rendered with the bucket sampler",
@@ -650,7 +643,7 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
     );
     let world = World::new(b.shapes, b.instances);
     let has_transparency = b.shaders.iter().any(|s| !s.is_opaque());
-    let data = RenderData {
+    let mut data = RenderData {
         width,
         height,
         world,
@@ -667,7 +660,13 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         aa,
         warnings: b.warnings,
         has_transparency,
+        gi: Default::default(),
     };
+    // gi hook: photon maps and GI engine need the finished scene to trace.
+    let mut warnings = std::mem::take(&mut data.warnings);
+    data.gi = super::gi::build(&data, scene, &mut warnings);
+    data.warnings = warnings;
+    super::gi::finish(&mut data);
     let size = scene.bucket.size.clamp(16, 512);
     let (nbw, nbh) = (width.div_ceil(size), height.div_ceil(size));
     let buckets = bucket_sequence(scene.bucket.order, scene.bucket.reverse, nbw, nbh)

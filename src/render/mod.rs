@@ -29,6 +29,7 @@ mod camera;
 mod film;
 pub mod filter;
 mod geometry;
+mod gi;
 mod lights;
 mod math;
 pub mod sampler;
@@ -156,6 +157,11 @@ impl BuiltScene {
     /// Number of triangles in the acceleration structures (each geometry once).
     pub fn triangle_count(&self) -> u64 {
         self.data.triangle_count()
+    }
+    /// What the GI build made (engine, virtual lights, cache records,
+    /// photons), one line.
+    pub fn gi_summary(&self) -> String {
+        gi::summary(&self.data.gi)
     }
 }
 

@@ -131,6 +131,22 @@ impl ShadingState {
         s
     }
 
+    // gi hooks: the bounce states of photon tracing and final gathering.
+    /// A photon's diffuse bounce.
+    pub fn diffuse_bounce(&self, ray: Ray, hit: Hit, i: u32) -> ShadingState {
+        let mut s = ShadingState::make(Some(self), ray, hit, self.raster, i, 2);
+        s.diffuse_depth += 1;
+        s
+    }
+    /// A final-gather hit: one diffuse bounce deeper, emitters and specular
+    /// terms off (direct light reaches it through light samples).
+    pub fn final_gather(&self, ray: Ray, hit: Hit, i: u32) -> ShadingState {
+        let mut s = self.diffuse_bounce(ray, hit, i);
+        s.include_lights = false;
+        s.include_specular = false;
+        s
+    }
+
     pub fn depth(&self) -> u32 {
         self.diffuse_depth + self.reflection_depth + self.refraction_depth
     }
@@ -204,18 +220,24 @@ impl ShadingState {
         }
     }
 
-    /// Gather light samples (with shadow tests) for this point.
+    /// Gather light samples (with shadow tests) for this point, then the
+    /// caustic photons around it (Sunflow's `initLightSamples` +
+    /// `initCausticSamples`, which every lit shader calls together).
     pub fn init_light_samples(&mut self, ctx: &mut Ctx) {
         let start = ctx.samples.len();
         let rd = ctx.rd;
-        for light in &rd.lights {
-            light.sample(rd, self, ctx);
+        // gi hook: the irradiance-cache prepass only needs the GI lookups.
+        if !(ctx.gi.prepass && self.diffuse_depth == 0) {
+            for light in &rd.lights {
+                light.sample(rd, self, ctx);
+            }
+            super::gi::caustic_samples(self, ctx);
         }
         self.samples = (start, ctx.samples.len());
     }
 
-    /// Lambert: Σ (l·n) L_diffuse, times diffuse/π.
-    pub fn diffuse(&self, ctx: &Ctx, diff: Rgb) -> Rgb {
+    /// Lambert: (Σ (l·n) L_diffuse + indirect irradiance) × diffuse/π.
+    pub fn diffuse(&self, ctx: &mut Ctx, diff: Rgb) -> Rgb {
         if diff == Vec3::ZERO {
             return Vec3::ZERO;
         }
@@ -223,6 +245,8 @@ impl ShadingState {
         for s in &ctx.samples[self.samples.0..self.samples.1] {
             lr += s.diffuse * s.dir.dot(self.n);
         }
+        // gi hook: the GI engine's irradiance (Sunflow's `getIrradiance`).
+        lr += super::gi::irradiance(self, ctx, diff);
         lr * diff * (1.0 / PI)
     }
 

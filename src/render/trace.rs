@@ -13,6 +13,8 @@ pub struct Ctx<'a> {
     pub rd: &'a RenderData,
     pub samples: Vec<LightSample>,
     pub stats: BucketStats,
+    /// GI scratch: the bucket's own irradiance records, photon queries.
+    pub gi: super::gi::GiScratch<'a>,
 }
 
 /// What a camera sample saw, for the adaptive sampler.
@@ -33,6 +35,7 @@ impl<'a> Ctx<'a> {
             rd,
             samples: Vec::with_capacity(256),
             stats: BucketStats::default(),
+            gi: Default::default(),
         }
     }
 

@@ -54,6 +54,11 @@ impl CornellBox {
         }
     }
 
+    /// The emitting part of the ceiling: (x range, y range).
+    pub fn light_rect(&self) -> ((f32, f32), (f32, f32)) {
+        (self.lx, self.ly)
+    }
+
     /// Interior hit; face ids 0 −x, 1 +x, 3 +y, 4 −z, 5 +z (2, the y-min side, is open).
     pub fn intersect(
         lo: Vec3,
