@@ -194,3 +194,41 @@ impl GridMap {
         irr * mean
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hit(p: Vec3, n: Vec3, power: f32) -> PhotonHit {
+        PhotonHit {
+            p,
+            n,
+            dir: -n,
+            power: Vec3::splat(power),
+            diffuse: Vec3::splat(0.5),
+        }
+    }
+
+    #[test]
+    fn radiance_is_flux_over_the_voxel_disc_times_reflectance() {
+        let bounds = (Vec3::ZERO, Vec3::splat(10.0));
+        // 100 photons of power 0.01 in one unit voxel, facing up; one facing
+        // down in the same voxel forms its own group; one back-facing photon
+        // is not stored.
+        let mut hits: Vec<PhotonHit> = (0..100)
+            .map(|i| hit(Vec3::new(5.2 + 0.005 * i as f32, 5.5, 5.5), Vec3::Z, 0.01))
+            .collect();
+        hits.push(hit(Vec3::splat(5.5), -Vec3::Z, 1.0));
+        let mut back = hit(Vec3::splat(5.5), Vec3::Z, 1.0);
+        back.dir = Vec3::Z;
+        hits.push(back);
+        let m = GridMap::new(&hits, bounds, 50, 1.0);
+        assert_eq!(m.len(), 101);
+        let e = 1.0 / (std::f32::consts::PI); // flux 1 over a disc of radius 1
+        let r = m.radiance(Vec3::splat(5.5), Vec3::Z);
+        assert!((r.x - e * 0.5).abs() < 1e-3, "{r}");
+        let down = m.radiance(Vec3::splat(5.5), -Vec3::Z);
+        assert!(down.x > 0.0 && down.x < e, "{down}");
+        assert_eq!(m.radiance(Vec3::splat(20.0), Vec3::Z), Vec3::ZERO);
+    }
+}

@@ -359,3 +359,48 @@ impl IrrCache {
         self.cache = cache;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const K: Params = Params {
+        tolerance: 0.1,
+        min_spacing: 0.05,
+        max_spacing: 5.0,
+    };
+
+    fn lookup(t: &Octree, p: Vec3, n: Vec3) -> Option<Rgb> {
+        let mut acc = (Vec3::ZERO, 0.0);
+        t.find(p, n, &K, &mut acc);
+        (acc.1 > 0.0).then(|| acc.0 / acc.1)
+    }
+
+    #[test]
+    fn records_are_reused_within_ward_error_only() {
+        let mut t = Octree::new(Vec3::ZERO, 100.0);
+        // Harmonic distance 10: valid out to tolerance·10 = 1 unit.
+        t.insert(Vec3::ZERO, Vec3::Z, 10.0, Vec3::ONE, &K);
+        t.insert(
+            Vec3::new(0.5, 0.0, 0.0),
+            Vec3::Z,
+            10.0,
+            Vec3::splat(3.0),
+            &K,
+        );
+        assert_eq!(
+            lookup(&t, Vec3::new(0.0, 0.0, 0.0), Vec3::Z).unwrap().x,
+            1.0
+        );
+        let mid = lookup(&t, Vec3::new(0.25, 0.0, 0.0), Vec3::Z).unwrap();
+        assert!((mid.x - 2.0).abs() < 1e-4, "{mid}");
+        assert!(lookup(&t, Vec3::new(3.0, 0.0, 0.0), Vec3::Z).is_none());
+        // A normal a few degrees off fails the 1 − n·nᵢ ≤ tolerance² test.
+        let tilted = Vec3::new(0.2, 0.0, 1.0).normalize();
+        assert!(lookup(&t, Vec3::new(0.1, 0.0, 0.0), tilted).is_none());
+        // Within the minimum spacing a record is always taken.
+        t.insert(Vec3::new(20.0, 0.0, 0.0), Vec3::Z, 0.01, Vec3::ONE, &K);
+        assert!(lookup(&t, Vec3::new(20.04, 0.0, 0.0), Vec3::Z).is_some());
+        assert!(lookup(&t, Vec3::new(20.2, 0.0, 0.0), Vec3::Z).is_none());
+    }
+}
