@@ -18,6 +18,12 @@ pub struct KdTree<T> {
 
 /// Scratch for a k-nearest query: `(distance², node)` pairs, a max-heap once
 /// `max` are found. Reused across queries so lookups do not allocate.
+///
+/// Like Sunflow's `NearestPhotons`, the radius stays the initial one until
+/// the first photon arrives after the list is full, and that photon always
+/// replaces the farthest one, even when it is farther itself (Jensen's
+/// original shrinks the radius when the heap is built). Kept so photon
+/// estimates match the reference; it moves at most one photon.
 #[derive(Default)]
 pub struct Nearest {
     pub found: Vec<(f32, u32)>,
@@ -291,13 +297,19 @@ mod tests {
                         .filter(|&d| d < r2)
                         .collect();
                     want.sort_by(f32::total_cmp);
-                    want.truncate(k);
-                    assert_eq!(got, want, "n={n} k={k}");
-                    if got.len() == k {
-                        assert_eq!(np.d2max, *got.last().unwrap());
-                    } else {
+                    if want.len() <= k {
+                        assert_eq!(got, want, "n={n} k={k}");
                         assert_eq!(np.d2max, r2);
+                        continue;
                     }
+                    // Full: k photons within the radius, at most one of
+                    // the true k nearest evicted (Sunflow's first heap
+                    // replacement, see `Nearest`), radius = the farthest.
+                    assert_eq!(got.len(), k, "n={n} k={k}");
+                    assert!(got.iter().all(|d| *d < r2));
+                    let kept = want[..k].iter().filter(|d| got.contains(d)).count();
+                    assert!(kept + 1 >= k, "n={n} k={k}: {kept} of the {k} nearest");
+                    assert_eq!(np.d2max, *got.last().unwrap());
                 }
                 let near = tree.nearest_where(q, 1.0, |p| p.0.x > 1.0).map(|p| p.0);
                 let want = pts
