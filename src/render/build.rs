@@ -6,7 +6,7 @@ use super::camera::Camera;
 use super::filter::Filter;
 use super::geometry::analytic::PlaneShape;
 use super::geometry::mesh::Mesh;
-use super::geometry::{bezier, Instance, Shape, World};
+use super::geometry::{bezier, filemesh, particles, Instance, Shape, World};
 use super::lights::{ibl, sunsky, CornellBox, Light, TriangleLight};
 use super::math::{Onb, Rgb, Xform};
 use super::shaders::{Shader, Tex};
@@ -309,6 +309,64 @@ impl Builder<'_> {
                 }
                 patch_mesh(&patches, *subdivs, *smooth)
             }
+            GeometryKind::FileMesh {
+                path,
+                smooth_normals,
+            } => {
+                let bytes =
+                    std::fs::read(self.scene.resolve(path)).map_err(|e| RenderError::Asset {
+                        path: path.to_string(),
+                        message: e.to_string(),
+                    })?;
+                let m = filemesh::load(&bytes, &path.extension(), *smooth_normals).map_err(
+                    |message| RenderError::Asset {
+                        path: path.to_string(),
+                        message,
+                    },
+                )?;
+                Shape::Mesh(Mesh::from_parts(
+                    m.points,
+                    m.triangles,
+                    m.normals,
+                    filemesh::no_uvs(),
+                    None,
+                ))
+            }
+            GeometryKind::Particles {
+                source,
+                num,
+                radius,
+            } => {
+                let mut pts = match source {
+                    scene::ParticleSource::Inline(p) => p.clone(),
+                    scene::ParticleSource::File {
+                        path,
+                        little_endian,
+                    } => {
+                        let b = std::fs::read(self.scene.resolve(path)).map_err(|e| {
+                            RenderError::Asset {
+                                path: path.to_string(),
+                                message: e.to_string(),
+                            }
+                        })?;
+                        let f = |c: &[u8]| {
+                            let a = [c[0], c[1], c[2], c[3]];
+                            if *little_endian {
+                                f32::from_le_bytes(a)
+                            } else {
+                                f32::from_be_bytes(a)
+                            }
+                        };
+                        b.chunks_exact(12)
+                            .map(|c| Vec3::new(f(&c[0..4]), f(&c[4..8]), f(&c[8..12])))
+                            .collect()
+                    }
+                };
+                if let Some(n) = num {
+                    pts.truncate(*n as usize);
+                }
+                Shape::Particles(particles::Particles::new(&pts, *radius))
+            }
             other => {
                 let kind = format!("{other:?}");
                 let kind = kind
@@ -395,12 +453,13 @@ impl Builder<'_> {
                 triangles,
             } => {
                 let li = self.lights.len() as u32;
-                self.lights.push(Light::Triangles(TriangleLight::new(
-                    points.clone(),
-                    triangles.clone(),
-                    rgb(*radiance),
-                    *samples,
-                )));
+                let mut tl =
+                    TriangleLight::new(points.clone(), triangles.clone(), rgb(*radiance), *samples);
+                if tl.is_planar() {
+                    // The emitter instance is added right below.
+                    tl.skip_instance = self.instances.len() as u32;
+                }
+                self.lights.push(Light::Triangles(tl));
                 let s = self.push_shader(Shader::Emitter {
                     radiance: rgb(*radiance),
                 });
@@ -648,8 +707,20 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         img.jitter,
         filter_of(img.filter),
     );
-    let world = World::new(b.shapes, b.instances);
+    let override_shader = scene.override_shader.as_ref().map(|o| o.shader as u32);
     let has_transparency = b.shaders.iter().any(|s| !s.is_opaque());
+    // As in the reference: an instance lets shadows through when its first
+    // shader does (and an override, if any, does too).
+    let see_through: Vec<bool> = b
+        .instances
+        .iter()
+        .map(|inst| {
+            let see = |s: Option<u32>| s.is_some_and(|s| !b.shaders[s as usize].is_opaque());
+            see(inst.shader(0)) && override_shader.is_none_or(|o| see(Some(o)))
+        })
+        .collect();
+    let mut world = World::new(b.shapes, b.instances);
+    world.set_see_through(see_through);
     let data = RenderData {
         width,
         height,
@@ -663,7 +734,7 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
             reflection: scene.trace_depths.reflection,
             refraction: scene.trace_depths.refraction,
         },
-        override_shader: scene.override_shader.as_ref().map(|o| o.shader as u32),
+        override_shader,
         aa,
         warnings: b.warnings,
         has_transparency,

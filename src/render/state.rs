@@ -49,8 +49,6 @@ pub struct ShadingState {
     pub samples: (usize, usize),
     /// Raster position of the camera sample this state descends from.
     pub raster: Vec2,
-    /// How many see-through surfaces the current shadow ray crossed.
-    pub shadow_depth: u32,
 }
 
 impl ShadingState {
@@ -104,7 +102,6 @@ impl ShadingState {
             q1: qmc::halton(qd as usize + 1, qi),
             samples: (0, 0),
             raster,
-            shadow_depth: prev.map_or(0, |p| p.shadow_depth),
         }
     }
 
@@ -287,18 +284,10 @@ impl ShadingState {
                 .to_world(Vec3::new(phi.cos() * sin_t, phi.sin() * sin_t, cos_t));
             let mut r = Ray::new(self.p, w);
             r.tmax = max_dist;
-            let tr = ctx.transmission(&r, self);
+            let tr = ctx.transmission(&r);
             result += bright * tr + dark * (Vec3::ONE - tr);
         }
         result / samples.max(1) as f32
-    }
-
-    /// State for a hit of a shadow ray on a see-through surface: only used
-    /// to find the surface's shader and its opacity.
-    pub fn shadow_hit(&self, ray: Ray, hit: Hit) -> ShadingState {
-        let mut s = ShadingState::make(Some(self), ray, hit, self.raster, 0, 0);
-        s.shadow_depth += 1;
-        s
     }
 
     /// Origin for a refraction ray: the biased point moved through the surface.

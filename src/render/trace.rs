@@ -2,7 +2,7 @@
 //! refraction / glossy bounces with their depth limits (no caustic paths
 //! after a diffuse bounce), shadow rays, and ray counters.
 use super::build::RenderData;
-use super::geometry::Hit;
+use super::geometry::{Blockers, Hit};
 use super::math::{Ray, Rgb};
 use super::state::{LightSample, ShadingState};
 use super::BucketStats;
@@ -15,6 +15,9 @@ pub struct Ctx<'a> {
     pub stats: BucketStats,
     /// The instance that blocked the last shadow ray (a cache hint).
     last_blocker: u32,
+    /// An instance shadow rays need not test (a planar light's own surface
+    /// while sampling it), or `Hit::NONE_INST`.
+    pub skip_instance: u32,
 }
 
 /// What a camera sample saw, for the adaptive sampler.
@@ -36,6 +39,7 @@ impl<'a> Ctx<'a> {
             samples: Vec::with_capacity(256),
             stats: BucketStats::default(),
             last_blocker: Hit::NONE_INST,
+            skip_instance: Hit::NONE_INST,
         }
     }
 
@@ -50,21 +54,40 @@ impl<'a> Ctx<'a> {
     pub fn occluded(&mut self, ray: &Ray) -> bool {
         self.stats.rays += 1;
         self.stats.shadow_rays += 1;
-        self.rd.world.occluded(ray, &mut self.last_blocker)
+        self.rd.world.occluded(
+            ray,
+            &mut self.last_blocker,
+            self.skip_instance,
+            Blockers::All,
+        )
     }
 
     /// Fraction of light passing along a shadow ray: 1 when nothing blocks
     /// it, 0 behind an opaque surface, and in between through see-through
     /// surfaces.
     #[inline]
-    pub fn transmission(&mut self, ray: &Ray, st: &ShadingState) -> Rgb {
-        if !self.occluded(ray) {
-            return Vec3::ONE;
-        }
+    pub fn transmission(&mut self, ray: &Ray) -> Rgb {
         if !self.rd.has_transparency {
+            return if self.occluded(ray) {
+                Vec3::ZERO
+            } else {
+                Vec3::ONE
+            };
+        }
+        // Any opaque blocker makes the whole ray opaque (the reference's
+        // blend chain ends at it with opacity 1), so only rays blocked by
+        // see-through surfaces alone need the chain.
+        self.stats.rays += 1;
+        self.stats.shadow_rays += 1;
+        let w = &self.rd.world;
+        let (hint, skip) = (&mut self.last_blocker, self.skip_instance);
+        if w.occluded(ray, hint, skip, Blockers::Opaque) {
             return Vec3::ZERO;
         }
-        Vec3::ONE - self.shadow_opacity(*ray, st)
+        if !w.occluded(ray, hint, skip, Blockers::SeeThrough) {
+            return Vec3::ONE;
+        }
+        Vec3::ONE - self.shadow_opacity(*ray, 0)
     }
 
     /// Opacity along a shadow ray with see-through surfaces, as the
@@ -74,7 +97,7 @@ impl<'a> Ctx<'a> {
     /// fifth counts as opaque). Restarting at the hit distance can find the
     /// same sphere surface again when the distance rounds down in `f32`, so
     /// shadows of glass spheres are speckled exactly as in the reference.
-    fn shadow_opacity(&mut self, ray: Ray, st: &ShadingState) -> Rgb {
+    fn shadow_opacity(&mut self, ray: Ray, depth: u32) -> Rgb {
         self.stats.rays += 1;
         self.stats.shadow_rays += 1;
         let rd = self.rd;
@@ -85,12 +108,12 @@ impl<'a> Ctx<'a> {
         }
         let inst = &rd.world.instances[hit.inst as usize];
         let first = inst.shader(0);
-        if first.is_none_or(|s| rd.shaders[s as usize].is_opaque()) || st.shadow_depth >= 4 {
+        if first.is_none_or(|s| rd.shaders[s as usize].is_opaque()) || depth >= 4 {
             return Vec3::ONE;
         }
-        let mut hs = st.shadow_hit(ray, hit);
-        hs.prepare(rd);
-        let Some(sh) = rd.effective_shader(&hs) else {
+        // Only the hit surface's shader matters here (its face slot).
+        let slot = rd.world.shader_slot(&hit);
+        let Some(sh) = rd.override_shader.or(inst.shader(slot)) else {
             return Vec3::ONE;
         };
         let shader = &rd.shaders[sh as usize];
@@ -104,7 +127,7 @@ impl<'a> Ctx<'a> {
         let mut next = Ray::new(ray.o, ray.d.normalize());
         next.tmin = hit.t;
         next.tmax = max_t;
-        op + (Vec3::ONE - op) * self.shadow_opacity(next, &hs)
+        op + (Vec3::ONE - op) * self.shadow_opacity(next, depth + 1)
     }
 
     /// Radiance along a camera ray through raster (rx, ry).

@@ -248,6 +248,13 @@ impl Mesh {
         })
     }
 
+    /// The face's index into the instance's shader and modifier lists.
+    pub fn face_slot(&self, prim: u32) -> usize {
+        self.face_shaders
+            .as_ref()
+            .map_or(0, |fs| fs[prim as usize] as usize)
+    }
+
     pub fn triangle_points(&self, prim: u32) -> [Vec3; 3] {
         let t = self.triangles[prim as usize];
         [

@@ -4,7 +4,9 @@
 //! same [`Hit`] record and [`Surface`] frame.
 pub mod analytic;
 pub mod bezier;
+pub mod filemesh;
 pub mod mesh;
+pub mod particles;
 
 use crate::render::math::{Onb, Ray, Xform};
 use analytic::PlaneShape;
@@ -64,6 +66,7 @@ pub enum Shape {
         hi: Vec3,
     },
     Plane(PlaneShape),
+    Particles(particles::Particles),
     /// Interior of the cornell box light.
     Cornell {
         lo: Vec3,
@@ -88,6 +91,7 @@ impl Shape {
             Shape::Box { lo, hi } => Some((*lo, *hi)),
             Shape::Plane(_) | Shape::Infinite => None,
             Shape::Cornell { lo, hi } => Some((*lo, *hi)),
+            Shape::Particles(p) => Some(p.bounds),
         }
     }
 
@@ -103,6 +107,7 @@ impl Shape {
             Shape::Torus { ri, ro } => analytic::torus_intersect(o, d, tmin, tmax, *ri, *ro),
             Shape::Box { lo, hi } => analytic::box_intersect(o, d, tmin, tmax, *lo, *hi, hit),
             Shape::Plane(p) => p.intersect(o, d, tmin, tmax),
+            Shape::Particles(p) => p.intersect(oa, da, tmin, tmax, hit),
             Shape::Cornell { lo, hi } => {
                 match crate::render::lights::CornellBox::intersect(*lo, *hi, o, d, tmin, tmax) {
                     Some((t, side)) => {
@@ -121,6 +126,7 @@ impl Shape {
         match self {
             Shape::Mesh(m) => m.occluded(o, d, tmin, tmax),
             Shape::Sphere => analytic::sphere_occludes(o.into(), d.into(), tmin, tmax),
+            Shape::Particles(p) => p.occluded(o, d, tmin, tmax),
             _ => {
                 let mut h = Hit::none();
                 self.intersect(o, d, tmin, tmax, &mut h) < tmax
@@ -167,6 +173,8 @@ pub struct World {
     /// Per instance: world centre and squared radius when it is a sphere
     /// under a similarity transform (shadow rays then skip the transform).
     world_spheres: Vec<Option<(Vec3A, f32)>>,
+    /// Per instance: lets shadow rays through (glass); see `set_see_through`.
+    see_through: Vec<bool>,
 }
 
 /// Whether a world-space sphere blocks the ray within (tmin, tmax).
@@ -183,6 +191,32 @@ fn sphere_blocks(c: Vec3A, r2: f32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) ->
     let t0 = (-b - s) / a;
     let t1 = (-b + s) / a;
     (t0 > tmin && t0 < tmax) || (t1 > tmin && t1 < tmax)
+}
+
+/// Closest root of a world-space sphere in (tmin, tmax), solved in f64 and
+/// compared against the f32 interval like the object-space version.
+#[inline(always)]
+fn sphere_world_t(c: Vec3A, r2: f32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
+    let oc = o - c;
+    let (a32, b32, c32) = (d.dot(d), d.dot(oc), oc.dot(oc) - r2);
+    if b32 * b32 - a32 * c32 < -1e-4 * (b32 * b32).max(a32 * c32.abs()) {
+        return f32::INFINITY;
+    }
+    match analytic::solve_quadratic(a32 as f64, 2.0 * b32 as f64, c32 as f64) {
+        Some((t0, t1)) => {
+            let (lo, hi) = (tmin as f64, tmax as f64);
+            if t0 >= hi || t1 <= lo {
+                f32::INFINITY
+            } else if t0 > lo {
+                t0 as f32
+            } else if t1 < hi {
+                t1 as f32
+            } else {
+                f32::INFINITY
+            }
+        }
+        None => f32::INFINITY,
+    }
 }
 
 /// Centre and squared radius of a unit sphere under `m`, if `m` keeps it a
@@ -253,6 +287,14 @@ fn splat3(v: Vec3A) -> [Vec4; 3] {
     [Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z)]
 }
 
+/// Which instances a shadow test considers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Blockers {
+    All,
+    Opaque,
+    SeeThrough,
+}
+
 /// Up to this many bounded instances skip the top-level BVH.
 const FEW_INSTANCES: usize = 16;
 
@@ -292,6 +334,7 @@ impl World {
                 },
             }
         }
+        let n_inst = instances.len();
         let world_spheres = instances
             .iter()
             .map(|inst| match shapes[inst.shape as usize] {
@@ -327,6 +370,7 @@ impl World {
             few,
             few_boxes,
             world_spheres,
+            see_through: vec![false; n_inst],
         }
     }
 
@@ -353,6 +397,19 @@ impl World {
         tmax: f32,
         best: &mut Hit,
     ) -> f32 {
+        if let Some((c, r2)) = self.world_spheres[i as usize] {
+            let t = sphere_world_t(c, r2, o, d, tmin, tmax);
+            if t < tmax {
+                *best = Hit {
+                    t,
+                    inst: i,
+                    prim: 0,
+                    u: 0.0,
+                    v: 0.0,
+                };
+            }
+            return t;
+        }
         let inst = &self.instances[i as usize];
         let (lo, ld) = Self::local(inst, o, d);
         let mut h = Hit::none();
@@ -430,17 +487,27 @@ impl World {
     /// thread (or `Hit::NONE_INST`); it is tested first, since consecutive
     /// light samples of one shading point are usually blocked by the same
     /// object, and updated with the blocker found.
-    pub fn occluded(&self, ray: &Ray, hint: &mut u32) -> bool {
+    ///
+    /// `skip` names an instance known not to block this ray (or
+    /// `Hit::NONE_INST`).
+    ///
+    /// `which` limits the test to opaque or to see-through instances.
+    pub fn occluded(&self, ray: &Ray, hint: &mut u32, skip: u32, which: Blockers) -> bool {
         if ray.tmax == f32::INFINITY && self.infinite.is_some() {
             return true;
         }
         let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
         let (tmin, tmax) = (ray.tmin, ray.tmax);
-        if *hint != Hit::NONE_INST && self.blocks(*hint, o, d, tmin, tmax) {
+        let wanted = |i: u32| match which {
+            Blockers::All => true,
+            Blockers::Opaque => !self.see_through[i as usize],
+            Blockers::SeeThrough => self.see_through[i as usize],
+        };
+        if *hint != Hit::NONE_INST && wanted(*hint) && self.blocks(*hint, o, d, tmin, tmax) {
             return true;
         }
         for &i in &self.unbounded {
-            if self.blocks(i, o, d, tmin, tmax) {
+            if wanted(i) && self.blocks(i, o, d, tmin, tmax) {
                 *hint = i;
                 return true;
             }
@@ -450,7 +517,7 @@ impl World {
             let mut found = Hit::NONE_INST;
             let miss = tlas.ray_traverse_miss(r, |_, id| {
                 let i = self.tlas_inst[id];
-                if self.blocks(i, o, d, tmin, tmax) {
+                if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax) {
                     found = i;
                     tmin
                 } else {
@@ -469,7 +536,7 @@ impl World {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let i = self.few[4 * g + k];
-                    if self.blocks(i, o, d, tmin, tmax) {
+                    if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax) {
                         *hint = i;
                         return true;
                     }
@@ -477,6 +544,21 @@ impl World {
             }
             false
         }
+    }
+
+    /// The shader/modifier slot of a hit without building its frame.
+    pub fn shader_slot(&self, hit: &Hit) -> usize {
+        let inst = &self.instances[hit.inst as usize];
+        match &self.shapes[inst.shape as usize] {
+            Shape::Mesh(m) => m.face_slot(hit.prim),
+            _ => 0,
+        }
+    }
+
+    /// Mark the instances whose surfaces let shadow rays through.
+    pub fn set_see_through(&mut self, flags: Vec<bool>) {
+        assert_eq!(flags.len(), self.instances.len());
+        self.see_through = flags;
     }
 
     /// The shading frame at a (finite) hit.
@@ -490,6 +572,7 @@ impl World {
             Shape::Torus { ri, ro } => analytic::torus_surface(xf, p, *ri, *ro),
             Shape::Box { .. } => analytic::box_surface(xf, hit.prim),
             Shape::Plane(pl) => pl.surface(xf, p),
+            Shape::Particles(pa) => pa.surface(xf, hit, p),
             Shape::Cornell { .. } => {
                 let n = crate::render::lights::CornellBox::normal(hit.prim);
                 Surface {

@@ -14,6 +14,10 @@ pub struct TriangleLight {
     pub radiance: Rgb,
     /// Samples per triangle at diffuse depth 0.
     pub samples: u32,
+    /// The light's own geometry instance when all its triangles lie in one
+    /// plane: shadow rays toward it stop short of that plane, so they can
+    /// skip testing it.
+    pub skip_instance: u32,
 }
 
 impl TriangleLight {
@@ -40,13 +44,26 @@ impl TriangleLight {
             normals,
             radiance,
             samples,
+            skip_instance: crate::render::geometry::Hit::NONE_INST,
         }
+    }
+
+    /// Whether every triangle lies in one plane (with the same facing).
+    pub fn is_planar(&self) -> bool {
+        let Some((&n0, t0)) = self.normals.first().zip(self.triangles.first()) else {
+            return false;
+        };
+        let d0 = n0.dot(self.points[t0[0] as usize]);
+        let eps = 1e-5 * (1.0 + d0.abs());
+        self.normals.iter().all(|n| n.dot(n0) > 1.0 - 1e-6)
+            && self.points.iter().all(|p| (n0.dot(*p) - d0).abs() <= eps)
     }
 
     pub fn sample(&self, st: &ShadingState, ctx: &mut Ctx) {
         if self.samples == 0 {
             return;
         }
+        let prev_skip = std::mem::replace(&mut ctx.skip_instance, self.skip_instance);
         let n = st.n;
         let p = st.p;
         for (ti, tri) in self.triangles.iter().enumerate() {
@@ -102,7 +119,7 @@ impl TriangleLight {
                 let rx = st.random(j, 0, count);
                 let ry = st.random(j, 1, count);
                 let phi = rx as f32 * area - alpha + std::f32::consts::PI;
-                let (sin_phi, cos_phi) = phi.sin_cos();
+                let (sin_phi, cos_phi) = crate::render::math::sin_cos(phi);
                 let u = cos_phi + cos_a;
                 let v = sin_phi - product;
                 let q = (-v + cos_a * (cos_phi * -v + sin_phi * u))
@@ -125,7 +142,7 @@ impl TriangleLight {
                     let mut ray = Ray::new(p, dir);
                     // Stop just short of the emitter so it cannot shadow itself.
                     ray.tmax = t * (1.0 - 1e-4);
-                    let tr = ctx.transmission(&ray, st);
+                    let tr = ctx.transmission(&ray);
                     if tr != Vec3::ZERO {
                         ctx.samples.push(LightSample {
                             dir,
@@ -136,6 +153,7 @@ impl TriangleLight {
                 }
             }
         }
+        ctx.skip_instance = prev_skip;
     }
 
     /// Total emitted power estimate (radiance × area × π), for photon splits.

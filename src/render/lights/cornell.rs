@@ -164,7 +164,7 @@ impl CornellBox {
             if cos_ny > 0.0 {
                 let g = cos_ny / (ray.tmax * ray.tmax);
                 let c = self.radiance * (g * a);
-                let tr = ctx.transmission(&ray, st);
+                let tr = ctx.transmission(&ray);
                 if tr != Vec3::ZERO {
                     ctx.samples.push(LightSample {
                         dir: ray.d,

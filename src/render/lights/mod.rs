@@ -60,7 +60,7 @@ impl Light {
                 let d = *pos - st.p;
                 if d.dot(st.n) > 0.0 && d.dot(st.ng) > 0.0 {
                     let ray = Ray::between(st.p, *pos);
-                    let tr = ctx.transmission(&ray, st);
+                    let tr = ctx.transmission(&ray);
                     if tr != Vec3::ZERO {
                         let scale = 1.0 / (4.0 * PI * pos.distance_squared(st.p));
                         let c = *power * scale * tr;
@@ -86,7 +86,7 @@ impl Light {
                         if x.dot(x) <= *r2 {
                             let target = *src + x;
                             let ray = Ray::between(st.p, target);
-                            let tr = ctx.transmission(&ray, st);
+                            let tr = ctx.transmission(&ray);
                             if tr != Vec3::ZERO {
                                 ctx.samples.push(LightSample {
                                     dir: ray.d,
@@ -165,7 +165,7 @@ impl Light {
 fn push_infinite(st: &ShadingState, ctx: &mut Ctx, dir: Vec3, c: Rgb) {
     let mut ray = Ray::new(st.p, dir);
     ray.tmax = f32::MAX;
-    let tr = ctx.transmission(&ray, st);
+    let tr = ctx.transmission(&ray);
     if tr != Vec3::ZERO {
         ctx.samples.push(LightSample {
             dir,
@@ -224,7 +224,7 @@ fn sphere_samples(
         };
         let mut ray = Ray::new(st.p, dir);
         ray.tmax = t0 as f32 - 1e-3;
-        let tr = ctx.transmission(&ray, st);
+        let tr = ctx.transmission(&ray);
         if tr != Vec3::ZERO {
             ctx.samples.push(LightSample {
                 dir,
