@@ -4,7 +4,7 @@
 use crate::render::math::{Ray, Rgb};
 use crate::render::state::{LightSample, ShadingState};
 use crate::render::trace::Ctx;
-use glam::Vec3;
+use glam::{IVec4, Vec3, Vec4};
 
 pub struct TriangleLight {
     pub points: Vec<Vec3>,
@@ -115,33 +115,41 @@ impl TriangleLight {
                 self.samples
             };
             let c = self.radiance * (area / count as f32);
-            for j in 0..count {
-                let rx = st.random(j, 0, count);
-                let ry = st.random(j, 1, count);
-                let phi = rx as f32 * area - alpha + std::f32::consts::PI;
-                let (sin_phi, cos_phi) = crate::render::math::sin_cos(phi);
-                let u = cos_phi + cos_a;
-                let v = sin_phi - product;
-                let q = (-v + cos_a * (cos_phi * -v + sin_phi * u))
-                    / (sin_a * (sin_phi * -v - cos_phi * u));
-                let sq = (1.0 - q * q).max(0.0).sqrt();
-                let nc = p0 * q + h * sq;
-                let d = p1.dot(nc);
-                let z = 1.0 - ry as f32 * (1.0 - d);
-                let sz = (1.0 - z * z).max(0.0).sqrt();
-                let nd = (nc - p1 * d).normalize_or_zero();
-                let dir = p1 * z + nd * sz;
-                let dn = dir.dot(ng);
-                if dir.dot(n) > 0.0 && dir.dot(st.ng) > 0.0 && dn < 0.0 {
-                    // The direction lies inside the triangle's spherical
-                    // image, so only the distance to its plane is needed.
-                    let t = plane / dn;
-                    if !(t > 0.0 && t.is_finite()) {
+            // Four samples at a time in SIMD lanes: the per-sample math is
+            // a long chain of divisions and square roots, so lanes overlap
+            // their latency. Results per sample are those of the scalar form.
+            let frame = SampleFrame {
+                p0,
+                p1,
+                h,
+                ng,
+                n,
+                ngs: st.ng,
+                cos_a,
+                sin_a,
+                product,
+                alpha,
+                area,
+                plane,
+            };
+            let mut j = 0;
+            while j < count {
+                let lanes = (count - j).min(4);
+                let mut rx = [0.0f32; 4];
+                let mut ry = [0.0f32; 4];
+                for k in 0..lanes as usize {
+                    rx[k] = st.random(j + k as u32, 0, count) as f32;
+                    ry[k] = st.random(j + k as u32, 1, count) as f32;
+                }
+                let (dirs, ts, ok) = frame.directions(Vec4::from(rx), Vec4::from(ry));
+                for k in 0..lanes as usize {
+                    if ok & (1 << k) == 0 {
                         continue;
                     }
+                    let dir = dirs[k];
                     let mut ray = Ray::new(p, dir);
                     // Stop just short of the emitter so it cannot shadow itself.
-                    ray.tmax = t * (1.0 - 1e-4);
+                    ray.tmax = ts[k] * (1.0 - 1e-4);
                     let tr = ctx.transmission(&ray);
                     if tr != Vec3::ZERO {
                         ctx.samples.push(LightSample {
@@ -151,6 +159,7 @@ impl TriangleLight {
                         });
                     }
                 }
+                j += lanes;
             }
         }
         ctx.skip_instance = prev_skip;
@@ -170,6 +179,90 @@ impl TriangleLight {
             })
             .sum()
     }
+}
+
+/// Per shading point and triangle: what Arvo's sampling needs.
+struct SampleFrame {
+    p0: Vec3,
+    p1: Vec3,
+    h: Vec3,
+    /// Light triangle normal, shading normal, geometric normal.
+    ng: Vec3,
+    n: Vec3,
+    ngs: Vec3,
+    cos_a: f32,
+    sin_a: f32,
+    product: f32,
+    alpha: f32,
+    area: f32,
+    /// (v0 − p)·ng: the plane distance numerator.
+    plane: f32,
+}
+
+impl SampleFrame {
+    /// Directions for four (rx, ry) pairs, their distances to the light's
+    /// plane, and a bit mask of the lanes that face the light correctly.
+    #[inline(always)]
+    fn directions(&self, rx: Vec4, ry: Vec4) -> ([Vec3; 4], [f32; 4], u32) {
+        let s = |v: f32| Vec4::splat(v);
+        let phi = rx * s(self.area) - s(self.alpha) + s(std::f32::consts::PI);
+        let (sin_phi, cos_phi) = sin_cos4(phi);
+        let u = cos_phi + s(self.cos_a);
+        let v = sin_phi - s(self.product);
+        let q = (-v + s(self.cos_a) * (cos_phi * -v + sin_phi * u))
+            / (s(self.sin_a) * (sin_phi * -v - cos_phi * u));
+        let sq = (Vec4::ONE - q * q).max(Vec4::ZERO).sqrt();
+        let (p0, p1, h) = (self.p0, self.p1, self.h);
+        let ncx = s(p0.x) * q + s(h.x) * sq;
+        let ncy = s(p0.y) * q + s(h.y) * sq;
+        let ncz = s(p0.z) * q + s(h.z) * sq;
+        let d = s(p1.x) * ncx + s(p1.y) * ncy + s(p1.z) * ncz;
+        let z = Vec4::ONE - ry * (Vec4::ONE - d);
+        let sz = (Vec4::ONE - z * z).max(Vec4::ZERO).sqrt();
+        let (ndx, ndy, ndz) = (ncx - s(p1.x) * d, ncy - s(p1.y) * d, ncz - s(p1.z) * d);
+        let len = (ndx * ndx + ndy * ndy + ndz * ndz).sqrt();
+        let inv = Vec4::select(len.cmpgt(Vec4::ZERO), Vec4::ONE / len, Vec4::ZERO);
+        let k = sz * inv;
+        let dx = s(p1.x) * z + ndx * k;
+        let dy = s(p1.y) * z + ndy * k;
+        let dz = s(p1.z) * z + ndz * k;
+        let dot = |a: Vec3| s(a.x) * dx + s(a.y) * dy + s(a.z) * dz;
+        let dn = dot(self.ng);
+        let t = s(self.plane) / dn;
+        let ok = dot(self.n).cmpgt(Vec4::ZERO)
+            & dot(self.ngs).cmpgt(Vec4::ZERO)
+            & dn.cmplt(Vec4::ZERO)
+            & t.cmpgt(Vec4::ZERO)
+            & t.cmplt(s(f32::INFINITY));
+        let (dx, dy, dz) = (dx.to_array(), dy.to_array(), dz.to_array());
+        let dirs = [0, 1, 2, 3].map(|i| Vec3::new(dx[i], dy[i], dz[i]));
+        (dirs, t.to_array(), ok.bitmask())
+    }
+}
+
+/// Four-lane version of [`crate::render::math::sin_cos`] for angles ≥ 0.
+#[inline(always)]
+fn sin_cos4(x: Vec4) -> (Vec4, Vec4) {
+    const PIO2_HI: f32 = 1.570_796_3;
+    const PIO2_LO: f32 = -4.371_139e-8;
+    let q = (x * std::f32::consts::FRAC_2_PI + Vec4::splat(0.5)).as_ivec4();
+    let qf = q.as_vec4();
+    let r = (x - qf * PIO2_HI) - qf * PIO2_LO;
+    let r2 = r * r;
+    let sp = r + r
+        * r2
+        * (Vec4::splat(-1.666_666_6e-1)
+            + r2 * (Vec4::splat(8.333_331e-3)
+                + r2 * (Vec4::splat(-1.984_059e-4) + r2 * 2.718_311e-6)));
+    let cp = Vec4::ONE
+        + r2 * (Vec4::splat(-0.5)
+            + r2 * (Vec4::splat(4.166_664_6e-2)
+                + r2 * (Vec4::splat(-1.388_731_6e-3) + r2 * 2.443_315_7e-5)));
+    let odd = (q & IVec4::ONE).as_vec4().cmpgt(Vec4::splat(0.5));
+    let (s0, c0) = (Vec4::select(odd, cp, sp), Vec4::select(odd, -sp, cp));
+    // Quadrants 2 and 3 negate both; quadrant 1's cosine is already −sin.
+    let neg = (q & IVec4::splat(2)).as_vec4().cmpgt(Vec4::ONE);
+    (Vec4::select(neg, -s0, s0), Vec4::select(neg, -c0, c0))
 }
 
 fn unit(v: Vec3) -> Option<Vec3> {
