@@ -22,7 +22,8 @@ grep -v '^\s*#' "$root/tests/golden/list.txt" | while read -r name scene res; do
   fi
   if [ -f "$out" ] && [ "${FORCE:-0}" != 1 ]; then continue; fi
   echo "== $name ($scene at $res)" >&2
-  "$ref" "$root/$scene" "$tmp/$name.png" "$threads" "$res" > "$tmp/$name.log" 2>&1 || {
+  # Run in the scene's folder: Sunflow opens particle files relative to the CWD.
+  (cd "$(dirname "$root/$scene")" && "$ref" "$root/$scene" "$tmp/$name.png" "$threads" "$res") > "$tmp/$name.log" 2>&1 || {
     tail -20 "$tmp/$name.log" >&2; exit 1; }
   grep render_seconds "$tmp/$name.log" >&2 || true
   "$golden" downscale "$tmp/$name.png" "$out" 4
