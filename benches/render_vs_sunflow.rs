@@ -46,6 +46,15 @@ fn cpu_clock(id: libc::clockid_t) -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
+/// CPU seconds (user + system) used so far by waited-for child processes.
+fn children_cpu() -> f64 {
+    // SAFETY: getrusage only writes the struct we pass.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru) };
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(ru.ru_utime) + tv(ru.ru_stime)
+}
+
 fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
@@ -62,6 +71,8 @@ struct SceneResult {
     res: (u32, u32),
     sunflow_wall: Option<f64>,
     sunflow_render: Option<f64>,
+    sunflow_cpu: Option<f64>,
+    ours_cpu: f64,
     ours_wall: f64,
     ours_render: f64,
     psnr: Option<f64>,
@@ -85,11 +96,12 @@ fn bench_scene(
         (parsed.image.width / scale).max(1),
         (parsed.image.height / scale).max(1),
     );
-    let (mut sunflow_wall, mut sunflow_render, mut psnr) = (None, None, None);
+    let (mut sunflow_wall, mut sunflow_render, mut sunflow_cpu, mut psnr) =
+        (None, None, None, None);
     let ref_png = tmp.join(format!("{name}_sunflow.png"));
     if !skip_sunflow {
         let tool = repo().join("../shared/tools/sunflow-ref/sunflow-ref");
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), children_cpu());
         let out = Command::new(&tool)
             .arg(&path)
             .arg(&ref_png)
@@ -100,6 +112,7 @@ fn bench_scene(
         let wall = t0.elapsed().as_secs_f64();
         if out.status.success() {
             sunflow_wall = Some(wall);
+            sunflow_cpu = Some(children_cpu() - c0);
             sunflow_render = String::from_utf8_lossy(&out.stdout)
                 .lines()
                 .find_map(|l| l.strip_prefix("render_seconds ")?.trim().parse().ok());
@@ -114,7 +127,7 @@ fn bench_scene(
         .num_threads(threads)
         .build()
         .unwrap();
-    let t0 = Instant::now();
+    let (t0, c0) = (Instant::now(), process_cpu());
     let parsed = scene::parse_file(&path).unwrap();
     let built = build(
         &parsed,
@@ -127,6 +140,7 @@ fn bench_scene(
     let (film, _) = pool.install(|| built.render_all());
     let ours_render = t1.elapsed().as_secs_f64();
     let ours_wall = t0.elapsed().as_secs_f64();
+    let ours_cpu = process_cpu() - c0;
     if sunflow_wall.is_some() {
         if let Ok(r) = image_io::read(&ref_png) {
             let a = image_io::downscale_box(&r, 4);
@@ -139,6 +153,8 @@ fn bench_scene(
         res,
         sunflow_wall,
         sunflow_render,
+        sunflow_cpu,
+        ours_cpu,
         ours_wall,
         ours_render,
         psnr,
