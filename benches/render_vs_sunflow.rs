@@ -250,22 +250,25 @@ fn main() {
     let tmp = tempfile::tempdir().unwrap();
     println!("threads {threads}, resolution divisor {scale}");
     println!(
-        "{:<12} {:>10} {:>12} {:>12} {:>11} {:>11} {:>7} {:>7} {:>8}",
+        "{:<12} {:>9} {:>10} {:>10} {:>10} {:>10} {:>7} {:>7} {:>9} {:>9} {:>7} {:>8}",
         "scene",
         "size",
         "sunflow s",
-        "sf render s",
+        "sf render",
         "sunfarm s",
         "sfm render",
         "ratio",
         "render",
+        "sf cpu s",
+        "sfm cpu s",
+        "cpu",
         "PSNR dB"
     );
     for rel in &scenes {
         let r = bench_scene(rel, threads, scale, skip_sunflow, tmp.path());
         let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
         println!(
-            "{:<12} {:>10} {:>12} {:>12} {:>11.2} {:>11.2} {:>7} {:>7} {:>8}",
+            "{:<12} {:>9} {:>10} {:>10} {:>10.2} {:>10.2} {:>7} {:>7} {:>9} {:>9.2} {:>7} {:>8}",
             r.name,
             format!("{}x{}", r.res.0, r.res.1),
             fmt(r.sunflow_wall),
@@ -274,6 +277,9 @@ fn main() {
             r.ours_render,
             fmt(r.sunflow_wall.map(|s| s / r.ours_wall)),
             fmt(r.sunflow_render.map(|s| s / r.ours_render)),
+            fmt(r.sunflow_cpu),
+            r.ours_cpu,
+            fmt(r.sunflow_cpu.map(|s| s / r.ours_cpu)),
             fmt(r.psnr),
         );
     }
