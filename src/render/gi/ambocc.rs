@@ -29,7 +29,7 @@ impl AmbOccGi {
             let (w, _) = cosine_dir(st, i, self.samples);
             let mut r = Ray::new(st.p, w);
             r.tmax = self.max_dist;
-            let tr = ctx.transmission(&r, st);
+            let tr = ctx.transmission(&r);
             sum += self.bright * tr + self.dark * (Vec3::ONE - tr);
         }
         sum * (PI / self.samples as f32)

@@ -95,7 +95,7 @@ impl Igi {
             let cos_n = dir.dot(st.n);
             if cos_l > 0.0 && cos_n > 0.0 {
                 let ray = Ray::between(st.p, vpl.p);
-                let tr = ctx.transmission(&ray, st);
+                let tr = ctx.transmission(&ray);
                 if tr != Vec3::ZERO {
                     let g = cos_n * cos_l / (len * len);
                     // Sunflow's 0.25 stands in for the VPL surface's ρ/π.
