@@ -49,8 +49,6 @@ pub struct ShadingState {
     pub samples: (usize, usize),
     /// Raster position of the camera sample this state descends from.
     pub raster: Vec2,
-    /// How many see-through surfaces the current shadow ray crossed.
-    pub shadow_depth: u32,
 }
 
 impl ShadingState {
@@ -104,7 +102,6 @@ impl ShadingState {
             q1: qmc::halton(qd as usize + 1, qi),
             samples: (0, 0),
             raster,
-            shadow_depth: prev.map_or(0, |p| p.shadow_depth),
         }
     }
 
@@ -128,6 +125,22 @@ impl ShadingState {
         s.include_lights = false;
         s.include_specular = true;
         s.reflection_depth += 1;
+        s
+    }
+
+    // gi hooks: the bounce states of photon tracing and final gathering.
+    /// A photon's diffuse bounce.
+    pub fn diffuse_bounce(&self, ray: Ray, hit: Hit, i: u32) -> ShadingState {
+        let mut s = ShadingState::make(Some(self), ray, hit, self.raster, i, 2);
+        s.diffuse_depth += 1;
+        s
+    }
+    /// A final-gather hit: one diffuse bounce deeper, emitters and specular
+    /// terms off (direct light reaches it through light samples).
+    pub fn final_gather(&self, ray: Ray, hit: Hit, i: u32) -> ShadingState {
+        let mut s = self.diffuse_bounce(ray, hit, i);
+        s.include_lights = false;
+        s.include_specular = false;
         s
     }
 
@@ -204,18 +217,24 @@ impl ShadingState {
         }
     }
 
-    /// Gather light samples (with shadow tests) for this point.
+    /// Gather light samples (with shadow tests) for this point, then the
+    /// caustic photons around it (Sunflow's `initLightSamples` +
+    /// `initCausticSamples`, which every lit shader calls together).
     pub fn init_light_samples(&mut self, ctx: &mut Ctx) {
         let start = ctx.samples.len();
         let rd = ctx.rd;
-        for light in &rd.lights {
-            light.sample(rd, self, ctx);
+        // gi hook: the irradiance-cache prepass only needs the GI lookups.
+        if !(ctx.gi.prepass && self.diffuse_depth == 0) {
+            for light in &rd.lights {
+                light.sample(rd, self, ctx);
+            }
+            super::gi::caustic_samples(self, ctx);
         }
         self.samples = (start, ctx.samples.len());
     }
 
-    /// Lambert: Σ (l·n) L_diffuse, times diffuse/π.
-    pub fn diffuse(&self, ctx: &Ctx, diff: Rgb) -> Rgb {
+    /// Lambert: (Σ (l·n) L_diffuse + indirect irradiance) × diffuse/π.
+    pub fn diffuse(&self, ctx: &mut Ctx, diff: Rgb) -> Rgb {
         if diff == Vec3::ZERO {
             return Vec3::ZERO;
         }
@@ -223,6 +242,8 @@ impl ShadingState {
         for s in &ctx.samples[self.samples.0..self.samples.1] {
             lr += s.diffuse * s.dir.dot(self.n);
         }
+        // gi hook: the GI engine's irradiance (Sunflow's `getIrradiance`).
+        lr += super::gi::irradiance(self, ctx, diff);
         lr * diff * (1.0 / PI)
     }
 
@@ -287,18 +308,10 @@ impl ShadingState {
                 .to_world(Vec3::new(phi.cos() * sin_t, phi.sin() * sin_t, cos_t));
             let mut r = Ray::new(self.p, w);
             r.tmax = max_dist;
-            let tr = ctx.transmission(&r, self);
+            let tr = ctx.transmission(&r);
             result += bright * tr + dark * (Vec3::ONE - tr);
         }
         result / samples.max(1) as f32
-    }
-
-    /// State for a hit of a shadow ray on a see-through surface: only used
-    /// to find the surface's shader and its opacity.
-    pub fn shadow_hit(&self, ray: Ray, hit: Hit) -> ShadingState {
-        let mut s = ShadingState::make(Some(self), ray, hit, self.raster, 0, 0);
-        s.shadow_depth += 1;
-        s
     }
 
     /// Origin for a refraction ray: the biased point moved through the surface.
