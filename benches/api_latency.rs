@@ -65,14 +65,7 @@ fn main() {
     let bin = std::env::var_os("SUNFARM_TEST_BIN")
         .unwrap_or_else(|| env!("CARGO_BIN_EXE_sunfarm").into());
     let mut child = Command::new(bin)
-        .args([
-            "serve",
-            "--listen",
-            "127.0.0.1:0",
-            "--threads",
-            "0",
-            "--data",
-        ])
+        .args(["serve", "--listen", "127.0.0.1:0", "--data"])
         .arg(data.path())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())

@@ -1,4 +1,5 @@
-# docker compose -f deploy/compose.yaml up --build
+# Single node (SQLite): docker compose -f deploy/compose.yaml up --build
+# Scale-out (PostgreSQL, API server + three workers): deploy/compose.scale.yaml
 # Then: curl http://127.0.0.1:8080/healthz
 services:
   sunfarm:
@@ -11,7 +12,6 @@ services:
     environment:
       SUNFARM_LISTEN: 0.0.0.0:8080
       SUNFARM_DATA: /data
-      SUNFARM_THREADS: "0"
       SUNFARM_LOG_FORMAT: json
       # Set SUNFARM_TOKEN in the shell (or an .env file) to require a bearer token.
       SUNFARM_TOKEN: ${SUNFARM_TOKEN:-}

@@ -36,10 +36,23 @@ CREATE TABLE job_files (
 );
 
 -- A finished bucket's pixels (the tile file format), written in the same
--- transaction that records the bucket as done by its lease owner.
+-- statement or transaction that records the bucket as done by its lease
+-- owner. No foreign key: its check would lock the job row for every bucket
+-- (a hot spot); a tile is only written with its bucket row, and deleting a
+-- job deletes its tiles.
 CREATE TABLE tiles (
-    job_id   TEXT NOT NULL REFERENCES jobs (id) ON DELETE CASCADE,
+    job_id   TEXT NOT NULL,
     idx      BIGINT NOT NULL,
     data     BYTEA NOT NULL,
     PRIMARY KEY (job_id, idx)
 );
+
+-- Bucket indexes over what changes: every claim and completion rewrites the
+-- bucket row, and with an index on all states the front of the queue fills
+-- with entries of buckets long done, which every claim steps over until
+-- vacuum. Partial indexes hold only open buckets and current leases.
+-- (Queries repeat the predicate verbatim, as SQLite needs to use them.)
+DROP INDEX buckets_by_state;
+DROP INDEX buckets_by_owner;
+CREATE INDEX buckets_open ON buckets (job_id, state, idx) WHERE state <> 'done';
+CREATE INDEX buckets_leased ON buckets (owner) WHERE state = 'leased';

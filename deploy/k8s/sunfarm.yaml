@@ -1,6 +1,6 @@
 # kubectl apply -f deploy/k8s/sunfarm.yaml
 # One replica: SQLite in the volume has one writer. (Scaling out with
-# PostgreSQL and remote workers is a separate deployment.)
+# PostgreSQL and remote workers: deploy/k8s/scale/, docs/scaling.md.)
 apiVersion: v1
 kind: PersistentVolumeClaim
 metadata:
@@ -53,8 +53,6 @@ spec:
               value: "0.0.0.0:8080"
             - name: SUNFARM_DATA
               value: /data
-            - name: SUNFARM_THREADS
-              value: "0"
             - name: SUNFARM_SHUTDOWN_GRACE
               value: "20"
             - name: SUNFARM_LOG_FORMAT

@@ -2,6 +2,15 @@
 use super::{Backend, JobStatus, Store, StoreError, StoreResult};
 use sqlx::Row;
 
+/// Adds one stored bucket to its owner's progress row (followed by `VALUES`
+/// or a `SELECT`, then [`PROGRESS_CONFLICT`]).
+const PROGRESS_UPSERT: &str =
+    "INSERT INTO job_progress (job_id, owner, buckets_done, rays, render_ms)";
+const PROGRESS_CONFLICT: &str = "ON CONFLICT (job_id, owner) DO UPDATE SET
+     buckets_done = job_progress.buckets_done + 1,
+     rays = job_progress.rays + excluded.rays,
+     render_ms = job_progress.render_ms + excluded.render_ms";
+
 /// A bucket leased to a worker.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct BucketClaim {
@@ -107,11 +116,12 @@ impl Store {
                  attempts = attempts + 1
              WHERE (job_id, idx) IN (
                  SELECT b.job_id, b.idx FROM buckets b
-                 WHERE b.state = 'queued' AND b.job_id = (
+                 WHERE b.state <> 'done' AND b.state = 'queued' AND b.job_id = (
                      SELECT j.id FROM jobs j
                      WHERE j.status IN ('queued', 'rendering')
                        AND EXISTS (SELECT 1 FROM buckets q
-                                   WHERE q.job_id = j.id AND q.state = 'queued')
+                                   WHERE q.job_id = j.id AND q.state <> 'done'
+                                     AND q.state = 'queued')
                      ORDER BY j.priority DESC, j.created_at, j.id
                      LIMIT 1)
                  ORDER BY b.idx
@@ -121,7 +131,7 @@ impl Store {
         let row = sqlx::query(&sql)
             .bind(owner)
             .bind(now + lease_ms)
-            .fetch_optional(self.pool())
+            .fetch_optional(self.lease_pool())
             .await?;
         let Some(row) = row else { return Ok(None) };
         Ok(Some(BucketClaim {
@@ -165,23 +175,73 @@ impl Store {
             for (job_id, idx) in chunk {
                 query = query.bind(job_id.as_str()).bind(*idx);
             }
-            renewed += query.execute(self.pool()).await?.rows_affected();
+            renewed += query.execute(self.lease_pool()).await?.rows_affected();
         }
         Ok(renewed)
     }
 
     /// Records a rendered bucket while its owner still holds the lease: the
-    /// bucket row, the owner's progress counters and (with database storage)
-    /// the tile, in one transaction. `persist` runs inside the transaction
-    /// before commit (file storage moves the tile file into place there): a
-    /// crash between the two leaves the bucket leased, so it is rendered
-    /// again rather than lost.
+    /// bucket row, the owner's progress counters and (with database storage,
+    /// `done.tile`) the tile, atomically. `persist` is file storage's step: it
+    /// runs inside the transaction before commit (it moves the tile file into
+    /// place), so a crash between the two leaves the bucket leased and it is
+    /// rendered again rather than lost; with `done.tile` it is not called.
     pub async fn complete_bucket(
         &self,
         done: &BucketDone<'_>,
         persist: impl FnOnce() -> std::io::Result<()>,
     ) -> StoreResult<CompleteOutcome> {
-        let mut tx = self.pool().begin().await?;
+        match (self.backend(), done.tile) {
+            (Backend::Postgres, Some(tile)) => {
+                match self.complete_in_one_statement(done, tile).await? {
+                    None => return Ok(CompleteOutcome::LeaseLost),
+                    // Far from the end, the statement's own view of the job's
+                    // progress is good enough (it misses only completions
+                    // committing at the same moment), and saves a round trip.
+                    Some(seen @ CompleteOutcome::Recorded { done, total, .. })
+                        if total - done > (total / 8).max(64) =>
+                    {
+                        return Ok(seen)
+                    }
+                    Some(_) => {}
+                }
+            }
+            _ => {
+                if !self.complete_in_transaction(done, persist).await? {
+                    return Ok(CompleteOutcome::LeaseLost);
+                }
+            }
+        }
+        // Read after commit, so of two owners finishing a job's last buckets
+        // at once, the later one sees the job complete.
+        let row = sqlx::query(
+            "SELECT buckets_total, status,
+                 (SELECT CAST(COALESCE(SUM(p.buckets_done), 0) AS BIGINT) FROM job_progress p
+                  WHERE p.job_id = jobs.id) AS buckets_done
+             FROM jobs WHERE id = $1",
+        )
+        .bind(done.job_id)
+        .fetch_optional(self.lease_pool())
+        .await?;
+        let Some(row) = row else {
+            // Deleted right after the commit.
+            return Ok(CompleteOutcome::LeaseLost);
+        };
+        let status: String = row.try_get("status")?;
+        Ok(CompleteOutcome::Recorded {
+            done: row.try_get("buckets_done")?,
+            total: row.try_get("buckets_total")?,
+            status: status.parse().map_err(StoreError::Corrupt)?,
+        })
+    }
+
+    /// The portable completion: a transaction of three statements.
+    async fn complete_in_transaction(
+        &self,
+        done: &BucketDone<'_>,
+        persist: impl FnOnce() -> std::io::Result<()>,
+    ) -> StoreResult<bool> {
+        let mut tx = self.lease_pool().begin().await?;
         let mine = sqlx::query(
             "UPDATE buckets SET state = 'done', owner = NULL, lease_expires = NULL,
                  renders = renders + 1, rays = $4, render_ms = $5, finished_at = $6
@@ -199,7 +259,7 @@ impl Store {
             > 0;
         if !mine {
             tx.rollback().await?;
-            return Ok(CompleteOutcome::LeaseLost);
+            return Ok(false);
         }
         if let Some(tile) = done.tile {
             sqlx::query(
@@ -212,14 +272,9 @@ impl Store {
             .execute(&mut *tx)
             .await?;
         }
-        sqlx::query(
-            "INSERT INTO job_progress (job_id, owner, buckets_done, rays, render_ms)
-             VALUES ($1, $2, 1, $3, $4)
-             ON CONFLICT (job_id, owner) DO UPDATE SET
-                 buckets_done = job_progress.buckets_done + 1,
-                 rays = job_progress.rays + excluded.rays,
-                 render_ms = job_progress.render_ms + excluded.render_ms",
-        )
+        sqlx::query(&format!(
+            "{PROGRESS_UPSERT} VALUES ($1, $2, 1, $3, $4) {PROGRESS_CONFLICT}"
+        ))
         .bind(done.job_id)
         .bind(done.owner)
         .bind(done.rays)
@@ -231,27 +286,53 @@ impl Store {
             return Err(e.into());
         }
         tx.commit().await?;
-        // Read after commit, so of two owners finishing a job's last buckets
-        // at once, the later one sees the job complete.
-        let row = sqlx::query(
-            "SELECT buckets_total, status,
+        Ok(true)
+    }
+
+    /// The same as [`Store::complete_in_transaction`] with a tile, as one
+    /// PostgreSQL statement (data-modifying CTEs; SQLite has none): one round
+    /// trip instead of five, which is what bounds claims per second. `None`:
+    /// the lease was lost; else the job's progress as the statement saw it.
+    async fn complete_in_one_statement(
+        &self,
+        done: &BucketDone<'_>,
+        tile: &[u8],
+    ) -> StoreResult<Option<CompleteOutcome>> {
+        let row = sqlx::query(&format!(
+            "WITH done AS (
+                 UPDATE buckets SET state = 'done', owner = NULL, lease_expires = NULL,
+                     renders = renders + 1, rays = $4, render_ms = $5, finished_at = $6
+                 WHERE job_id = $1 AND idx = $2 AND owner = $3 AND state = 'leased'
+                 RETURNING job_id, idx),
+             tile AS (
+                 INSERT INTO tiles (job_id, idx, data) SELECT job_id, idx, $7 FROM done
+                 ON CONFLICT (job_id, idx) DO UPDATE SET data = excluded.data),
+             progress AS (
+                 {PROGRESS_UPSERT} SELECT job_id, $3, 1, $4, $5 FROM done {PROGRESS_CONFLICT})
+             SELECT (SELECT COUNT(*) FROM done) AS n, j.buckets_total, j.status,
                  (SELECT CAST(COALESCE(SUM(p.buckets_done), 0) AS BIGINT) FROM job_progress p
-                  WHERE p.job_id = jobs.id) AS buckets_done
-             FROM jobs WHERE id = $1",
-        )
+                  WHERE p.job_id = j.id) AS done_before
+             FROM jobs j WHERE j.id = $1"
+        ))
         .bind(done.job_id)
-        .fetch_optional(self.pool())
+        .bind(done.idx)
+        .bind(done.owner)
+        .bind(done.rays)
+        .bind(done.render_ms)
+        .bind(done.now)
+        .bind(tile)
+        .fetch_optional(self.lease_pool())
         .await?;
-        let Some(row) = row else {
-            // Deleted right after the commit.
-            return Ok(CompleteOutcome::LeaseLost);
-        };
+        let Some(row) = row else { return Ok(None) };
+        if row.try_get::<i64, _>("n")? == 0 {
+            return Ok(None);
+        }
         let status: String = row.try_get("status")?;
-        Ok(CompleteOutcome::Recorded {
-            done: row.try_get("buckets_done")?,
+        Ok(Some(CompleteOutcome::Recorded {
+            done: row.try_get::<i64, _>("done_before")? + 1,
             total: row.try_get("buckets_total")?,
             status: status.parse().map_err(StoreError::Corrupt)?,
-        })
+        }))
     }
 
     /// Records a failed render. After `max_failures` failures of one bucket
@@ -265,7 +346,7 @@ impl Store {
         max_failures: i64,
         now: i64,
     ) -> StoreResult<FailOutcome> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.lease_pool().begin().await?;
         let row = sqlx::query(
             "UPDATE buckets SET state = 'queued', owner = NULL, lease_expires = NULL,
                  failures = failures + 1, last_error = $4
@@ -311,7 +392,7 @@ impl Store {
         .bind(job_id)
         .bind(idx)
         .bind(owner)
-        .execute(self.pool())
+        .execute(self.lease_pool())
         .await?
         .rows_affected()
             > 0)
@@ -325,7 +406,7 @@ impl Store {
              WHERE owner = $1 AND state = 'leased'",
         )
         .bind(owner)
-        .execute(self.pool())
+        .execute(self.lease_pool())
         .await?
         .rows_affected())
     }
@@ -337,7 +418,7 @@ impl Store {
              WHERE state = 'leased' AND lease_expires < $1",
         )
         .bind(now)
-        .execute(self.pool())
+        .execute(self.lease_pool())
         .await?
         .rows_affected())
     }
@@ -394,7 +475,8 @@ impl Store {
     pub async fn queue_depth(&self) -> StoreResult<i64> {
         let row = sqlx::query(
             "SELECT COUNT(*) AS n FROM buckets b JOIN jobs j ON j.id = b.job_id
-             WHERE b.state = 'queued' AND j.status IN ('queued', 'rendering')",
+             WHERE b.state <> 'done' AND b.state = 'queued'
+               AND j.status IN ('queued', 'rendering')",
         )
         .fetch_one(self.pool())
         .await?;

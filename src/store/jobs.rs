@@ -73,7 +73,7 @@ pub(super) const JOB_COLUMNS: &str = "id, name, status, priority, scene_file, wi
 
 /// SQL condition: every bucket of the job in `jobs` is done.
 pub(super) const ALL_BUCKETS_DONE: &str = "NOT EXISTS (SELECT 1 FROM buckets d \
-     WHERE d.job_id = jobs.id AND d.state IN ('queued', 'leased'))";
+     WHERE d.job_id = jobs.id AND d.state <> 'done')";
 
 fn job_from_row(row: &AnyRow) -> StoreResult<JobRecord> {
     let status: String = row.try_get("status")?;
@@ -263,7 +263,7 @@ impl Store {
         )
         .bind(id)
         .bind(now)
-        .execute(self.pool())
+        .execute(self.lease_pool())
         .await?
         .rows_affected()
             > 0)

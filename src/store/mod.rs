@@ -122,6 +122,8 @@ static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
 #[derive(Clone, Debug)]
 pub struct Store {
     pool: AnyPool,
+    /// For the lease protocol's statements (see [`Store::lease_pool`]).
+    lease_pool: AnyPool,
     backend: Backend,
     /// PostgreSQL only: connections for LISTEN/NOTIFY (see [`notify`]).
     notify_pool: Option<sqlx::PgPool>,
@@ -154,7 +156,46 @@ impl Store {
             Backend::Sqlite
         };
         let options = AnyConnectOptions::from_str(url)?;
-        let pool = AnyPoolOptions::new()
+        let pool = Store::pool_options(backend, max_connections)
+            .connect_with(options.clone())
+            .await?;
+        if backend == Backend::Sqlite {
+            // Persistent in the file: set once, every later connection inherits it.
+            sqlx::query("PRAGMA journal_mode = WAL")
+                .execute(&pool)
+                .await?;
+        }
+        MIGRATOR.run(&pool).await?;
+        let lease_pool = match backend {
+            Backend::Sqlite => pool.clone(),
+            Backend::Postgres => {
+                Store::pool_options(backend, max_connections)
+                    .after_connect(|conn, _meta| {
+                        Box::pin(async move {
+                            sqlx::query("SET synchronous_commit = off")
+                                .execute(&mut *conn)
+                                .await?;
+                            Ok(())
+                        })
+                    })
+                    .connect_with(options)
+                    .await?
+            }
+        };
+        let notify_pool = match backend {
+            Backend::Postgres => Some(notify::connect_pool(url)?),
+            Backend::Sqlite => None,
+        };
+        Ok(Store {
+            pool,
+            lease_pool,
+            backend,
+            notify_pool,
+        })
+    }
+
+    fn pool_options(backend: Backend, max_connections: u32) -> AnyPoolOptions {
+        AnyPoolOptions::new()
             .max_connections(max_connections.max(1))
             .min_connections(1)
             .acquire_timeout(Duration::from_secs(30))
@@ -176,24 +217,6 @@ impl Store {
                     Ok(())
                 })
             })
-            .connect_with(options)
-            .await?;
-        if backend == Backend::Sqlite {
-            // Persistent in the file: set once, every later connection inherits it.
-            sqlx::query("PRAGMA journal_mode = WAL")
-                .execute(&pool)
-                .await?;
-        }
-        MIGRATOR.run(&pool).await?;
-        let notify_pool = match backend {
-            Backend::Postgres => Some(notify::connect_pool(url)?),
-            Backend::Sqlite => None,
-        };
-        Ok(Store {
-            pool,
-            backend,
-            notify_pool,
-        })
     }
 
     pub fn backend(&self) -> Backend {
@@ -202,6 +225,18 @@ impl Store {
 
     pub(crate) fn pool(&self) -> &AnyPool {
         &self.pool
+    }
+
+    /// The pool for claiming, renewing, completing and releasing buckets.
+    /// On PostgreSQL its sessions commit without waiting for the WAL flush
+    /// (`synchronous_commit = off`): a database crash may forget the last
+    /// fraction of a second of these, which the lease protocol already
+    /// handles (a forgotten claim or completion looks like an expired
+    /// lease: the bucket renders again). Job rows, cancels and completed
+    /// jobs stay synchronous, and their flush also makes every earlier
+    /// bucket commit durable (the WAL is one sequence).
+    pub(crate) fn lease_pool(&self) -> &AnyPool {
+        &self.lease_pool
     }
 
     /// Readiness probe: one round trip to the database.
@@ -215,6 +250,7 @@ impl Store {
         if let Some(pool) = &self.notify_pool {
             pool.close().await;
         }
+        self.lease_pool.close().await;
         self.pool.close().await;
     }
 
@@ -247,7 +283,7 @@ impl Store {
         sqlx::query("UPDATE workers SET last_seen = $2 WHERE id = $1")
             .bind(id)
             .bind(now)
-            .execute(&self.pool)
+            .execute(&self.lease_pool)
             .await?;
         Ok(())
     }
