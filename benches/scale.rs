@@ -14,7 +14,7 @@
 //! Run: `cargo bench --bench scale` (env `BENCH_PARTS=claims,overhead,frame`,
 //! `BENCH_WORKERS=100`, `BENCH_PROCESSES=10`, `BENCH_CONNECTIONS=1` (per
 //! process), `BENCH_BUCKETS=20000`,
-//! `BENCH_FRAME=640x480`).
+//! `BENCH_FRAME=1280x960`).
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
@@ -346,7 +346,8 @@ async fn render_job(base: &str, scene: &str) -> (f64, f64, f64, i64) {
 // -------------------------------------------------------------- overhead ---
 
 async fn overhead() {
-    let text = scene(320, 240, (0, 1), 32);
+    // 48 buckets of 64x64 pixels at 16 samples: tens of milliseconds each.
+    let text = scene(512, 384, (2, 2), 64);
     let rounds = env_or("BENCH_ROUNDS", 3usize);
     let mut local = Vec::new();
     let mut remote = Vec::new();
@@ -406,8 +407,28 @@ async fn frame() {
             let (a, b) = s.split_once('x')?;
             Some((a.parse().ok()?, b.parse().ok()?))
         })
-        .unwrap_or((640u32, 480u32));
-    let text = scene(w, h, (1, 2), 32);
+        .unwrap_or((1280u32, 960u32));
+    let text = scene(w, h, (2, 2), 64);
+    // Reference: the library render on the same threads, no farm.
+    let folder = tempfile::tempdir().unwrap();
+    let scene_path = folder.path().join("frame.sc");
+    std::fs::write(&scene_path, &text).unwrap();
+    for threads in [1, 2] {
+        let bin = std::env::var_os("SUNFARM_TEST_BIN")
+            .unwrap_or_else(|| env!("CARGO_BIN_EXE_sunfarm").into());
+        let start = Instant::now();
+        let status = Command::new(bin)
+            .args(["render", "--quiet", "--threads", &threads.to_string(), "-o"])
+            .arg(folder.path().join("frame.exr"))
+            .arg(&scene_path)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        println!(
+            "frame {w}x{h}: sunfarm render --threads {threads}: {:.2} s",
+            start.elapsed().as_secs_f64()
+        );
+    }
     for (processes, threads) in [(1usize, 1usize), (2, 1), (1, 2)] {
         let db = TempDatabase::create().await.expect("PostgreSQL");
         let data = tempfile::tempdir().unwrap();

@@ -392,6 +392,21 @@ async fn two_api_replicas_serve_the_job_and_its_events() {
     // No worker yet: the job waits, and both replicas know it.
     let seen_by_b = get_job(&client, &b.base, &id).await;
     assert_eq!(seen_by_b["status"], "queued");
+    // The farm-wide queue depth the worker autoscaler scales on, from either replica.
+    let metrics = client
+        .get(format!("{}/metrics", b.base))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        metrics
+            .lines()
+            .any(|l| l == format!("sunfarm_queue_depth {total}")),
+        "{metrics}"
+    );
     let mut streams = Vec::new();
     for base in [&a.base, &b.base] {
         let r = client

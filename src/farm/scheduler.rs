@@ -1,4 +1,5 @@
-//! The dispatcher: keeps `threads` buckets in flight on the render pool,
+//! The dispatcher: keeps `threads` buckets (plus a few queued, see
+//! [`in_flight_target`]) in flight on the render pool,
 //! leasing them from the store in priority order, and records each result.
 //!
 //! One tokio task owns the in-flight count. A claimed bucket goes through
@@ -16,6 +17,14 @@ use std::time::Duration;
 use tokio::sync::mpsc;
 use tokio::time::Instant;
 
+/// Buckets to hold for `threads` render threads: a quarter more than
+/// threads, so while the dispatcher records one result and claims the next
+/// bucket (database round trips) the threads render queued buckets instead
+/// of waiting.
+pub(super) fn in_flight_target(threads: usize) -> usize {
+    threads + threads.div_ceil(4)
+}
+
 /// A finished in-flight bucket, reported back to the dispatcher.
 struct Finished {
     claim: BucketClaim,
@@ -24,7 +33,7 @@ struct Finished {
 
 pub(super) async fn run(farm: Farm) {
     let shared = farm.shared.clone();
-    let threads = shared.threads;
+    let target = in_flight_target(shared.threads);
     let lease_ms = shared.config.lease.as_millis() as i64;
     let (tx, mut rx) = mpsc::unbounded_channel::<Finished>();
     let mut in_flight = 0usize;
@@ -38,7 +47,7 @@ pub(super) async fn run(farm: Farm) {
 
     loop {
         if stopping_at.is_none() {
-            while in_flight < threads {
+            while in_flight < target {
                 match shared
                     .store
                     .claim_bucket(&shared.worker_id, now_ms(), lease_ms)
