@@ -67,10 +67,15 @@ fn spawn(args: &[&str], ready: &str) -> Proc {
     let stderr = child.stderr.take().unwrap();
     let (tx, rx) = mpsc::channel::<String>();
     let log = Arc::new(Mutex::new(Vec::new()));
-    let log_w = log.clone();
+    // Owned at once, so a process that never gets ready is killed too.
+    let mut proc = Proc {
+        child,
+        base: String::new(),
+        log: log.clone(),
+    };
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            log_w.lock().unwrap().push(line.clone());
+            log.lock().unwrap().push(line.clone());
             let _ = tx.send(line);
         }
     });
@@ -78,15 +83,22 @@ fn spawn(args: &[&str], ready: &str) -> Proc {
     loop {
         let line = rx
             .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-            .unwrap_or_else(|_| panic!("`sunfarm {}` never got ready", args.join(" ")));
+            .unwrap_or_else(|_| {
+                panic!(
+                    "`sunfarm {}` never got ready:\n{}",
+                    args.join(" "),
+                    proc.log()
+                )
+            });
         if line.contains(ready) {
-            let base = line
+            if let Some(addr) = line
                 .split("listen=")
                 .nth(1)
                 .and_then(|rest| rest.split_whitespace().next())
-                .map(|addr| format!("http://{addr}"))
-                .unwrap_or_default();
-            return Proc { child, base, log };
+            {
+                proc.base = format!("http://{addr}");
+            }
+            return proc;
         }
     }
 }

@@ -195,9 +195,13 @@ pub async fn serve(
 ) -> Result<(), FarmError> {
     let grace = farm_config.shutdown_grace;
     let farm = Farm::start(farm_config).await?;
+    if farm.threads() == 0 && farm.storage() == crate::farm::Storage::Files {
+        tracing::warn!("--threads 0 with SQLite: nothing will render (workers need PostgreSQL)");
+    }
     tracing::info!(
         listen = %listener.local_addr()?,
         threads = farm.threads(),
+        id = %farm.worker_id(),
         auth = api_config.token.is_some(),
         "sunfarm serve ready"
     );

@@ -62,7 +62,7 @@ impl Store {
                 .bind(path.as_str())
                 .execute(&mut *tx)
                 .await?;
-            put_file(&mut *tx, job_id, path, source).await?;
+            put_file(&mut tx, job_id, path, source).await?;
         }
         tx.commit().await?;
         Ok(())
@@ -169,7 +169,7 @@ impl Store {
                 .bind(path.as_str())
                 .execute(&mut *tx)
                 .await?;
-            put_file(&mut *tx, id, path, source).await?;
+            put_file(&mut tx, id, path, source).await?;
         }
         tx.commit().await?;
         Ok(true)

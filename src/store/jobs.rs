@@ -155,7 +155,7 @@ impl Store {
             query.execute(&mut *tx).await?;
         }
         for (path, source) in &job.files {
-            super::blobs::put_file(&mut *tx, &job.id, path, source).await?;
+            super::blobs::put_file(&mut tx, &job.id, path, source).await?;
         }
         tx.commit().await?;
         self.job(&job.id)
