@@ -6,14 +6,14 @@ use std::process::ExitCode;
 mod check;
 mod render;
 mod serve;
-mod worker;
 mod submit;
+mod worker;
 
 pub use check::CheckArgs;
 pub use render::RenderArgs;
 pub use serve::ServeArgs;
-pub use worker::WorkerArgs;
 pub use submit::SubmitArgs;
+pub use worker::WorkerArgs;
 
 #[derive(Parser, Debug)]
 #[command(
