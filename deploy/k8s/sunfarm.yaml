@@ -1,6 +1,6 @@
 # kubectl apply -f deploy/k8s/sunfarm.yaml
 # One replica: SQLite in the volume has one writer. (Scaling out with
-# PostgreSQL and remote workers: deploy/k8s/scale/, docs/scaling.md.)
+# PostgreSQL and remote workers: deploy/k8s/scale.yaml, docs/scaling.md.)
 apiVersion: v1
 kind: PersistentVolumeClaim
 metadata:
