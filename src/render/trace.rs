@@ -2,7 +2,7 @@
 //! refraction / glossy bounces with their depth limits (no caustic paths
 //! after a diffuse bounce), shadow rays, and ray counters.
 use super::build::RenderData;
-use super::geometry::{Blockers, Hit};
+use super::geometry::{Blockers, Hit, ShadowClass};
 use super::math::{Ray, Rgb};
 use super::state::{LightSample, ShadingState};
 use super::BucketStats;
@@ -84,13 +84,11 @@ impl<'a> Ctx<'a> {
         self.stats.shadow_rays += 1;
         let w = &self.rd.world;
         let (hint, skip) = (&mut self.last_blocker, self.skip_instance);
-        if w.occluded(ray, hint, skip, Blockers::Opaque) {
-            return Vec3::ZERO;
+        match w.shadow_class(ray, hint, skip) {
+            ShadowClass::Opaque => Vec3::ZERO,
+            ShadowClass::Clear => Vec3::ONE,
+            ShadowClass::SeeThrough => Vec3::ONE - self.shadow_opacity(*ray, 0),
         }
-        if !w.occluded(ray, hint, skip, Blockers::SeeThrough) {
-            return Vec3::ONE;
-        }
-        Vec3::ONE - self.shadow_opacity(*ray, 0)
     }
 
     /// Opacity along a shadow ray with see-through surfaces, as the

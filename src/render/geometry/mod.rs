@@ -295,6 +295,14 @@ pub enum Blockers {
     SeeThrough,
 }
 
+/// The answer of [`World::shadow_class`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShadowClass {
+    Clear,
+    SeeThrough,
+    Opaque,
+}
+
 /// Up to this many bounded instances skip the top-level BVH.
 const FEW_INSTANCES: usize = 16;
 
@@ -476,6 +484,77 @@ impl World {
             }
         }
         hit
+    }
+
+    /// What blocks `ray`: an opaque instance (tested first, stops at the first
+    /// found), only see-through ones, or nothing. One traversal answers what
+    /// `occluded` with `Blockers::Opaque` then `Blockers::SeeThrough` would,
+    /// which halves the cost of unblocked shadow rays in scenes with glass.
+    /// `hint` and `skip` as for [`World::occluded`]; the hint follows opaque
+    /// blockers only.
+    pub fn shadow_class(&self, ray: &Ray, hint: &mut u32, skip: u32) -> ShadowClass {
+        if ray.tmax == f32::INFINITY && self.infinite.is_some() {
+            return ShadowClass::Opaque;
+        }
+        let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
+        let (tmin, tmax) = (ray.tmin, ray.tmax);
+        let mut see_through = false;
+        // Tests one instance; true when it is an opaque blocker.
+        let mut opaque_blocker = |i: u32| -> bool {
+            if !self.blocks(i, o, d, tmin, tmax) {
+                return false;
+            }
+            if self.see_through[i as usize] {
+                see_through = true;
+                false
+            } else {
+                true
+            }
+        };
+        if *hint != Hit::NONE_INST && !self.see_through[*hint as usize] && opaque_blocker(*hint) {
+            return ShadowClass::Opaque;
+        }
+        for &i in &self.unbounded {
+            if opaque_blocker(i) {
+                *hint = i;
+                return ShadowClass::Opaque;
+            }
+        }
+        let mut found = Hit::NONE_INST;
+        if let Some(tlas) = &self.tlas {
+            let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
+            tlas.ray_traverse_miss(r, |_, id| {
+                let i = self.tlas_inst[id];
+                if i != skip && opaque_blocker(i) {
+                    found = i;
+                    tmin
+                } else {
+                    f32::INFINITY
+                }
+            });
+        } else {
+            let (o4, inv4) = (splat3(o), splat3(d.recip()));
+            'groups: for (g, b) in self.few_boxes.iter().enumerate() {
+                let mut m = b.hits(&o4, &inv4, tmin, tmax);
+                while m != 0 {
+                    let k = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let i = self.few[4 * g + k];
+                    if i != skip && opaque_blocker(i) {
+                        found = i;
+                        break 'groups;
+                    }
+                }
+            }
+        }
+        if found != Hit::NONE_INST {
+            *hint = found;
+            ShadowClass::Opaque
+        } else if see_through {
+            ShadowClass::SeeThrough
+        } else {
+            ShadowClass::Clear
+        }
     }
 
     /// Whether anything blocks `ray` within its interval. An unbounded ray
