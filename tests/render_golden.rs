@@ -32,7 +32,10 @@ fn check(name: &str, scene: &str, w: u32, h: u32) {
     let golden = image_io::read(&golden_path)
         .unwrap_or_else(|e| panic!("{name}: cannot read {}: {e}", golden_path.display()));
     let psnr = image_io::srgb_psnr(&ours, &golden);
-    eprintln!("golden {name}: PSNR {psnr:.2} dB");
+    eprintln!(
+        "golden {name}: PSNR {psnr:.2} dB, mean luminance ours/Sunflow {:.4}",
+        mean_luminance(&ours) / mean_luminance(&golden)
+    );
     if psnr < MIN_PSNR {
         if let Ok(dir) = std::env::var("SUNFARM_GOLDEN_OUT") {
             let _ = image_io::write(&film, &Path::new(&dir).join(format!("{name}.png")));
@@ -42,6 +45,17 @@ fn check(name: &str, scene: &str, w: u32, h: u32) {
         psnr >= MIN_PSNR,
         "{name}: PSNR {psnr:.2} dB < {MIN_PSNR} dB against Sunflow"
     );
+}
+
+/// Mean linear luminance (Rec. 709 weights) of a film's colour; a brightness
+/// bias shows up here long before it costs PSNR.
+fn mean_luminance(f: &sunfarm::render::Film) -> f64 {
+    let sum: f64 = f
+        .pixels()
+        .iter()
+        .map(|p| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64)
+        .sum();
+    sum / f.pixels().len().max(1) as f64
 }
 
 /// `tests/golden/list.txt`: `NAME SCENE WxH` per line (SCENE relative to

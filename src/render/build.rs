@@ -685,14 +685,8 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         let s = b.push_shader(Shader::Background { color: rgb(bg) });
         b.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)], None);
     }
-    if scene.image.sampler != scene::Sampler::Bucket {
-        b.warnings.push(format!(
-            "sampler {:?} is rendered with the bucket sampler",
-            scene.image.sampler
-        ));
-    }
     let img = &scene.image;
-    let aa = AaPlan::new(
+    let mut aa = AaPlan::new(
         img.aa_min,
         img.aa_max,
         img.samples,
@@ -700,6 +694,7 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         img.jitter,
         filter_of(img.filter),
     );
+    aa.sampler = img.sampler;
     let override_shader = scene.override_shader.as_ref().map(|o| o.shader as u32);
     let has_transparency = b.shaders.iter().any(|s| !s.is_opaque());
     // As in the reference: an instance lets shadows through when its first

@@ -124,7 +124,27 @@ impl Texture {
             path: path.to_owned(),
             message: e.to_string(),
         })?;
-        Ok(Texture::from_image(&img, mode))
+        let mut tex = Texture::from_image(&img, mode);
+        if format == image::ImageFormat::Hdr {
+            tex.rgbe_half_step();
+        }
+        Ok(tex)
+    }
+
+    /// The `image` crate decodes an RGBE mantissa m as `m·2^(e−136)`; Sunflow (like
+    /// Radiance) uses the centre of the quantisation step, `(m + 0.5)·2^(e−136)`.
+    /// Measured on a spherical-camera view of `sky_tiny.hdr`, the plain decode came
+    /// out 0.13% darker than Sunflow. The step is recovered from the largest
+    /// channel, whose mantissa an RGBE encoder keeps in 128..=255.
+    fn rgbe_half_step(&mut self) {
+        for c in &mut self.texels {
+            let m = c.max_element();
+            if m > 0.0 && m.is_finite() {
+                // 2^(floor(log2 m) − 7), built from m's exponent bits.
+                let step = f32::from_bits(m.to_bits() & 0x7f80_0000) / 128.0;
+                *c += Vec3::splat(0.5 * step);
+            }
+        }
     }
 
     /// Convert a decoded image (top row first) to a texture.

@@ -2,6 +2,7 @@
 //! filter border, adaptive refinement by contrast, bilinear fill of the
 //! samples it skips, then reconstruction filtering into pixels.
 pub mod order;
+mod simple;
 
 use super::build::RenderData;
 use super::math::{has_contrast, Rgb};
@@ -26,6 +27,8 @@ pub struct AaPlan {
     pub jitter: bool,
     pub sigma_order: u32,
     pub filter: super::filter::Filter,
+    /// `image { sampler }`; `fast`, `ipr` and `multipass` skip the grid (see `simple`).
+    pub sampler: crate::scene::Sampler,
 }
 
 impl AaPlan {
@@ -63,6 +66,7 @@ impl AaPlan {
             jitter: jitter && aa_max > 0,
             sigma_order: sampler::sigma_order(aa_max),
             filter,
+            sampler: crate::scene::Sampler::Bucket,
         }
     }
 }
@@ -196,6 +200,12 @@ impl Grid<'_, '_> {
 
 /// Render one bucket: pure function of the scene and the rectangle.
 pub fn render_bucket(rd: &RenderData, rect: BucketRect) -> Tile {
+    use crate::scene::Sampler;
+    match rd.aa.sampler {
+        Sampler::Bucket => {}
+        Sampler::Fast | Sampler::Ipr => return simple::render_corner(rd, rect),
+        Sampler::Multipass => return simple::render_multipass(rd, rect),
+    }
     let plan = &rd.aa;
     let mut ctx = Ctx::new(rd);
     let sub = plan.sub_pixel_size;

@@ -7,9 +7,13 @@ use glam::{Vec2, Vec3, Vec3A};
 use obvhs::{triangle::Triangle, BvhBuildParams};
 use std::time::Duration;
 
-/// The per-mesh BVH. CWBVH (8-wide, SIMD node tests) measured faster than
-/// BVH2 on our scenes (see `benches/render_vs_sunflow.rs`); setting
-/// `SUNFARM_BLAS=bvh2` when building selects BVH2 for such comparisons.
+/// The per-mesh BVH. CWBVH (8-wide, SIMD node tests) is the default: on the
+/// bench's 1M-triangle field (`SKIP_SUNFLOW=1 SCENES= THREADS=1 cargo bench
+/// --bench render_vs_sunflow`, 2-core VM under load) it traced 1.69–1.72
+/// Mrays per CPU-second against 1.37–1.46 for BVH2, and callgrind counts
+/// ~4,500 instructions per primary ray, ~80% of them in obvhs's node tests
+/// (triangle tests ~5%). Setting `SUNFARM_BLAS=bvh2` when building selects
+/// BVH2 for such comparisons.
 pub enum Blas {
     Cw(obvhs::cwbvh::CwBvh),
     Two(obvhs::bvh2::Bvh2),
@@ -18,7 +22,10 @@ pub enum Blas {
 impl Blas {
     fn build(tris: &[Triangle]) -> Blas {
         // medium_build: on a 1M-triangle field it builds as fast as
-        // fast_build here and traces ~12% faster.
+        // fast_build here and traces ~12% faster. slow_build (spatial
+        // pre-splits, wider PLOC search) executes 6% fewer instructions per
+        // primary ray (callgrind) but takes 2.5x as long to build (3.3 s vs
+        // 1.3 s), which costs more than it saves at typical sample counts.
         let params = BvhBuildParams::medium_build();
         let mut t = Duration::default();
         if std::env::var("SUNFARM_BLAS").is_ok_and(|v| v == "bvh2") {

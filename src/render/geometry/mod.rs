@@ -451,6 +451,10 @@ impl World {
                     f32::INFINITY
                 }
             });
+        } else if let [i] = self.few[..] {
+            // A lone bounded instance (typically one big mesh): its own
+            // BVH culls the ray, so the world-box test would be pure overhead.
+            self.hit_instance(i, o, d, tmin, tmax, &mut hit);
         } else if !self.few.is_empty() {
             let (o4, inv4) = (splat3(o), splat3(d.recip()));
             for (g, b) in self.few_boxes.iter().enumerate() {

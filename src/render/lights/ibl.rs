@@ -9,11 +9,15 @@
 //! center), z = `up × center`. So `center` reads the middle of the image and `up`
 //! its top row, and the azimuth runs left to right as seen from inside.
 //!
-//! Sampling: one cell per texel of the (u, v) square, weighted by the luminance of
-//! the filtered map (mean of the cell centre and corners) times the cell's solid
-//! angle, plus a small floor so every direction with light has a non-zero pdf.
-//! Inside a cell u is uniform and cos(πv) is uniform, so the solid-angle pdf is
-//! constant per cell. Columns (azimuth) are the marginal, rows the conditional.
+//! Sampling, as Sunflow does it: one cell per texel of the (u, v) square, weighted
+//! by the luminance of the filtered map at the cell centre times sin(πv) there,
+//! plus a small floor so every direction with light has a non-zero pdf. Inside a
+//! cell u and v are uniform, so the solid-angle pdf is the cell's density over
+//! the Jacobian 2π² sin(πv). Columns (azimuth) are the marginal, rows the
+//! conditional. With `lock true` the image is fixed by these exact directions:
+//! an earlier scheme (5-point filtered weights, cos-uniform inside a cell) was
+//! just as unbiased but its 48-sample set left `light_ibl_locked` 2.7% darker
+//! than Sunflow's render of it.
 //!
 //! `lock true`: [`Ibl::lock`] precomputes `samples` (and `lowsamples`) fixed
 //! directions from a Hammersley set (`i/n`, `halton(0, i)`) as Sunflow does, each with
@@ -44,8 +48,6 @@ pub struct Ibl {
     /// Columns u, v, w: local → world.
     basis: Mat3,
     table: Distribution2D,
-    /// cos(π·y/h) at the h + 1 row boundaries.
-    row_cos: Vec<f32>,
     samples: Vec<FixedSample>,
     low_samples: Vec<FixedSample>,
 }
@@ -61,33 +63,25 @@ impl Ibl {
         // the top row of the file (v = 1, since textures are stored bottom-up).
         let basis = Mat3::from_cols(w, -v, u);
         let (nx, ny) = (texture.width(), texture.height());
-        let row_cos: Vec<f32> = (0..=ny)
-            .map(|i| (PI * i as f32 / ny as f32).cos())
-            .collect();
         let mut weights = vec![0.0f32; nx * ny];
         let mut sum = 0.0f64;
         for x in 0..nx {
             for y in 0..ny {
-                let (u0, v0) = (x as f32 / nx as f32, y as f32 / ny as f32);
-                let (du, dv) = (1.0 / nx as f32, 1.0 / ny as f32);
-                let l = luminance(texture.lookup(u0 + 0.5 * du, v0 + 0.5 * dv))
-                    + luminance(texture.lookup(u0, v0))
-                    + luminance(texture.lookup(u0 + du, v0))
-                    + luminance(texture.lookup(u0, v0 + dv))
-                    + luminance(texture.lookup(u0 + du, v0 + dv));
-                let omega = 2.0 * PI / nx as f32 * (row_cos[y] - row_cos[y + 1]);
-                let wgt = 0.2 * l.max(0.0) * omega;
+                let (u, v) = ((x as f32 + 0.5) / nx as f32, (y as f32 + 0.5) / ny as f32);
+                let wgt = luminance(texture.lookup(u, v)).max(0.0) * (PI * v).sin();
                 weights[x * ny + y] = wgt;
                 sum += f64::from(wgt);
             }
         }
-        // Floor: 0.1% of the mean luminance everywhere, weighted by solid angle, so a
-        // dark cell next to a bright texel (the filter blends across cells) keeps a pdf.
-        let floor = (1e-3 * sum / (4.0 * std::f64::consts::PI)) as f32;
+        // Floor: 0.1% of the mean weight, scaled by the row's solid angle, so a
+        // dark cell next to a bright texel (the filter blends across cells)
+        // keeps a pdf. It moves the cdf by at most 0.1%, so the locked sets
+        // stay Sunflow's directions.
+        let floor = (1e-3 * sum / (nx * ny) as f64) as f32;
         for x in 0..nx {
             for y in 0..ny {
-                let omega = 2.0 * PI / nx as f32 * (row_cos[y] - row_cos[y + 1]);
-                weights[x * ny + y] += floor * omega;
+                let v = (y as f32 + 0.5) / ny as f32;
+                weights[x * ny + y] += floor * (PI * v).sin();
             }
         }
         let table = Distribution2D::new(&weights, nx, ny);
@@ -95,7 +89,6 @@ impl Ibl {
             texture,
             basis,
             table,
-            row_cos,
             samples: Vec::new(),
             low_samples: Vec::new(),
         }
@@ -180,24 +173,24 @@ impl Ibl {
     /// Importance-sample a direction: (world direction, radiance, solid-angle pdf).
     #[inline]
     pub fn sample(&self, u1: f32, u2: f32) -> (Vec3, Vec3, f32) {
-        let (_, y, uv, _) = self.table.sample(u1, u2);
-        let ty = (uv.y * self.table.ny() as f32 - y as f32).clamp(0.0, 1.0);
-        let (c0, c1) = (self.row_cos[y], self.row_cos[y + 1]);
-        let dir = self.direction_cos(uv.x, c0 - ty * (c0 - c1));
+        let (_, _, uv, _) = self.table.sample(u1, u2);
+        let dir = self.direction(uv.x, uv.y);
         // The pdf is looked up from the direction (not the sampled cell) so that it
         // equals `pdf(dir)` exactly, also for directions on a cell boundary.
         (dir, self.radiance(dir), self.pdf(dir))
     }
 
-    /// Solid-angle pdf of [`Ibl::sample`] producing world direction `dir`.
+    /// Solid-angle pdf of [`Ibl::sample`] producing world direction `dir`: the
+    /// cell's probability spread uniformly over its (u, v) area, divided by
+    /// the lat-long Jacobian dω = 2π² sin(πv) du dv.
     #[inline]
     pub fn pdf(&self, dir: Vec3) -> f32 {
         let (u, v) = self.uv(dir);
         let (nx, ny) = (self.table.nx(), self.table.ny());
         let x = ((u.rem_euclid(1.0) * nx as f32) as usize).min(nx - 1);
         let y = ((v * ny as f32) as usize).min(ny - 1);
-        let omega = 2.0 * PI / nx as f32 * (self.row_cos[y] - self.row_cos[y + 1]);
-        self.table.pmf(x, y) / omega
+        let jacobian = 2.0 * PI * PI * (PI * v).sin().max(1e-7);
+        self.table.pmf(x, y) * (nx * ny) as f32 / jacobian
     }
 }
 
@@ -304,8 +297,10 @@ mod tests {
     fn pdf_integrates_to_one_and_matches_samples() {
         for (center, up) in [(Vec3::Z, Vec3::Y), (Vec3::new(0.3, -1.0, 0.2), Vec3::Z)] {
             let ibl = Ibl::new(test_map(), center, up);
+            // The pdf grows like 1/sin θ toward the poles (uniform v inside a
+            // cell), which the uniform-in-cos quadrature resolves to ~0.5%.
             let total = integrate_sphere(512, 1024, |d| ibl.pdf(d));
-            assert!((total - 1.0).abs() < 5e-3, "∫pdf = {total}");
+            assert!((total - 1.0).abs() < 1e-2, "∫pdf = {total}");
             let n = 16384;
             let mut est = Vec3::ZERO;
             for i in 0..n {
