@@ -9,8 +9,8 @@ use std::time::Duration;
 
 /// The per-mesh BVH. CWBVH (8-wide, SIMD node tests) is the default: on the
 /// bench's 1M-triangle field (`SKIP_SUNFLOW=1 SCENES= THREADS=1 cargo bench
-/// --bench render_vs_sunflow`, 2-core VM under load) it traced 1.69–1.72
-/// Mrays per CPU-second against 1.37–1.46 for BVH2, and callgrind counts
+/// --bench render_vs_sunflow`, 2-core VM under load) it traced 1.69–1.76
+/// Mrays per CPU-second against 1.37–1.48 for BVH2, and callgrind counts
 /// ~4,500 instructions per primary ray, ~80% of them in obvhs's node tests
 /// (triangle tests ~5%). Setting `SUNFARM_BLAS=bvh2` when building selects
 /// BVH2 for such comparisons.
