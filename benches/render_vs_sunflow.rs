@@ -6,7 +6,9 @@
 //!    thread count, and print both wall times (whole process for Sunflow,
 //!    parse + build + render for sunfarm; also Sunflow's own render phase
 //!    against our render phase), their ratio and the PSNR between the two
-//!    pictures (sRGB, 4× downscale, as the golden tests measure).
+//!    pictures (sRGB, 4× downscale, as the golden tests measure), and
+//!    sunfarm's parse and build times (large instanced scenes such as
+//!    `third_party/threeflow.js/examples/renders/geometry_cubes.sc`).
 //! 2. Primary-ray throughput (closest hit, no shading) on a procedural
 //!    1M-triangle mesh, one thread and all threads, with BVH build time
 //!    and peak resident memory.
@@ -75,6 +77,9 @@ struct SceneResult {
     ours_cpu: f64,
     ours_wall: f64,
     ours_render: f64,
+    /// Parse and build (BVHs, tessellation, lights) phases of `ours_wall`.
+    ours_parse: f64,
+    ours_build: f64,
     psnr: Option<f64>,
 }
 
@@ -129,6 +134,7 @@ fn bench_scene(
         .unwrap();
     let (t0, c0) = (Instant::now(), process_cpu());
     let parsed = scene::parse_file(&path).unwrap();
+    let ours_parse = t0.elapsed().as_secs_f64();
     let built = build(
         &parsed,
         &BuildOptions {
@@ -137,6 +143,7 @@ fn bench_scene(
     )
     .unwrap();
     let t1 = Instant::now();
+    let ours_build = (t1 - t0).as_secs_f64() - ours_parse;
     let (film, _) = pool.install(|| built.render_all());
     let ours_render = t1.elapsed().as_secs_f64();
     let ours_wall = t0.elapsed().as_secs_f64();
@@ -157,6 +164,8 @@ fn bench_scene(
         ours_cpu,
         ours_wall,
         ours_render,
+        ours_parse,
+        ours_build,
         psnr,
     }
 }
@@ -281,6 +290,10 @@ fn main() {
             r.ours_cpu,
             fmt(r.sunflow_cpu.map(|s| s / r.ours_cpu)),
             fmt(r.psnr),
+        );
+        println!(
+            "{:<12} sunfarm parse {:.3} s, build {:.3} s",
+            "", r.ours_parse, r.ours_build
         );
     }
     if std::env::var("SKIP_MESH").is_ok() {

@@ -712,7 +712,7 @@ fn sca_format() {
         "p texture string t.png\np scale float 2\nm bumpy bump_map\n",
         "p points point[] vertex 4 0 0 0 1 0 0 1 1 0 0 1 0\np quads int[] 4 0 1 2 3\n",
         "p normals vector[] facevarying 4 0 0 1 0 0 1 0 0 1 0 0 1\np faceshaders int[] 1 1\ng quad quad_mesh\n",
-        "p min point -1 -1 -1\ng b box\n",
+        "p points point[] vertex 2 -1 -1 -1 2 1 0.5\ng b box\n",
         "p shaders string[] 2 red wire\np modifiers str[] 1 bumpy\np transform matrix col 1 0 0 0 0 1 0 0 0 0 1 0 2 0 0 1\ni quad.instance quad\n",
         "p shaders str[] 1 wire\np bogus float 3\ni b.instance b\n",
         "p color color \"sRGB linear\" 0.1 0.2 0.3\nshd background.shader constant\ng background background\n",
@@ -759,8 +759,9 @@ fn sca_format() {
         s.geometries[1].kind,
         GeometryKind::Box {
             min: Vec3::splat(-1.0),
-            max: Vec3::ONE
-        }
+            max: Vec3::new(2.0, 1.0, 0.5)
+        },
+        "a box spans the bounds of its points"
     );
     assert_eq!(s.instances.len(), 2);
     assert_eq!(s.instances[0].shaders, vec![Some(0), Some(1)]);

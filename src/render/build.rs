@@ -6,7 +6,7 @@ use super::camera::Camera;
 use super::filter::Filter;
 use super::geometry::analytic::PlaneShape;
 use super::geometry::mesh::Mesh;
-use super::geometry::{bezier, filemesh, particles, Instance, Shape, World};
+use super::geometry::{bezier, filemesh, hair, particles, Instance, Motion, Shape, World};
 use super::lights::{ibl, sunsky, CornellBox, Light, TriangleLight};
 use super::math::{Onb, Rgb, Xform};
 use super::shaders::{Shader, Tex};
@@ -106,7 +106,7 @@ impl RenderData {
                 size,
                 scale,
             } => {
-                let xf = &self.world.instances[st.hit.inst as usize].xform;
+                let xf = &*self.world.instances[st.hit.inst as usize].xform_at(st.time);
                 let p = xf.point_to_object(st.p);
                 let n_obj = xf.normal_to_object(st.n);
                 let n = textures::perlin_normal(*function, *size, *scale, p, n_obj);
@@ -369,6 +369,12 @@ impl Builder<'_> {
                 }
                 Shape::Particles(particles::Particles::new(&pts, *radius))
             }
+            GeometryKind::Banchoff => Shape::Banchoff,
+            GeometryKind::Hair {
+                segments,
+                width,
+                points,
+            } => Shape::Hair(hair::Hair::new(points.clone(), *segments, *width)),
             other => {
                 let kind = format!("{other:?}");
                 let kind = kind
@@ -399,6 +405,7 @@ impl Builder<'_> {
             shaders,
             modifiers: Vec::new(),
             light,
+            motion: None,
         });
     }
 
@@ -664,19 +671,44 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         let Some(shape) = shape_of[inst.geometry] else {
             continue;
         };
-        if inst.transform.is_motion() && cam_desc.shutter.0 < cam_desc.shutter.1 {
-            b.warnings.push(format!(
-                "instance {:?}: motion blur is not rendered yet (first transform step used)",
-                inst.name
-            ));
-        }
+        // Without an open shutter the scene time is the shutter's open
+        // time, which picks one fixed blend of the steps.
+        let open = cam_desc.shutter.0 < cam_desc.shutter.1;
+        let motion = if open {
+            Motion::new(&inst.transform).map(Box::new)
+        } else {
+            None
+        };
+        let still = if open {
+            inst.transform.first()
+        } else {
+            inst.transform.at(cam_desc.shutter.0)
+        };
         b.instances.push(Instance {
             shape,
-            xform: Xform::new(inst.transform.first()),
+            motion,
+            xform: Xform::new(still),
             shaders: inst.shaders.iter().map(|s| s.map(|i| i as u32)).collect(),
             modifiers: inst.modifiers.iter().map(|m| m.map(|i| i as u32)).collect(),
             light: None,
         });
+    }
+    // Hair without a shader of its own uses the built-in hair shader.
+    let mut hair_shader = None;
+    for i in 0..b.instances.len() {
+        let inst = &b.instances[i];
+        if matches!(b.shapes[inst.shape as usize], Shape::Hair(_)) && inst.shader(0).is_none() {
+            let s = *hair_shader.get_or_insert_with(|| {
+                b.shaders.push(Shader::Hair);
+                b.shaders.len() as u32 - 1
+            });
+            let sh = &mut b.instances[i].shaders;
+            if sh.is_empty() {
+                sh.push(Some(s));
+            } else {
+                sh[0] = Some(s);
+            }
+        }
     }
     for l in &scene.lights {
         b.light(l)?;

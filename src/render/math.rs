@@ -69,6 +69,16 @@ impl Xform {
             identity: o2w == Mat4::IDENTITY,
         }
     }
+    /// From both directions (a motion blend, where `w2o` is the blend of
+    /// the inverted steps rather than the inverse of the blend).
+    pub fn from_pair(o2w: Mat4, w2o: Mat4) -> Xform {
+        Xform {
+            o2w,
+            w2o,
+            normal: glam::Mat3::from_mat4(w2o).transpose(),
+            identity: false,
+        }
+    }
     #[inline]
     pub fn point_to_world(&self, p: Vec3) -> Vec3 {
         if self.identity {

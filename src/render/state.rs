@@ -49,6 +49,8 @@ pub struct ShadingState {
     pub samples: (usize, usize),
     /// Raster position of the camera sample this state descends from.
     pub raster: Vec2,
+    /// Scene time (motion blur), inherited by every bounce.
+    pub time: f32,
 }
 
 impl ShadingState {
@@ -102,6 +104,7 @@ impl ShadingState {
             q1: qmc::halton(qd as usize + 1, qi),
             samples: (0, 0),
             raster,
+            time: prev.map_or(0.0, |p| p.time),
         }
     }
 
@@ -160,7 +163,7 @@ impl ShadingState {
             return;
         }
         self.p = self.ray.at(self.hit.t);
-        let s = rd.world.surface(&self.hit, self.p);
+        let s = rd.world.surface(&self.hit, self.p, self.ray.d, self.time);
         self.n = s.n;
         self.ng = s.ng;
         self.uv = s.uv;

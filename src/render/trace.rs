@@ -20,6 +20,9 @@ pub struct Ctx<'a> {
     pub skip_instance: u32,
     /// GI scratch: the bucket's own irradiance records, photon queries.
     pub gi: super::gi::GiScratch<'a>,
+    /// Scene time of the current camera sample (moving instances); every
+    /// ray spawned from it sees the scene at that time.
+    pub time: f32,
 }
 
 /// What a camera sample saw, for the adaptive sampler.
@@ -43,13 +46,14 @@ impl<'a> Ctx<'a> {
             last_blocker: Hit::NONE_INST,
             skip_instance: Hit::NONE_INST,
             gi: Default::default(),
+            time: 0.0,
         }
     }
 
     #[inline]
     pub fn trace(&mut self, ray: &Ray) -> Hit {
         self.stats.rays += 1;
-        self.rd.world.trace(ray)
+        self.rd.world.trace_at(ray, self.time)
     }
 
     /// Shadow test: true when something blocks the ray.
@@ -57,11 +61,12 @@ impl<'a> Ctx<'a> {
     pub fn occluded(&mut self, ray: &Ray) -> bool {
         self.stats.rays += 1;
         self.stats.shadow_rays += 1;
-        self.rd.world.occluded(
+        self.rd.world.occluded_at(
             ray,
             &mut self.last_blocker,
             self.skip_instance,
             Blockers::All,
+            self.time,
         )
     }
 
@@ -83,11 +88,11 @@ impl<'a> Ctx<'a> {
         self.stats.rays += 1;
         self.stats.shadow_rays += 1;
         let w = &self.rd.world;
-        let (hint, skip) = (&mut self.last_blocker, self.skip_instance);
-        if w.occluded(ray, hint, skip, Blockers::Opaque) {
+        let (hint, skip, time) = (&mut self.last_blocker, self.skip_instance, self.time);
+        if w.occluded_at(ray, hint, skip, Blockers::Opaque, time) {
             return Vec3::ZERO;
         }
-        if !w.occluded(ray, hint, skip, Blockers::SeeThrough) {
+        if !w.occluded_at(ray, hint, skip, Blockers::SeeThrough, time) {
             return Vec3::ONE;
         }
         Vec3::ONE - self.shadow_opacity(*ray, 0)
@@ -105,7 +110,7 @@ impl<'a> Ctx<'a> {
         self.stats.shadow_rays += 1;
         let rd = self.rd;
         let max_t = ray.tmax;
-        let hit = rd.world.trace(&ray);
+        let hit = rd.world.trace_at(&ray, self.time);
         if !hit.is_hit() {
             return Vec3::ZERO;
         }
@@ -138,6 +143,7 @@ impl<'a> Ctx<'a> {
         let rd = self.rd;
         self.stats.eye_rays += 1;
         let t = rd.camera.time(time as f32);
+        self.time = t;
         let miss = EyeSample {
             color: Vec3::ZERO,
             alpha: 0.0,
@@ -156,6 +162,7 @@ impl<'a> Ctx<'a> {
             return miss;
         }
         let mut st = ShadingState::primary(ray, hit, Vec2::new(rx, ry), qi, 4);
+        st.time = t;
         st.prepare(rd);
         let color = self.shade(&mut st);
         EyeSample {

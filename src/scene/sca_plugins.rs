@@ -158,10 +158,18 @@ impl<'a, 'c> FileParser<'a, 'c> {
             b"sphere" => GeometryKind::Sphere,
             b"cylinder" => GeometryKind::Cylinder,
             b"banchoff" => GeometryKind::Banchoff,
-            b"box" => GeometryKind::Box {
-                min: p.vec3_or("min", Vec3::splat(-1.0)),
-                max: p.vec3_or("max", Vec3::ONE),
-            },
+            // The reference's box takes the bounds of its `points` (any
+            // number of them); without points it is the cube ±1.
+            b"box" => {
+                let (min, max) = match p.vec3s("points") {
+                    Some((_, pts)) if !pts.is_empty() => pts.iter().fold(
+                        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                        |(lo, hi), q| (lo.min(*q), hi.max(*q)),
+                    ),
+                    _ => (Vec3::splat(-1.0), Vec3::ONE),
+                };
+                GeometryKind::Box { min, max }
+            }
             b"torus" => GeometryKind::Torus {
                 radius_inner: p.float_or("radiusInner", 0.25),
                 radius_outer: p.float_or("radiusOuter", 1.0),

@@ -32,7 +32,9 @@ pub fn load(bytes: &[u8], ext: &str, smooth: bool) -> Result<Loaded, String> {
             points.len()
         ));
     }
-    let normals = if smooth {
+    // Like the reference: stl triangles share no vertices, so smoothing
+    // would only reproduce the face normals; it is skipped.
+    let normals = if smooth && ext != "stl" {
         let mut n = vec![Vec3::ZERO; points.len()];
         for t in &triangles {
             let [a, b, c] = t.map(|i| points[i as usize]);

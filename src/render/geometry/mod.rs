@@ -3,12 +3,15 @@
 //! analytic primitives, and the infinite background/sky — answers through the
 //! same [`Hit`] record and [`Surface`] frame.
 pub mod analytic;
+pub mod banchoff;
 pub mod bezier;
 pub mod filemesh;
+pub mod hair;
 pub mod mesh;
 pub mod particles;
 
 use crate::render::math::{Onb, Ray, Xform};
+use crate::scene::Transform;
 use analytic::PlaneShape;
 use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
 use mesh::Mesh;
@@ -67,6 +70,8 @@ pub enum Shape {
     },
     Plane(PlaneShape),
     Particles(particles::Particles),
+    Banchoff,
+    Hair(hair::Hair),
     /// Interior of the cornell box light.
     Cornell {
         lo: Vec3,
@@ -92,6 +97,8 @@ impl Shape {
             Shape::Plane(_) | Shape::Infinite => None,
             Shape::Cornell { lo, hi } => Some((*lo, *hi)),
             Shape::Particles(p) => Some(p.bounds),
+            Shape::Banchoff => Some(banchoff::bounds()),
+            Shape::Hair(h) => Some(h.bounds),
         }
     }
 
@@ -108,6 +115,8 @@ impl Shape {
             Shape::Box { lo, hi } => analytic::box_intersect(o, d, tmin, tmax, *lo, *hi, hit),
             Shape::Plane(p) => p.intersect(o, d, tmin, tmax),
             Shape::Particles(p) => p.intersect(oa, da, tmin, tmax, hit),
+            Shape::Banchoff => banchoff::intersect(o, d, tmin, tmax),
+            Shape::Hair(h) => h.intersect(oa, da, tmin, tmax, hit),
             Shape::Cornell { lo, hi } => {
                 match crate::render::lights::CornellBox::intersect(*lo, *hi, o, d, tmin, tmax) {
                     Some((t, side)) => {
@@ -127,6 +136,7 @@ impl Shape {
             Shape::Mesh(m) => m.occluded(o, d, tmin, tmax),
             Shape::Sphere => analytic::sphere_occludes(o.into(), d.into(), tmin, tmax),
             Shape::Particles(p) => p.occluded(o, d, tmin, tmax),
+            Shape::Hair(h) => h.occluded(o, d, tmin, tmax),
             _ => {
                 let mut h = Hit::none();
                 self.intersect(o, d, tmin, tmax, &mut h) < tmax
@@ -144,6 +154,46 @@ pub struct Instance {
     pub modifiers: Vec<Option<u32>>,
     /// Primitive lights (mesh/sphere lights, cornell box) shade themselves.
     pub light: Option<u32>,
+    /// Motion-blurred placement; `xform` then holds step 0.
+    pub motion: Option<Box<Motion>>,
+}
+
+/// A moving instance's transform steps. Like the reference, rays go to
+/// object space through the element-wise blend of the *inverted* steps and
+/// shading comes back through the blend of the steps themselves.
+pub struct Motion {
+    pub o2w: Transform,
+    pub w2o: Transform,
+}
+
+impl Motion {
+    /// `None` unless `t` really moves (more than one step, t0 < t1).
+    pub fn new(t: &Transform) -> Option<Motion> {
+        match t {
+            Transform::Motion { times, steps } if steps.len() > 1 && times.0 < times.1 => {
+                Some(Motion {
+                    o2w: t.clone(),
+                    w2o: Transform::Motion {
+                        times: *times,
+                        steps: steps.iter().map(|m| m.inverse()).collect(),
+                    },
+                })
+            }
+            _ => None,
+        }
+    }
+
+    pub fn steps(&self) -> &[Mat4] {
+        match &self.o2w {
+            Transform::Motion { steps, .. } => steps,
+            Transform::Static(m) => std::slice::from_ref(m),
+        }
+    }
+
+    #[inline]
+    pub fn xform_at(&self, time: f32) -> Xform {
+        Xform::from_pair(self.o2w.at(time), self.w2o.at(time))
+    }
 }
 
 impl Instance {
@@ -152,6 +202,14 @@ impl Instance {
     }
     pub fn modifier(&self, slot: usize) -> Option<u32> {
         self.modifiers.get(slot).copied().flatten()
+    }
+    /// The placement at scene time `time`.
+    #[inline]
+    pub fn xform_at(&self, time: f32) -> std::borrow::Cow<'_, Xform> {
+        match &self.motion {
+            None => std::borrow::Cow::Borrowed(&self.xform),
+            Some(m) => std::borrow::Cow::Owned(m.xform_at(time)),
+        }
     }
 }
 
@@ -327,7 +385,15 @@ impl World {
                 }
                 _ => match shape.bounds() {
                     Some((lo, hi)) => {
-                        aabbs.push(world_bounds(lo, hi, &inst.xform.o2w));
+                        // A blend of steps keeps every point inside the
+                        // hull of its step positions.
+                        let mut b = world_bounds(lo, hi, &inst.xform.o2w);
+                        if let Some(m) = &inst.motion {
+                            for s in m.steps() {
+                                b = b.union(&world_bounds(lo, hi, s));
+                            }
+                        }
+                        aabbs.push(b);
                         ids.push(i as u32);
                     }
                     None => unbounded.push(i as u32),
@@ -338,7 +404,7 @@ impl World {
         let world_spheres = instances
             .iter()
             .map(|inst| match shapes[inst.shape as usize] {
-                Shape::Sphere => similarity_sphere(&inst.xform.o2w),
+                Shape::Sphere if inst.motion.is_none() => similarity_sphere(&inst.xform.o2w),
                 _ => None,
             })
             .collect();
@@ -376,7 +442,11 @@ impl World {
 
     /// Object-space origin and direction of a world ray for an instance.
     #[inline(always)]
-    fn local(inst: &Instance, o: Vec3A, d: Vec3A) -> (Vec3A, Vec3A) {
+    fn local(inst: &Instance, o: Vec3A, d: Vec3A, time: f32) -> (Vec3A, Vec3A) {
+        if let Some(m) = &inst.motion {
+            let w2o = m.w2o.at(time);
+            return (w2o.transform_point3a(o), w2o.transform_vector3a(d));
+        }
         if inst.xform.identity {
             (o, d)
         } else {
@@ -395,6 +465,7 @@ impl World {
         d: Vec3A,
         tmin: f32,
         tmax: f32,
+        time: f32,
         best: &mut Hit,
     ) -> f32 {
         if let Some((c, r2)) = self.world_spheres[i as usize] {
@@ -411,7 +482,7 @@ impl World {
             return t;
         }
         let inst = &self.instances[i as usize];
-        let (lo, ld) = Self::local(inst, o, d);
+        let (lo, ld) = Self::local(inst, o, d, time);
         let mut h = Hit::none();
         let t = self.shapes[inst.shape as usize].intersect(lo, ld, tmin, tmax, &mut h);
         if t < tmax {
@@ -421,30 +492,35 @@ impl World {
     }
 
     #[inline(always)]
-    fn blocks(&self, i: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
+    fn blocks(&self, i: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32) -> bool {
         if let Some((c, r2)) = self.world_spheres[i as usize] {
             return sphere_blocks(c, r2, o, d, tmin, tmax);
         }
         let inst = &self.instances[i as usize];
-        let (lo, ld) = Self::local(inst, o, d);
+        let (lo, ld) = Self::local(inst, o, d, time);
         self.shapes[inst.shape as usize].occluded(lo, ld, tmin, tmax)
     }
 
     /// Closest hit along `ray` (world space). Escaping unbounded rays hit the
     /// infinite instance, if any, at t = ∞.
     pub fn trace(&self, ray: &Ray) -> Hit {
+        self.trace_at(ray, 0.0)
+    }
+
+    /// [`World::trace`] at scene time `time` (moving instances).
+    pub fn trace_at(&self, ray: &Ray, time: f32) -> Hit {
         let mut hit = Hit::none();
         let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
         let tmin = ray.tmin;
         let mut tmax = ray.tmax;
         for &i in &self.unbounded {
-            let t = self.hit_instance(i, o, d, tmin, tmax, &mut hit);
+            let t = self.hit_instance(i, o, d, tmin, tmax, time, &mut hit);
             tmax = tmax.min(t);
         }
         if let Some(tlas) = &self.tlas {
             let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
             tlas.ray_traverse(r, &mut obvhs::ray::RayHit::none(), |tr, id| {
-                let t = self.hit_instance(self.tlas_inst[id], o, d, tmin, tr.tmax, &mut hit);
+                let t = self.hit_instance(self.tlas_inst[id], o, d, tmin, tr.tmax, time, &mut hit);
                 if t < tr.tmax {
                     t
                 } else {
@@ -459,7 +535,7 @@ impl World {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let i = self.few[4 * g + k];
-                    let t = self.hit_instance(i, o, d, tmin, tmax, &mut hit);
+                    let t = self.hit_instance(i, o, d, tmin, tmax, time, &mut hit);
                     tmax = tmax.min(t);
                 }
             }
@@ -493,6 +569,18 @@ impl World {
     ///
     /// `which` limits the test to opaque or to see-through instances.
     pub fn occluded(&self, ray: &Ray, hint: &mut u32, skip: u32, which: Blockers) -> bool {
+        self.occluded_at(ray, hint, skip, which, 0.0)
+    }
+
+    /// [`World::occluded`] at scene time `time` (moving instances).
+    pub fn occluded_at(
+        &self,
+        ray: &Ray,
+        hint: &mut u32,
+        skip: u32,
+        which: Blockers,
+        time: f32,
+    ) -> bool {
         if ray.tmax == f32::INFINITY && self.infinite.is_some() {
             return true;
         }
@@ -503,11 +591,11 @@ impl World {
             Blockers::Opaque => !self.see_through[i as usize],
             Blockers::SeeThrough => self.see_through[i as usize],
         };
-        if *hint != Hit::NONE_INST && wanted(*hint) && self.blocks(*hint, o, d, tmin, tmax) {
+        if *hint != Hit::NONE_INST && wanted(*hint) && self.blocks(*hint, o, d, tmin, tmax, time) {
             return true;
         }
         for &i in &self.unbounded {
-            if wanted(i) && self.blocks(i, o, d, tmin, tmax) {
+            if wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
                 *hint = i;
                 return true;
             }
@@ -517,7 +605,7 @@ impl World {
             let mut found = Hit::NONE_INST;
             let miss = tlas.ray_traverse_miss(r, |_, id| {
                 let i = self.tlas_inst[id];
-                if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax) {
+                if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
                     found = i;
                     tmin
                 } else {
@@ -536,7 +624,7 @@ impl World {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let i = self.few[4 * g + k];
-                    if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax) {
+                    if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
                         *hint = i;
                         return true;
                     }
@@ -561,10 +649,11 @@ impl World {
         self.see_through = flags;
     }
 
-    /// The shading frame at a (finite) hit.
-    pub fn surface(&self, hit: &Hit, p: Vec3) -> Surface {
+    /// The shading frame at a (finite) hit of a ray with direction `d` at
+    /// scene time `time`.
+    pub fn surface(&self, hit: &Hit, p: Vec3, d: Vec3, time: f32) -> Surface {
         let inst = &self.instances[hit.inst as usize];
-        let xf = &inst.xform;
+        let xf = &*inst.xform_at(time);
         match &self.shapes[inst.shape as usize] {
             Shape::Mesh(m) => m.surface(xf, hit),
             Shape::Sphere => analytic::sphere_surface(xf, p),
@@ -573,6 +662,8 @@ impl World {
             Shape::Box { .. } => analytic::box_surface(xf, hit.prim),
             Shape::Plane(pl) => pl.surface(xf, p),
             Shape::Particles(pa) => pa.surface(xf, hit, p),
+            Shape::Banchoff => banchoff::surface(xf, p),
+            Shape::Hair(h) => h.surface(xf, hit, d),
             Shape::Cornell { .. } => {
                 let n = crate::render::lights::CornellBox::normal(hit.prim);
                 Surface {

@@ -83,6 +83,9 @@ pub enum Shader {
     ShowPrimitiveId,
     QuickGray,
     Simple,
+    /// The built-in shader of `hair` instances without a shader of their
+    /// own (Sunflow's `Hair.getRadiance`).
+    Hair,
     /// One-sided area-light emitter (mesh light, sphere light).
     Emitter {
         radiance: Rgb,
@@ -190,6 +193,7 @@ impl Shader {
                 specular::ward(d, *specular, *ax, *ay, *samples, st, ctx)
             }
             Shader::Constant { color } => *color,
+            Shader::Hair => hair(st, ctx),
             Shader::Uber {
                 diffuse,
                 diffuse_tex,
@@ -269,4 +273,27 @@ fn blend_tex(tex: &Tex, color: Rgb, blend: f32, st: &ShadingState) -> Rgb {
         Some(t) => color.lerp(t.lookup(st.uv.x, st.uv.y), blend),
         None => color,
     }
+}
+
+/// Kajiya-Kay style hair: diffuse ∝ sin(tangent, light), specular ∝
+/// sin(tangent, half vector)¹⁰, both unnormalised as in the reference, then
+/// faded toward what lies behind by the position along the segment (the
+/// reference blends with a straight-through ray by the hit's v).
+fn hair(st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
+    st.init_light_samples(ctx);
+    let v = -st.ray.d;
+    let t = st.basis.v;
+    let (mut diff, mut spec) = (Vec3::ZERO, Vec3::ZERO);
+    for ls in &ctx.samples[st.samples.0..st.samples.1] {
+        let tl = t.dot(ls.dir);
+        diff += ls.diffuse * (1.0 - tl * tl).max(0.0).sqrt();
+        let h = (v + ls.dir).normalize();
+        let th = t.dot(h);
+        spec += ls.specular * (1.0 - th * th).max(0.0).sqrt().powi(10);
+    }
+    let c = diff + spec;
+    let q = st.hit.v;
+    let behind = super::math::Ray::new(st.refraction_origin(), st.ray.d.normalize());
+    let through = ctx.trace_refraction(st, behind, 0);
+    c * (1.0 - q) + through * q
 }
