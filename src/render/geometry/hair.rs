@@ -67,10 +67,6 @@ impl Hair {
         }
     }
 
-    pub fn segment_count(&self) -> usize {
-        self.order.len()
-    }
-
     /// First point index and line (segment within its strand) of segment `id`.
     #[inline]
     fn locate(&self, id: u32) -> (usize, u32) {
@@ -113,6 +109,7 @@ impl Hair {
         let Some(bvh) = &self.bvh else {
             return f32::INFINITY;
         };
+        let d = super::positive_zeros(d);
         let (o3, d3) = (Vec3::from(o), Vec3::from(d));
         let mut best = f32::INFINITY;
         let ray = obvhs::ray::Ray::new(o, d, tmin, tmax);
@@ -136,6 +133,7 @@ impl Hair {
         let Some(bvh) = &self.bvh else {
             return false;
         };
+        let d = super::positive_zeros(d);
         let (o3, d3) = (Vec3::from(o), Vec3::from(d));
         let ray = obvhs::ray::Ray::new(o, d, tmin, tmax);
         !bvh.ray_traverse_miss(ray, |_, k| {

@@ -106,6 +106,7 @@ impl Shape {
     /// fills `hit.prim/u/v`.
     #[inline]
     fn intersect(&self, oa: Vec3A, da: Vec3A, tmin: f32, tmax: f32, hit: &mut Hit) -> f32 {
+        let da = positive_zeros(da);
         let (o, d) = (Vec3::from(oa), Vec3::from(da));
         match self {
             Shape::Mesh(m) => m.intersect(oa, da, tmin, tmax, hit),
@@ -132,6 +133,7 @@ impl Shape {
 
     #[inline]
     fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
+        let d = positive_zeros(d);
         match self {
             Shape::Mesh(m) => m.occluded(o, d, tmin, tmax),
             Shape::Sphere => analytic::sphere_occludes(o.into(), d.into(), tmin, tmax),
@@ -143,6 +145,14 @@ impl Shape {
             }
         }
     }
+}
+
+/// `d` with −0.0 components turned into +0.0: obvhs's CWBVH traversal
+/// misses every node for a ray whose direction has a −0.0 component (e.g.
+/// exactly −Z), so every ray is normalised this way before it reaches one.
+#[inline(always)]
+pub(crate) fn positive_zeros(d: Vec3A) -> Vec3A {
+    d + Vec3A::ZERO
 }
 
 /// A shape placed in the world with its shader and modifier slots.
@@ -510,7 +520,7 @@ impl World {
     /// [`World::trace`] at scene time `time` (moving instances).
     pub fn trace_at(&self, ray: &Ray, time: f32) -> Hit {
         let mut hit = Hit::none();
-        let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
+        let (o, d) = (Vec3A::from(ray.o), positive_zeros(Vec3A::from(ray.d)));
         let tmin = ray.tmin;
         let mut tmax = ray.tmax;
         for &i in &self.unbounded {
@@ -584,7 +594,7 @@ impl World {
         if ray.tmax == f32::INFINITY && self.infinite.is_some() {
             return true;
         }
-        let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
+        let (o, d) = (Vec3A::from(ray.o), positive_zeros(Vec3A::from(ray.d)));
         let (tmin, tmax) = (ray.tmin, ray.tmax);
         let wanted = |i: u32| match which {
             Blockers::All => true,
