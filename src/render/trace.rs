@@ -61,7 +61,7 @@ impl<'a> Ctx<'a> {
     pub fn occluded(&mut self, ray: &Ray) -> bool {
         self.stats.rays += 1;
         self.stats.shadow_rays += 1;
-        self.rd.world.occluded_at(
+        self.rd.world.occluded(
             ray,
             &mut self.last_blocker,
             self.skip_instance,
@@ -89,10 +89,10 @@ impl<'a> Ctx<'a> {
         self.stats.shadow_rays += 1;
         let w = &self.rd.world;
         let (hint, skip, time) = (&mut self.last_blocker, self.skip_instance, self.time);
-        if w.occluded_at(ray, hint, skip, Blockers::Opaque, time) {
+        if w.occluded(ray, hint, skip, Blockers::Opaque, time) {
             return Vec3::ZERO;
         }
-        if !w.occluded_at(ray, hint, skip, Blockers::SeeThrough, time) {
+        if !w.occluded(ray, hint, skip, Blockers::SeeThrough, time) {
             return Vec3::ONE;
         }
         Vec3::ONE - self.shadow_opacity(*ray, 0)

@@ -578,12 +578,9 @@ impl World {
     /// `Hit::NONE_INST`).
     ///
     /// `which` limits the test to opaque or to see-through instances.
-    pub fn occluded(&self, ray: &Ray, hint: &mut u32, skip: u32, which: Blockers) -> bool {
-        self.occluded_at(ray, hint, skip, which, 0.0)
-    }
-
-    /// [`World::occluded`] at scene time `time` (moving instances).
-    pub fn occluded_at(
+    ///
+    /// `time` is the scene time (moving instances).
+    pub fn occluded(
         &self,
         ray: &Ray,
         hint: &mut u32,
@@ -714,5 +711,77 @@ impl World {
                 _ => 0,
             })
             .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A unit sphere moving from x = 0 at t = 0 to x = 4 at t = 1.
+    fn moving_sphere() -> World {
+        let t = Transform::Motion {
+            times: (0.0, 1.0),
+            steps: vec![
+                Mat4::IDENTITY,
+                Mat4::from_translation(Vec3::new(4.0, 0.0, 0.0)),
+            ],
+        };
+        let inst = Instance {
+            shape: 0,
+            xform: Xform::new(t.first()),
+            shaders: vec![None],
+            modifiers: Vec::new(),
+            light: None,
+            motion: Motion::new(&t).map(Box::new),
+        };
+        World::new(vec![Shape::Sphere], vec![inst])
+    }
+
+    #[test]
+    fn moving_instance_is_hit_where_it_is_at_the_ray_time() {
+        let w = moving_sphere();
+        // A ray down onto x = 4 misses at t = 0, hits at t = 1 (the world
+        // bounds cover both steps) and at t = 0.5 misses again (x = 2).
+        let r = Ray::new(Vec3::new(4.0, 0.0, 5.0), -Vec3::Z);
+        assert!(!w.trace_at(&r, 0.0).is_hit());
+        let h = w.trace_at(&r, 1.0);
+        assert!(h.is_hit() && (h.t - 4.0).abs() < 1e-5, "t = {}", h.t);
+        assert!(!w.trace_at(&r, 0.5).is_hit());
+        let r2 = Ray::new(Vec3::new(2.0, 0.0, 5.0), -Vec3::Z);
+        assert!(w.trace_at(&r2, 0.5).is_hit());
+        let mut hint = Hit::NONE_INST;
+        let mut s = Ray::between(Vec3::new(4.0, 0.0, 5.0), Vec3::new(4.0, 0.0, -5.0));
+        s.tmin = 0.0;
+        assert!(w.occluded(&s, &mut hint, Hit::NONE_INST, Blockers::All, 1.0));
+        let mut hint = Hit::NONE_INST;
+        assert!(!w.occluded(&s, &mut hint, Hit::NONE_INST, Blockers::All, 0.0));
+        // Shading at t = 1 uses the t = 1 placement: normal up at the top.
+        let p = r.at(h.t);
+        let sf = w.surface(&h, p, r.d, 1.0);
+        assert!((sf.n - Vec3::Z).length() < 1e-5);
+    }
+
+    #[test]
+    fn one_step_or_empty_interval_does_not_move() {
+        let steps = vec![Mat4::IDENTITY, Mat4::from_translation(Vec3::X)];
+        assert!(Motion::new(&Transform::Motion {
+            times: (1.0, 1.0),
+            steps: steps.clone()
+        })
+        .is_none());
+        assert!(Motion::new(&Transform::Motion {
+            times: (0.0, 1.0),
+            steps: steps[..1].to_vec()
+        })
+        .is_none());
+        let m = Motion::new(&Transform::Motion {
+            times: (0.0, 1.0),
+            steps,
+        })
+        .unwrap();
+        let x = m.xform_at(0.25);
+        assert!((x.o2w.w_axis.x - 0.25).abs() < 1e-6);
+        assert!((x.w2o.w_axis.x + 0.25).abs() < 1e-6);
     }
 }

@@ -103,6 +103,9 @@ pub struct SunSky {
     perez_y: [f64; 5],
     perez_x: [f64; 5],
     perez_yy: [f64; 5],
+    /// zenith / F(0, θs) per channel (x, y chromaticity, luminance): the
+    /// direction-independent part of the Perez formula, computed once.
+    perez_scale: [f64; 3],
     table: Distribution2D,
     /// cos θ at the TABLE_THETA + 1 row boundaries.
     row_cos: Vec<f32>,
@@ -210,9 +213,22 @@ pub fn sun_color(theta: f64, t: f64) -> Vec3 {
     constrain_rgb(xyz_to_srgb_matrix() * xyz)
 }
 
+/// The direction-dependent factor of [`perez`] from cos θ, γ and cos γ
+/// (the per-sample form: no trigonometry besides what the caller has).
+#[inline]
+fn perez_num(lam: &[f64; 5], cos_theta: f64, gamma: f64, cos_gamma: f64) -> f64 {
+    (1.0 + lam[0] * (lam[1] / cos_theta).exp())
+        * (1.0 + lam[2] * (lam[3] * gamma).exp() + lam[4] * cos_gamma * cos_gamma)
+}
+
+/// The Perez function at the zenith (θ = 0, γ = θs), which normalises it.
+fn perez_den(lam: &[f64; 5], sun_theta: f64) -> f64 {
+    (1.0 + lam[0] * lam[1].exp())
+        * (1.0 + lam[2] * (lam[3] * sun_theta).exp() + lam[4] * sun_theta.cos().powi(2))
+}
+
 fn perez(lam: &[f64; 5], theta: f64, gamma: f64, sun_theta: f64, zenith: f64) -> f64 {
-    let den = (1.0 + lam[0] * lam[1].exp())
-        * (1.0 + lam[2] * (lam[3] * sun_theta).exp() + lam[4] * sun_theta.cos().powi(2));
+    let den = perez_den(lam, sun_theta);
     let num = (1.0 + lam[0] * (lam[1] / theta.cos()).exp())
         * (1.0 + lam[2] * (lam[3] * gamma).exp() + lam[4] * gamma.cos() * gamma.cos());
     zenith * num / den
@@ -283,6 +299,11 @@ impl SunSky {
             perez_y,
             perez_x,
             perez_yy,
+            perez_scale: [
+                zenith_x / perez_den(&perez_x, sun_theta),
+                zenith_yy / perez_den(&perez_yy, sun_theta),
+                zenith_y / perez_den(&perez_y, sun_theta),
+            ],
             table: Distribution2D::new(&[1.0], 1, 1),
             row_cos,
         };
@@ -372,12 +393,15 @@ impl SunSky {
             d.z = 0.001;
             d = d.normalize();
         }
-        let theta = f64::from(d.z.clamp(-1.0, 1.0)).acos();
-        let gamma = f64::from(d.dot(self.sun_local).clamp(-1.0, 1.0)).acos();
-        let st = self.sun_theta;
-        let x = perez(&self.perez_x, theta, gamma, st, self.zenith_x);
-        let y = perez(&self.perez_yy, theta, gamma, st, self.zenith_yy);
-        let lum = perez(&self.perez_y, theta, gamma, st, self.zenith_y) * RADIANCE_SCALE;
+        // Per sample only cos θ, γ and cos γ are needed; the rest of the
+        // Perez formula is the precomputed `perez_scale`.
+        let cos_t = f64::from(d.z.clamp(-1.0, 1.0));
+        let cos_g = f64::from(d.dot(self.sun_local).clamp(-1.0, 1.0));
+        let gamma = cos_g.acos();
+        let [sx, syy, sy] = self.perez_scale;
+        let x = perez_num(&self.perez_x, cos_t, gamma, cos_g) * sx;
+        let y = perez_num(&self.perez_yy, cos_t, gamma, cos_g) * syy;
+        let lum = perez_num(&self.perez_y, cos_t, gamma, cos_g) * sy * RADIANCE_SCALE;
         if y <= 0.0 || !lum.is_finite() {
             return Vec3::ZERO;
         }
@@ -393,13 +417,19 @@ impl SunSky {
     /// The pdf is 0 only where the sky (or ground) is black.
     #[inline]
     pub fn sample(&self, u1: f32, u2: f32) -> (Vec3, Vec3, f32) {
-        let (x, y, uv, _) = self.table.sample(u1, u2);
+        let (x, y, uv, mass) = self.table.sample(u1, u2);
         let b = uv.y * TABLE_THETA as f32 - y as f32;
         let a = uv.x * TABLE_PHI as f32 - x as f32;
         let local = self.cell_direction(x, y, a.clamp(0.0, 1.0), b.clamp(0.0, 1.0));
         let dir = self.basis * local;
-        // pdf from the direction so that it equals `pdf(dir)` exactly, also on cell edges
-        (dir, self.sky_radiance_local(local), self.pdf(dir))
+        // The pdf of the sampled cell itself (`pdf(dir)` re-derives the
+        // cell from the direction, which costs an atan2 and an acos per
+        // sample and differs only on cell edges).
+        (
+            dir,
+            self.sky_radiance_local(local),
+            mass / self.cell_solid_angle(y),
+        )
     }
 
     /// Solid-angle pdf of [`SunSky::sample`] producing world direction `dir`.
