@@ -375,6 +375,10 @@ pub struct Distribution1D {
     cdf: Vec<f32>,
     /// Sum of the weights it was built from (0 means it fell back to uniform).
     total: f64,
+    /// Guide table: `guide[k]` is a cell at or before the answer for every
+    /// `u` in `[k/n, (k+1)/n)`, so `sample` scans a cell or two forward
+    /// instead of a branchy binary search (same cell as the search).
+    guide: Vec<u32>,
 }
 
 impl Distribution1D {
@@ -397,7 +401,19 @@ impl Distribution1D {
             cdf.extend((1..=n).map(|i| i as f32 / n as f32));
         }
         cdf[n] = 1.0;
-        Distribution1D { cdf, total: sum }
+        // A start no later than the first cell whose upper bound exceeds
+        // any u of bucket k (the margin covers rounding of u·n).
+        let guide = (0..n)
+            .map(|k| {
+                let lo = k as f32 / n as f32 - 1e-6;
+                cdf[1..].partition_point(|&c| c <= lo).min(n - 1) as u32
+            })
+            .collect();
+        Distribution1D {
+            cdf,
+            total: sum,
+            guide,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -424,7 +440,11 @@ impl Distribution1D {
     pub fn sample(&self, u: f32) -> (usize, f32, f32) {
         let n = self.len();
         // First cell whose upper cdf bound exceeds u (skips zero-mass cells).
-        let i = self.cdf[1..].partition_point(|&c| c <= u).min(n - 1);
+        let k = ((u * n as f32) as usize).min(n - 1);
+        let mut i = self.guide[k] as usize;
+        while i < n - 1 && self.cdf[i + 1] <= u {
+            i += 1;
+        }
         let lo = self.cdf[i];
         let p = self.cdf[i + 1] - lo;
         let t = if p > 0.0 {
@@ -493,6 +513,31 @@ impl Distribution2D {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn guided_sampling_picks_the_binary_search_cell() {
+        // Peaky weights with zero cells, so buckets and cells do not align.
+        let w: Vec<f32> = (0..97)
+            .map(|i| {
+                if i % 7 == 3 {
+                    0.0
+                } else {
+                    ((i * 37 % 11) as f32).powi(3)
+                }
+            })
+            .collect();
+        let d = Distribution1D::new(&w);
+        let n = d.len();
+        for j in 0..20_000 {
+            let u = (j as f32 + 0.37) / 20_000.0;
+            let expect = d.cdf[1..].partition_point(|&c| c <= u).min(n - 1);
+            assert_eq!(d.sample(u).0, expect, "u = {u}");
+        }
+        for u in [0.0f32, 0.999_999_94, 1.0 / 97.0, 50.0 / 97.0] {
+            let expect = d.cdf[1..].partition_point(|&c| c <= u).min(n - 1);
+            assert_eq!(d.sample(u).0, expect, "u = {u}");
+        }
+    }
 
     #[test]
     fn faure_permutations_are_permutations() {

@@ -46,7 +46,7 @@ pub fn intersect(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
         t0 = t0.max(n);
         t1 = t1.min(f);
     }
-    if !(t0 <= t1) {
+    if t0.is_nan() || t1.is_nan() || t0 > t1 {
         return f32::INFINITY;
     }
     // Polynomial in s = t − t0 about the entry point q = o + t0·d.

@@ -473,8 +473,7 @@ impl World {
         i: u32,
         o: Vec3A,
         d: Vec3A,
-        tmin: f32,
-        tmax: f32,
+        (tmin, tmax): (f32, f32),
         time: f32,
         best: &mut Hit,
     ) -> f32 {
@@ -524,13 +523,14 @@ impl World {
         let tmin = ray.tmin;
         let mut tmax = ray.tmax;
         for &i in &self.unbounded {
-            let t = self.hit_instance(i, o, d, tmin, tmax, time, &mut hit);
+            let t = self.hit_instance(i, o, d, (tmin, tmax), time, &mut hit);
             tmax = tmax.min(t);
         }
         if let Some(tlas) = &self.tlas {
             let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
             tlas.ray_traverse(r, &mut obvhs::ray::RayHit::none(), |tr, id| {
-                let t = self.hit_instance(self.tlas_inst[id], o, d, tmin, tr.tmax, time, &mut hit);
+                let t =
+                    self.hit_instance(self.tlas_inst[id], o, d, (tmin, tr.tmax), time, &mut hit);
                 if t < tr.tmax {
                     t
                 } else {
@@ -545,7 +545,7 @@ impl World {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let i = self.few[4 * g + k];
-                    let t = self.hit_instance(i, o, d, tmin, tmax, time, &mut hit);
+                    let t = self.hit_instance(i, o, d, (tmin, tmax), time, &mut hit);
                     tmax = tmax.min(t);
                 }
             }
