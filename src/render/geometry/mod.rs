@@ -3,12 +3,15 @@
 //! analytic primitives, and the infinite background/sky — answers through the
 //! same [`Hit`] record and [`Surface`] frame.
 pub mod analytic;
+pub mod banchoff;
 pub mod bezier;
 pub mod filemesh;
+pub mod hair;
 pub mod mesh;
 pub mod particles;
 
 use crate::render::math::{Onb, Ray, Xform};
+use crate::scene::Transform;
 use analytic::PlaneShape;
 use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
 use mesh::Mesh;
@@ -67,6 +70,8 @@ pub enum Shape {
     },
     Plane(PlaneShape),
     Particles(particles::Particles),
+    Banchoff,
+    Hair(hair::Hair),
     /// Interior of the cornell box light.
     Cornell {
         lo: Vec3,
@@ -92,6 +97,8 @@ impl Shape {
             Shape::Plane(_) | Shape::Infinite => None,
             Shape::Cornell { lo, hi } => Some((*lo, *hi)),
             Shape::Particles(p) => Some(p.bounds),
+            Shape::Banchoff => Some(banchoff::bounds()),
+            Shape::Hair(h) => Some(h.bounds),
         }
     }
 
@@ -99,6 +106,7 @@ impl Shape {
     /// fills `hit.prim/u/v`.
     #[inline]
     fn intersect(&self, oa: Vec3A, da: Vec3A, tmin: f32, tmax: f32, hit: &mut Hit) -> f32 {
+        let da = positive_zeros(da);
         let (o, d) = (Vec3::from(oa), Vec3::from(da));
         match self {
             Shape::Mesh(m) => m.intersect(oa, da, tmin, tmax, hit),
@@ -108,6 +116,8 @@ impl Shape {
             Shape::Box { lo, hi } => analytic::box_intersect(o, d, tmin, tmax, *lo, *hi, hit),
             Shape::Plane(p) => p.intersect(o, d, tmin, tmax),
             Shape::Particles(p) => p.intersect(oa, da, tmin, tmax, hit),
+            Shape::Banchoff => banchoff::intersect(o, d, tmin, tmax),
+            Shape::Hair(h) => h.intersect(oa, da, tmin, tmax, hit),
             Shape::Cornell { lo, hi } => {
                 match crate::render::lights::CornellBox::intersect(*lo, *hi, o, d, tmin, tmax) {
                     Some((t, side)) => {
@@ -123,16 +133,26 @@ impl Shape {
 
     #[inline]
     fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
+        let d = positive_zeros(d);
         match self {
             Shape::Mesh(m) => m.occluded(o, d, tmin, tmax),
             Shape::Sphere => analytic::sphere_occludes(o.into(), d.into(), tmin, tmax),
             Shape::Particles(p) => p.occluded(o, d, tmin, tmax),
+            Shape::Hair(h) => h.occluded(o, d, tmin, tmax),
             _ => {
                 let mut h = Hit::none();
                 self.intersect(o, d, tmin, tmax, &mut h) < tmax
             }
         }
     }
+}
+
+/// `d` with −0.0 components turned into +0.0: obvhs's CWBVH traversal
+/// misses every node for a ray whose direction has a −0.0 component (e.g.
+/// exactly −Z), so every ray is normalised this way before it reaches one.
+#[inline(always)]
+pub(crate) fn positive_zeros(d: Vec3A) -> Vec3A {
+    d + Vec3A::ZERO
 }
 
 /// A shape placed in the world with its shader and modifier slots.
@@ -144,6 +164,46 @@ pub struct Instance {
     pub modifiers: Vec<Option<u32>>,
     /// Primitive lights (mesh/sphere lights, cornell box) shade themselves.
     pub light: Option<u32>,
+    /// Motion-blurred placement; `xform` then holds step 0.
+    pub motion: Option<Box<Motion>>,
+}
+
+/// A moving instance's transform steps. Like the reference, rays go to
+/// object space through the element-wise blend of the *inverted* steps and
+/// shading comes back through the blend of the steps themselves.
+pub struct Motion {
+    pub o2w: Transform,
+    pub w2o: Transform,
+}
+
+impl Motion {
+    /// `None` unless `t` really moves (more than one step, t0 < t1).
+    pub fn new(t: &Transform) -> Option<Motion> {
+        match t {
+            Transform::Motion { times, steps } if steps.len() > 1 && times.0 < times.1 => {
+                Some(Motion {
+                    o2w: t.clone(),
+                    w2o: Transform::Motion {
+                        times: *times,
+                        steps: steps.iter().map(|m| m.inverse()).collect(),
+                    },
+                })
+            }
+            _ => None,
+        }
+    }
+
+    pub fn steps(&self) -> &[Mat4] {
+        match &self.o2w {
+            Transform::Motion { steps, .. } => steps,
+            Transform::Static(m) => std::slice::from_ref(m),
+        }
+    }
+
+    #[inline]
+    pub fn xform_at(&self, time: f32) -> Xform {
+        Xform::from_pair(self.o2w.at(time), self.w2o.at(time))
+    }
 }
 
 impl Instance {
@@ -152,6 +212,14 @@ impl Instance {
     }
     pub fn modifier(&self, slot: usize) -> Option<u32> {
         self.modifiers.get(slot).copied().flatten()
+    }
+    /// The placement at scene time `time`.
+    #[inline]
+    pub fn xform_at(&self, time: f32) -> std::borrow::Cow<'_, Xform> {
+        match &self.motion {
+            None => std::borrow::Cow::Borrowed(&self.xform),
+            Some(m) => std::borrow::Cow::Owned(m.xform_at(time)),
+        }
     }
 }
 
@@ -335,7 +403,15 @@ impl World {
                 }
                 _ => match shape.bounds() {
                     Some((lo, hi)) => {
-                        aabbs.push(world_bounds(lo, hi, &inst.xform.o2w));
+                        // A blend of steps keeps every point inside the
+                        // hull of its step positions.
+                        let mut b = world_bounds(lo, hi, &inst.xform.o2w);
+                        if let Some(m) = &inst.motion {
+                            for s in m.steps() {
+                                b = b.union(&world_bounds(lo, hi, s));
+                            }
+                        }
+                        aabbs.push(b);
                         ids.push(i as u32);
                     }
                     None => unbounded.push(i as u32),
@@ -346,7 +422,7 @@ impl World {
         let world_spheres = instances
             .iter()
             .map(|inst| match shapes[inst.shape as usize] {
-                Shape::Sphere => similarity_sphere(&inst.xform.o2w),
+                Shape::Sphere if inst.motion.is_none() => similarity_sphere(&inst.xform.o2w),
                 _ => None,
             })
             .collect();
@@ -384,7 +460,11 @@ impl World {
 
     /// Object-space origin and direction of a world ray for an instance.
     #[inline(always)]
-    fn local(inst: &Instance, o: Vec3A, d: Vec3A) -> (Vec3A, Vec3A) {
+    fn local(inst: &Instance, o: Vec3A, d: Vec3A, time: f32) -> (Vec3A, Vec3A) {
+        if let Some(m) = &inst.motion {
+            let w2o = m.w2o.at(time);
+            return (w2o.transform_point3a(o), w2o.transform_vector3a(d));
+        }
         if inst.xform.identity {
             (o, d)
         } else {
@@ -401,8 +481,8 @@ impl World {
         i: u32,
         o: Vec3A,
         d: Vec3A,
-        tmin: f32,
-        tmax: f32,
+        (tmin, tmax): (f32, f32),
+        time: f32,
         best: &mut Hit,
     ) -> f32 {
         if let Some((c, r2)) = self.world_spheres[i as usize] {
@@ -419,7 +499,7 @@ impl World {
             return t;
         }
         let inst = &self.instances[i as usize];
-        let (lo, ld) = Self::local(inst, o, d);
+        let (lo, ld) = Self::local(inst, o, d, time);
         let mut h = Hit::none();
         let t = self.shapes[inst.shape as usize].intersect(lo, ld, tmin, tmax, &mut h);
         if t < tmax {
@@ -429,30 +509,36 @@ impl World {
     }
 
     #[inline(always)]
-    fn blocks(&self, i: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
+    fn blocks(&self, i: u32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, time: f32) -> bool {
         if let Some((c, r2)) = self.world_spheres[i as usize] {
             return sphere_blocks(c, r2, o, d, tmin, tmax);
         }
         let inst = &self.instances[i as usize];
-        let (lo, ld) = Self::local(inst, o, d);
+        let (lo, ld) = Self::local(inst, o, d, time);
         self.shapes[inst.shape as usize].occluded(lo, ld, tmin, tmax)
     }
 
     /// Closest hit along `ray` (world space). Escaping unbounded rays hit the
     /// infinite instance, if any, at t = ∞.
     pub fn trace(&self, ray: &Ray) -> Hit {
+        self.trace_at(ray, 0.0)
+    }
+
+    /// [`World::trace`] at scene time `time` (moving instances).
+    pub fn trace_at(&self, ray: &Ray, time: f32) -> Hit {
         let mut hit = Hit::none();
-        let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
+        let (o, d) = (Vec3A::from(ray.o), positive_zeros(Vec3A::from(ray.d)));
         let tmin = ray.tmin;
         let mut tmax = ray.tmax;
         for &i in &self.unbounded {
-            let t = self.hit_instance(i, o, d, tmin, tmax, &mut hit);
+            let t = self.hit_instance(i, o, d, (tmin, tmax), time, &mut hit);
             tmax = tmax.min(t);
         }
         if let Some(tlas) = &self.tlas {
             let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
             tlas.ray_traverse(r, &mut obvhs::ray::RayHit::none(), |tr, id| {
-                let t = self.hit_instance(self.tlas_inst[id], o, d, tmin, tr.tmax, &mut hit);
+                let t =
+                    self.hit_instance(self.tlas_inst[id], o, d, (tmin, tr.tmax), time, &mut hit);
                 if t < tr.tmax {
                     t
                 } else {
@@ -462,7 +548,7 @@ impl World {
         } else if let [i] = self.few[..] {
             // A lone bounded instance (typically one big mesh): its own
             // BVH culls the ray, so the world-box test would be pure overhead.
-            self.hit_instance(i, o, d, tmin, tmax, &mut hit);
+            self.hit_instance(i, o, d, (tmin, tmax), time, &mut hit);
         } else if !self.few.is_empty() {
             let (o4, inv4) = (splat3(o), splat3(d.recip()));
             for (g, b) in self.few_boxes.iter().enumerate() {
@@ -471,7 +557,7 @@ impl World {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let i = self.few[4 * g + k];
-                    let t = self.hit_instance(i, o, d, tmin, tmax, &mut hit);
+                    let t = self.hit_instance(i, o, d, (tmin, tmax), time, &mut hit);
                     tmax = tmax.min(t);
                 }
             }
@@ -496,16 +582,16 @@ impl World {
     /// which halves the cost of unblocked shadow rays in scenes with glass.
     /// `hint` and `skip` as for [`World::occluded`]; the hint follows opaque
     /// blockers only.
-    pub fn shadow_class(&self, ray: &Ray, hint: &mut u32, skip: u32) -> ShadowClass {
+    pub fn shadow_class(&self, ray: &Ray, hint: &mut u32, skip: u32, time: f32) -> ShadowClass {
         if ray.tmax == f32::INFINITY && self.infinite.is_some() {
             return ShadowClass::Opaque;
         }
-        let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
+        let (o, d) = (Vec3A::from(ray.o), positive_zeros(Vec3A::from(ray.d)));
         let (tmin, tmax) = (ray.tmin, ray.tmax);
         let mut see_through = false;
         // Tests one instance; true when it is an opaque blocker.
         let mut opaque_blocker = |i: u32| -> bool {
-            if !self.blocks(i, o, d, tmin, tmax) {
+            if !self.blocks(i, o, d, tmin, tmax, time) {
                 return false;
             }
             if self.see_through[i as usize] {
@@ -575,22 +661,31 @@ impl World {
     /// `Hit::NONE_INST`).
     ///
     /// `which` limits the test to opaque or to see-through instances.
-    pub fn occluded(&self, ray: &Ray, hint: &mut u32, skip: u32, which: Blockers) -> bool {
+    ///
+    /// `time` is the scene time (moving instances).
+    pub fn occluded(
+        &self,
+        ray: &Ray,
+        hint: &mut u32,
+        skip: u32,
+        which: Blockers,
+        time: f32,
+    ) -> bool {
         if ray.tmax == f32::INFINITY && self.infinite.is_some() {
             return true;
         }
-        let (o, d) = (Vec3A::from(ray.o), Vec3A::from(ray.d));
+        let (o, d) = (Vec3A::from(ray.o), positive_zeros(Vec3A::from(ray.d)));
         let (tmin, tmax) = (ray.tmin, ray.tmax);
         let wanted = |i: u32| match which {
             Blockers::All => true,
             Blockers::Opaque => !self.see_through[i as usize],
             Blockers::SeeThrough => self.see_through[i as usize],
         };
-        if *hint != Hit::NONE_INST && wanted(*hint) && self.blocks(*hint, o, d, tmin, tmax) {
+        if *hint != Hit::NONE_INST && wanted(*hint) && self.blocks(*hint, o, d, tmin, tmax, time) {
             return true;
         }
         for &i in &self.unbounded {
-            if wanted(i) && self.blocks(i, o, d, tmin, tmax) {
+            if wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
                 *hint = i;
                 return true;
             }
@@ -600,7 +695,7 @@ impl World {
             let mut found = Hit::NONE_INST;
             let miss = tlas.ray_traverse_miss(r, |_, id| {
                 let i = self.tlas_inst[id];
-                if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax) {
+                if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
                     found = i;
                     tmin
                 } else {
@@ -619,7 +714,7 @@ impl World {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let i = self.few[4 * g + k];
-                    if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax) {
+                    if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
                         *hint = i;
                         return true;
                     }
@@ -644,10 +739,11 @@ impl World {
         self.see_through = flags;
     }
 
-    /// The shading frame at a (finite) hit.
-    pub fn surface(&self, hit: &Hit, p: Vec3) -> Surface {
+    /// The shading frame at a (finite) hit of a ray with direction `d` at
+    /// scene time `time`.
+    pub fn surface(&self, hit: &Hit, p: Vec3, d: Vec3, time: f32) -> Surface {
         let inst = &self.instances[hit.inst as usize];
-        let xf = &inst.xform;
+        let xf = &*inst.xform_at(time);
         match &self.shapes[inst.shape as usize] {
             Shape::Mesh(m) => m.surface(xf, hit),
             Shape::Sphere => analytic::sphere_surface(xf, p),
@@ -656,6 +752,8 @@ impl World {
             Shape::Box { .. } => analytic::box_surface(xf, hit.prim),
             Shape::Plane(pl) => pl.surface(xf, p),
             Shape::Particles(pa) => pa.surface(xf, hit, p),
+            Shape::Banchoff => banchoff::surface(xf, p),
+            Shape::Hair(h) => h.surface(xf, hit, d),
             Shape::Cornell { .. } => {
                 let n = crate::render::lights::CornellBox::normal(hit.prim);
                 Surface {
@@ -696,5 +794,77 @@ impl World {
                 _ => 0,
             })
             .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A unit sphere moving from x = 0 at t = 0 to x = 4 at t = 1.
+    fn moving_sphere() -> World {
+        let t = Transform::Motion {
+            times: (0.0, 1.0),
+            steps: vec![
+                Mat4::IDENTITY,
+                Mat4::from_translation(Vec3::new(4.0, 0.0, 0.0)),
+            ],
+        };
+        let inst = Instance {
+            shape: 0,
+            xform: Xform::new(t.first()),
+            shaders: vec![None],
+            modifiers: Vec::new(),
+            light: None,
+            motion: Motion::new(&t).map(Box::new),
+        };
+        World::new(vec![Shape::Sphere], vec![inst])
+    }
+
+    #[test]
+    fn moving_instance_is_hit_where_it_is_at_the_ray_time() {
+        let w = moving_sphere();
+        // A ray down onto x = 4 misses at t = 0, hits at t = 1 (the world
+        // bounds cover both steps) and at t = 0.5 misses again (x = 2).
+        let r = Ray::new(Vec3::new(4.0, 0.0, 5.0), -Vec3::Z);
+        assert!(!w.trace_at(&r, 0.0).is_hit());
+        let h = w.trace_at(&r, 1.0);
+        assert!(h.is_hit() && (h.t - 4.0).abs() < 1e-5, "t = {}", h.t);
+        assert!(!w.trace_at(&r, 0.5).is_hit());
+        let r2 = Ray::new(Vec3::new(2.0, 0.0, 5.0), -Vec3::Z);
+        assert!(w.trace_at(&r2, 0.5).is_hit());
+        let mut hint = Hit::NONE_INST;
+        let mut s = Ray::between(Vec3::new(4.0, 0.0, 5.0), Vec3::new(4.0, 0.0, -5.0));
+        s.tmin = 0.0;
+        assert!(w.occluded(&s, &mut hint, Hit::NONE_INST, Blockers::All, 1.0));
+        let mut hint = Hit::NONE_INST;
+        assert!(!w.occluded(&s, &mut hint, Hit::NONE_INST, Blockers::All, 0.0));
+        // Shading at t = 1 uses the t = 1 placement: normal up at the top.
+        let p = r.at(h.t);
+        let sf = w.surface(&h, p, r.d, 1.0);
+        assert!((sf.n - Vec3::Z).length() < 1e-5);
+    }
+
+    #[test]
+    fn one_step_or_empty_interval_does_not_move() {
+        let steps = vec![Mat4::IDENTITY, Mat4::from_translation(Vec3::X)];
+        assert!(Motion::new(&Transform::Motion {
+            times: (1.0, 1.0),
+            steps: steps.clone()
+        })
+        .is_none());
+        assert!(Motion::new(&Transform::Motion {
+            times: (0.0, 1.0),
+            steps: steps[..1].to_vec()
+        })
+        .is_none());
+        let m = Motion::new(&Transform::Motion {
+            times: (0.0, 1.0),
+            steps,
+        })
+        .unwrap();
+        let x = m.xform_at(0.25);
+        assert!((x.o2w.w_axis.x - 0.25).abs() < 1e-6);
+        assert!((x.w2o.w_axis.x + 0.25).abs() < 1e-6);
     }
 }
