@@ -6,7 +6,7 @@ use super::camera::Camera;
 use super::filter::Filter;
 use super::geometry::analytic::PlaneShape;
 use super::geometry::mesh::Mesh;
-use super::geometry::{bezier, filemesh, particles, Instance, Shape, World};
+use super::geometry::{bezier, filemesh, julia, particles, sphereflake, Instance, Shape, World};
 use super::lights::{ibl, sunsky, CornellBox, Light, TriangleLight};
 use super::math::{Onb, Rgb, Xform};
 use super::shaders::{Shader, Tex};
@@ -369,6 +369,16 @@ impl Builder<'_> {
                 }
                 Shape::Particles(particles::Particles::new(&pts, *radius))
             }
+            GeometryKind::Julia {
+                q,
+                iterations,
+                epsilon,
+            } => Shape::Julia(julia::Julia::new(*q, *iterations, *epsilon)),
+            GeometryKind::Sphereflake {
+                level,
+                axis,
+                radius,
+            } => Shape::Sphereflake(sphereflake::Sphereflake::new(*level, *axis, *radius)),
             other => {
                 let kind = format!("{other:?}");
                 let kind = kind

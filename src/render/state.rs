@@ -161,6 +161,7 @@ impl ShadingState {
         }
         self.p = self.ray.at(self.hit.t);
         let s = rd.world.surface(&self.hit, self.p);
+        self.p = rd.world.shading_point(&self.hit, self.p, &s);
         self.n = s.n;
         self.ng = s.ng;
         self.uv = s.uv;

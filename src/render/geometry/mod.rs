@@ -5,8 +5,10 @@
 pub mod analytic;
 pub mod bezier;
 pub mod filemesh;
+pub mod julia;
 pub mod mesh;
 pub mod particles;
+pub mod sphereflake;
 
 use crate::render::math::{Onb, Ray, Xform};
 use analytic::PlaneShape;
@@ -67,6 +69,10 @@ pub enum Shape {
     },
     Plane(PlaneShape),
     Particles(particles::Particles),
+    Julia(julia::Julia),
+    /// Hits keep the hit sphere's object-space centre in (u, v, prim as f32
+    /// bits): the normal needs it and there is no other room in [`Hit`].
+    Sphereflake(sphereflake::Sphereflake),
     /// Interior of the cornell box light.
     Cornell {
         lo: Vec3,
@@ -92,6 +98,8 @@ impl Shape {
             Shape::Plane(_) | Shape::Infinite => None,
             Shape::Cornell { lo, hi } => Some((*lo, *hi)),
             Shape::Particles(p) => Some(p.bounds),
+            Shape::Julia(j) => Some(j.bounds()),
+            Shape::Sphereflake(f) => Some(f.bounds()),
         }
     }
 
@@ -108,6 +116,15 @@ impl Shape {
             Shape::Box { lo, hi } => analytic::box_intersect(o, d, tmin, tmax, *lo, *hi, hit),
             Shape::Plane(p) => p.intersect(o, d, tmin, tmax),
             Shape::Particles(p) => p.intersect(oa, da, tmin, tmax, hit),
+            Shape::Julia(j) => j.intersect(o, d, tmin, tmax),
+            Shape::Sphereflake(f) => {
+                let mut c = Vec3::ZERO;
+                let t = f.intersect(o, d, tmin, tmax, &mut c);
+                if t < tmax {
+                    (hit.u, hit.v, hit.prim) = (c.x, c.y, c.z.to_bits());
+                }
+                t
+            }
             Shape::Cornell { lo, hi } => {
                 match crate::render::lights::CornellBox::intersect(*lo, *hi, o, d, tmin, tmax) {
                     Some((t, side)) => {
@@ -127,6 +144,7 @@ impl Shape {
             Shape::Mesh(m) => m.occluded(o, d, tmin, tmax),
             Shape::Sphere => analytic::sphere_occludes(o.into(), d.into(), tmin, tmax),
             Shape::Particles(p) => p.occluded(o, d, tmin, tmax),
+            Shape::Sphereflake(f) => f.occluded(o.into(), d.into(), tmin, tmax),
             _ => {
                 let mut h = Hit::none();
                 self.intersect(o, d, tmin, tmax, &mut h) < tmax
@@ -573,6 +591,12 @@ impl World {
             Shape::Box { .. } => analytic::box_surface(xf, hit.prim),
             Shape::Plane(pl) => pl.surface(xf, p),
             Shape::Particles(pa) => pa.surface(xf, hit, p),
+            Shape::Julia(j) => j.surface(xf, p),
+            Shape::Sphereflake(_) => sphereflake::Sphereflake::surface(
+                xf,
+                p,
+                Vec3::new(hit.u, hit.v, f32::from_bits(hit.prim)),
+            ),
             Shape::Cornell { .. } => {
                 let n = crate::render::lights::CornellBox::normal(hit.prim);
                 Surface {
@@ -590,6 +614,17 @@ impl World {
                 basis: Onb::from_w(Vec3::Z),
                 slot: 0,
             },
+        }
+    }
+
+    /// The shading point of a finite hit at `p` with frame `s`: the hit
+    /// point itself, except on a Julia set, which Sunflow lifts off its
+    /// (approximate) surface along the normal before shading.
+    pub fn shading_point(&self, hit: &Hit, p: Vec3, s: &Surface) -> Vec3 {
+        let inst = &self.instances[hit.inst as usize];
+        match &self.shapes[inst.shape as usize] {
+            Shape::Julia(j) => p + s.n * j.lift(),
+            _ => p,
         }
     }
 

@@ -1,0 +1,158 @@
+//! Quaternion Julia set `z ← z² + c`, ray-marched with the distance
+//! estimator `0.5·|z|·ln|z| / |z'|` inside a bounding sphere of radius √3,
+//! as Sunflow's `julia` primitive does. The object-space point (x, y, z)
+//! starts the iteration as the quaternion (x, y, z, 0).
+//!
+//! Sunflow's arithmetic is reproduced on purpose (f32, the same iteration
+//! count without escape test for the normal, the march stepping by the
+//! estimate times the unnormalised object-space direction) because the
+//! fractal's surface is defined by that arithmetic: a "better" march would
+//! find a visibly different surface.
+use super::analytic::solve_quadratic;
+use super::Surface;
+use crate::render::math::{Onb, Xform};
+use glam::{Vec2, Vec3, Vec4};
+
+const BOUNDING_RADIUS2: f32 = 3.0;
+/// |z|² beyond which the orbit counts as escaped while marching.
+const ESCAPE2: f32 = 10.0;
+/// Step of the finite-difference gradient giving the normal.
+const DELTA: f32 = 1e-4;
+
+#[derive(Clone, Debug)]
+pub struct Julia {
+    /// c as (w, x, y, z) in a `Vec4`'s (x, y, z, w) lanes.
+    c: Vec4,
+    iterations: u32,
+    epsilon: f32,
+}
+
+/// Quaternion square: for q = (w, x, y, z), q² = (w² − |v|², 2w·v).
+#[inline(always)]
+fn square(q: Vec4) -> Vec4 {
+    let w = q.x;
+    Vec4::new(
+        w * w - q.y * q.y - q.z * q.z - q.w * q.w,
+        2.0 * w * q.y,
+        2.0 * w * q.z,
+        2.0 * w * q.w,
+    )
+}
+
+#[inline(always)]
+fn length4(q: Vec4) -> f32 {
+    (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt()
+}
+
+impl Julia {
+    pub fn new(q: [f32; 4], iterations: u32, epsilon: f32) -> Julia {
+        Julia {
+            c: Vec4::from_array(q),
+            iterations,
+            epsilon,
+        }
+    }
+
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let r = BOUNDING_RADIUS2.sqrt();
+        (Vec3::splat(-r), Vec3::splat(r))
+    }
+
+    /// Distance estimate at object-space point `p`.
+    #[inline(always)]
+    fn estimate(&self, p: Vec3) -> f32 {
+        let c = self.c;
+        let mut z = Vec4::new(p.x, p.y, p.z, 0.0);
+        // z' starts at 1 and follows z' ← 2·z·z' (quaternion product).
+        let mut zp = Vec4::new(1.0, 0.0, 0.0, 0.0);
+        let mut dotz = 0.0;
+        for _ in 0..self.iterations {
+            let (zw, zx, zy, zz) = (z.x, z.y, z.z, z.w);
+            let (pw, px, py, pz) = (zp.x, zp.y, zp.z, zp.w);
+            zp = Vec4::new(
+                2.0 * (zw * pw - zx * px - zy * py - zz * pz),
+                2.0 * (zw * px + zx * pw + zy * pz - zz * py),
+                2.0 * (zw * py + zy * pw + zz * px - zx * pz),
+                2.0 * (zw * pz + zz * pw + zx * py - zy * px),
+            );
+            z = square(z) + c;
+            dotz = z.x * z.x + z.y * z.y + z.z * z.z + z.w * z.w;
+            if dotz > ESCAPE2 {
+                break;
+            }
+        }
+        let nz = dotz.sqrt();
+        0.5 * nz * nz.ln() / length4(zp)
+    }
+
+    /// Closest hit t of the object-space ray in (tmin, tmax), ∞ for none.
+    pub fn intersect(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
+        let qc = o.dot(o) - BOUNDING_RADIUS2;
+        let mut t = tmin;
+        if qc > 0.0 {
+            // Outside the bounding sphere: start marching where the ray enters.
+            let qa = d.dot(d);
+            let qb = 2.0 * d.dot(o);
+            match solve_quadratic(qa as f64, qb as f64, qc as f64) {
+                Some((t0, t1)) if t0 < tmax as f64 && t1 > tmin as f64 => t = t0 as f32,
+                _ => return f32::INFINITY,
+            }
+        }
+        let mut p = o + d * t;
+        let inv_len = 1.0 / d.length();
+        loop {
+            let dist = self.estimate(p);
+            p += d * dist;
+            t += dist;
+            // NaN (degenerate derivative) ends the march as a hit too, as in
+            // Sunflow, where the comparisons below are all false for NaN.
+            if !(dist * inv_len >= self.epsilon) {
+                break;
+            }
+            if p.dot(p) > BOUNDING_RADIUS2 {
+                return f32::INFINITY;
+            }
+        }
+        if t > tmin && t < tmax {
+            t
+        } else {
+            f32::INFINITY
+        }
+    }
+
+    /// Shading frame at world point `p_world`: the normal is the gradient
+    /// of |z_n| by central differences. Sunflow then moves the shading
+    /// point off the surface by 20·epsilon along it; see [`Self::lift`].
+    pub fn surface(&self, xf: &Xform, p_world: Vec3) -> Surface {
+        let p = xf.point_to_object(p_world);
+        let mut g = [Vec4::ZERO; 6];
+        for (k, q) in g.iter_mut().enumerate() {
+            let mut s = p;
+            s[k / 2] += if k % 2 == 0 { -DELTA } else { DELTA };
+            *q = Vec4::new(s.x, s.y, s.z, 0.0);
+        }
+        for _ in 0..self.iterations {
+            for q in g.iter_mut() {
+                *q = square(*q) + self.c;
+            }
+        }
+        let grad = Vec3::new(
+            length4(g[1]) - length4(g[0]),
+            length4(g[3]) - length4(g[2]),
+            length4(g[5]) - length4(g[4]),
+        );
+        let n = xf.normal_to_world(grad).normalize();
+        Surface {
+            n,
+            ng: n,
+            uv: Vec2::ZERO,
+            basis: Onb::from_w(n),
+            slot: 0,
+        }
+    }
+
+    /// How far Sunflow pushes the shading point along the normal.
+    pub fn lift(&self) -> f32 {
+        self.epsilon * 20.0
+    }
+}

@@ -1,0 +1,290 @@
+//! Sunflow's `sphereflake`: a sphere of radius r carrying nine spheres of
+//! radius r/3 at distance 4r/3 (six in a ring just below its equator, three
+//! above), each of which carries nine more, `level` times. Every sphere
+//! points its own ring axis away from its parent.
+//!
+//! A sphere of level L together with all its descendants lies inside a
+//! sphere of radius r·(1 + (3^(L+1) − 3)/3^(L+1)) (a geometric series), so
+//! the hierarchy is its own bounding-sphere tree: a ray that misses a bound
+//! skips the whole subtree. Children are visited nearest bound first, so
+//! a hit found early culls most of the rest.
+use super::Surface;
+use crate::render::math::{Onb, Xform};
+use glam::{Vec2, Vec3};
+use std::f32::consts::PI;
+
+pub const MAX_LEVEL: usize = 20;
+
+#[derive(Clone, Debug)]
+pub struct Sphereflake {
+    level: u32,
+    axis: Vec3,
+    radius: f32,
+    /// Bound radius / sphere radius − 1 per level.
+    bound_offset: [f32; MAX_LEVEL + 1],
+    /// Child directions in the parent's frame: x along the parent's axis,
+    /// (y, z) across it.
+    pattern: [Vec3; 9],
+}
+
+/// The closest hit so far while descending.
+struct Best {
+    tmax: f32,
+    centre: Vec3,
+    hit: bool,
+}
+
+impl Sphereflake {
+    pub fn new(level: u32, axis: Vec3, radius: f32) -> Sphereflake {
+        let mut bound_offset = [0.0; MAX_LEVEL + 1];
+        let mut r = 3.0f64;
+        for b in bound_offset.iter_mut() {
+            *b = ((r - 3.0) / r) as f32;
+            r *= 3.0;
+        }
+        let mut pattern = [Vec3::ZERO; 9];
+        // Lower ring: six at 60° steps; upper ring: three at 120° steps,
+        // starting half a lower step back from a full turn.
+        let (dl, du) = (
+            2.0 * std::f64::consts::PI / 6.0,
+            2.0 * std::f64::consts::PI / 3.0,
+        );
+        let mut a = 0.0f64;
+        for p in pattern.iter_mut().take(6) {
+            *p = Vec3::new(-0.3, a.sin() as f32, a.cos() as f32);
+            a += dl;
+        }
+        a -= dl / 2.0;
+        for p in pattern.iter_mut().skip(6) {
+            *p = Vec3::new(0.7, a.sin() as f32, a.cos() as f32);
+            a += du;
+        }
+        for p in pattern.iter_mut() {
+            *p *= 1.0 / p.length();
+        }
+        let axis = if axis.length_squared() > 0.0 {
+            axis.normalize()
+        } else {
+            Vec3::Z
+        };
+        Sphereflake {
+            level: level.min(MAX_LEVEL as u32),
+            axis,
+            radius: radius.abs(),
+            bound_offset,
+            pattern,
+        }
+    }
+
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let r = self.radius * (1.0 + self.bound_offset[self.level as usize]);
+        (Vec3::splat(-r), Vec3::splat(r))
+    }
+
+    /// Closest hit t in (tmin, tmax), ∞ for none; the hit sphere's
+    /// object-space centre goes to `centre` (the shading normal needs it).
+    pub fn intersect(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32, centre: &mut Vec3) -> f32 {
+        let mut best = Best {
+            tmax,
+            centre: Vec3::ZERO,
+            hit: false,
+        };
+        let ray = FlakeRay::new(o, d, tmin);
+        if !self.root_bound(&ray, tmax) {
+            return f32::INFINITY;
+        }
+        self.descend(
+            &ray,
+            &mut best,
+            false,
+            self.level,
+            Vec3::ZERO,
+            self.axis,
+            self.radius,
+        );
+        if best.hit {
+            *centre = best.centre;
+            best.tmax
+        } else {
+            f32::INFINITY
+        }
+    }
+
+    /// Whether any sphere meets the ray within (tmin, tmax).
+    pub fn occluded(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> bool {
+        let mut best = Best {
+            tmax,
+            centre: Vec3::ZERO,
+            hit: false,
+        };
+        let ray = FlakeRay::new(o, d, tmin);
+        if !self.root_bound(&ray, tmax) {
+            return false;
+        }
+        self.descend(
+            &ray,
+            &mut best,
+            true,
+            self.level,
+            Vec3::ZERO,
+            self.axis,
+            self.radius,
+        );
+        best.hit
+    }
+
+    fn root_bound(&self, ray: &FlakeRay, tmax: f32) -> bool {
+        let br = self.radius * (1.0 + self.bound_offset[self.level as usize]);
+        let b = -ray.d.dot(ray.o);
+        ray.bound(b, ray.o.dot(ray.o), br, tmax).is_some()
+    }
+
+    /// Tests the sphere (c, r) of `level` and its subtree, assuming its bound
+    /// was already hit. Returns true to stop (any-hit mode found one).
+    #[allow(clippy::too_many_arguments)]
+    fn descend(
+        &self,
+        ray: &FlakeRay,
+        best: &mut Best,
+        any: bool,
+        level: u32,
+        c: Vec3,
+        dir: Vec3,
+        r: f32,
+    ) -> bool {
+        let vc = c - ray.o;
+        let b = ray.d.dot(vc);
+        let vcd = vc.dot(vc);
+        if let Some(t) = ray.sphere(b, vcd, r, best.tmax) {
+            best.tmax = t;
+            best.centre = c;
+            best.hit = true;
+            if any {
+                return true;
+            }
+        }
+        if level == 0 {
+            return false;
+        }
+        // Children: centre, direction and entry t of each bound that the
+        // ray meets before the current closest hit.
+        let basis = Onb::from_w(dir);
+        let nr = r * (1.0 / 3.0);
+        let scale = r + nr;
+        let br = nr * (1.0 + self.bound_offset[level as usize - 1]);
+        let mut kids = [(0.0f32, Vec3::ZERO, Vec3::ZERO); 9];
+        let mut n = 0;
+        for p in &self.pattern {
+            // The ring coordinates map to (−v, u) of Sunflow's basis around
+            // the axis (found by matching its renders).
+            let nd = basis.w * p.x - basis.v * p.y + basis.u * p.z;
+            let nc = c + nd * scale;
+            let vc = nc - ray.o;
+            let b = ray.d.dot(vc);
+            if let Some(t1) = ray.bound(b, vc.dot(vc), br, best.tmax) {
+                // Insertion sort by entry t: nearest subtree first.
+                let mut k = n;
+                while k > 0 && kids[k - 1].0 > t1 {
+                    kids[k] = kids[k - 1];
+                    k -= 1;
+                }
+                kids[k] = (t1, nc, nd);
+                n += 1;
+            }
+        }
+        for &(t1, nc, nd) in &kids[..n] {
+            if t1 >= best.tmax {
+                break;
+            }
+            if self.descend(ray, best, any, level - 1, nc, nd, nr) {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Shading frame at world point `p_world` on the sphere centred at
+    /// object-space `centre`; uv and tangent as for the unit sphere.
+    pub fn surface(xf: &Xform, p_world: Vec3, centre: Vec3) -> Surface {
+        let local = (xf.point_to_object(p_world) - centre).normalize();
+        let mut phi = local.y.atan2(local.x);
+        if phi < 0.0 {
+            phi += 2.0 * PI;
+        }
+        let theta = local.z.clamp(-1.0, 1.0).acos();
+        let uv = Vec2::new(phi / (2.0 * PI), theta / PI);
+        let tangent = Vec3::new(-2.0 * PI * local.y, 2.0 * PI * local.x, 0.0);
+        let n = xf.normal_to_world(local).normalize();
+        let v = xf.vector_to_world(tangent);
+        Surface {
+            n,
+            ng: n,
+            uv,
+            basis: Onb::from_wv(n, v),
+            slot: 0,
+        }
+    }
+}
+
+/// The object-space ray with 1/|d|² cached for the sphere tests, which are
+/// written relative to the sphere centre: with vc = c − o and b = d·vc the
+/// roots are (b ± √(b² − |d|²(|vc|² − r²))) / |d|².
+struct FlakeRay {
+    o: Vec3,
+    d: Vec3,
+    qa: f32,
+    qa_inv: f32,
+    tmin: f32,
+}
+
+impl FlakeRay {
+    fn new(o: Vec3, d: Vec3, tmin: f32) -> FlakeRay {
+        let qa = d.dot(d);
+        FlakeRay {
+            o,
+            d,
+            qa,
+            qa_inv: 1.0 / qa,
+            tmin,
+        }
+    }
+
+    /// The closest root of a sphere inside (tmin, tmax).
+    #[inline(always)]
+    fn sphere(&self, b: f32, vcd: f32, r: f32, tmax: f32) -> Option<f32> {
+        let disc = b * b - self.qa * (vcd - r * r);
+        if disc <= 0.0 {
+            return None;
+        }
+        let s = disc.sqrt();
+        let t1 = (b - s) * self.qa_inv;
+        let t2 = (b + s) * self.qa_inv;
+        if t1 >= tmax || t2 <= self.tmin {
+            None
+        } else if t1 > self.tmin {
+            Some(t1)
+        } else if t2 < tmax {
+            Some(t2)
+        } else {
+            None
+        }
+    }
+
+    /// Where the ray enters a bound (clamped to tmin), if it overlaps
+    /// (tmin, tmax).
+    #[inline(always)]
+    fn bound(&self, b: f32, vcd: f32, r: f32, tmax: f32) -> Option<f32> {
+        let disc = b * b - self.qa * (vcd - r * r);
+        if disc <= 0.0 {
+            return None;
+        }
+        let s = disc.sqrt();
+        let t1 = (b - s) * self.qa_inv;
+        let t2 = (b + s) * self.qa_inv;
+        if t1 >= tmax || t2 <= self.tmin {
+            None
+        } else {
+            Some(t1.max(self.tmin))
+        }
+    }
+}
