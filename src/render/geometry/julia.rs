@@ -59,30 +59,27 @@ impl Julia {
     }
 
     /// Distance estimate at object-space point `p`.
+    ///
+    /// Only |z'| enters the estimate, and the quaternion norm is
+    /// multiplicative, so z' ← 2·z·z' reduces to |z'|² ← 4·|z|²·|z'|²: a
+    /// quarter of the work of carrying z' itself. It is kept in f64 so long
+    /// iteration counts cannot overflow it.
     #[inline(always)]
     fn estimate(&self, p: Vec3) -> f32 {
         let c = self.c;
         let mut z = Vec4::new(p.x, p.y, p.z, 0.0);
-        // z' starts at 1 and follows z' ← 2·z·z' (quaternion product).
-        let mut zp = Vec4::new(1.0, 0.0, 0.0, 0.0);
-        let mut dotz = 0.0;
+        let mut dz2 = 1.0f64;
+        let mut dotz = z.dot(z);
         for _ in 0..self.iterations {
-            let (zw, zx, zy, zz) = (z.x, z.y, z.z, z.w);
-            let (pw, px, py, pz) = (zp.x, zp.y, zp.z, zp.w);
-            zp = Vec4::new(
-                2.0 * (zw * pw - zx * px - zy * py - zz * pz),
-                2.0 * (zw * px + zx * pw + zy * pz - zz * py),
-                2.0 * (zw * py + zy * pw + zz * px - zx * pz),
-                2.0 * (zw * pz + zz * pw + zx * py - zy * px),
-            );
+            dz2 *= 4.0 * dotz as f64;
             z = square(z) + c;
-            dotz = z.x * z.x + z.y * z.y + z.z * z.z + z.w * z.w;
+            dotz = z.dot(z);
             if dotz > ESCAPE2 {
                 break;
             }
         }
         let nz = dotz.sqrt();
-        0.5 * nz * nz.ln() / length4(zp)
+        0.5 * nz * nz.ln() / (dz2.sqrt() as f32)
     }
 
     /// Closest hit t of the object-space ray in (tmin, tmax), ∞ for none.
