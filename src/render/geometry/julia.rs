@@ -66,14 +66,25 @@ impl Julia {
     /// iteration counts cannot overflow it.
     #[inline(always)]
     fn estimate(&self, p: Vec3) -> f32 {
-        let c = self.c;
-        let mut z = Vec4::new(p.x, p.y, p.z, 0.0);
+        // Scalar lanes: the loop is one long dependency chain, and the
+        // real part reuses |z|² (w² − |v|² = 2w² − |z|²) to shorten it.
+        let [cw, cx, cy, cz] = self.c.to_array();
+        let (mut w, mut x, mut y, mut z) = (p.x, p.y, p.z, 0.0f32);
         let mut dz2 = 1.0f64;
-        let mut dotz = z.dot(z);
+        let mut dotz = if self.iterations == 0 {
+            0.0
+        } else {
+            w * w + x * x + y * y
+        };
         for _ in 0..self.iterations {
             dz2 *= 4.0 * dotz as f64;
-            z = square(z) + c;
-            dotz = z.dot(z);
+            let w2 = w + w;
+            let nw = w2 * w + cw - dotz;
+            x = w2 * x + cx;
+            y = w2 * y + cy;
+            z = w2 * z + cz;
+            w = nw;
+            dotz = (w * w + x * x) + (y * y + z * z);
             if dotz > ESCAPE2 {
                 break;
             }
