@@ -3,11 +3,13 @@
 //! as Sunflow's `julia` primitive does. The object-space point (x, y, z)
 //! starts the iteration as the quaternion (x, y, z, 0).
 //!
-//! Sunflow's arithmetic is reproduced on purpose (f32, the same iteration
-//! count without escape test for the normal, the march stepping by the
-//! estimate times the unnormalised object-space direction) because the
-//! fractal's surface is defined by that arithmetic: a "better" march would
-//! find a visibly different surface.
+//! Sunflow's method is kept on purpose (f32, its escape radius, the
+//! normal's iteration without escape test, the march stepping by the
+//! estimate times the unnormalised object-space direction and stopping at
+//! estimate/|d| < epsilon) because the fractal's surface is defined by that
+//! procedure: a "better" march would find a visibly different surface. The
+//! estimate itself is computed in an algebraically equal but cheaper form
+//! (see [`Julia::estimate`]); renders agree with Sunflow's to ~80 dB.
 use super::analytic::solve_quadratic;
 use super::Surface;
 use crate::render::math::{Onb, Xform};
@@ -112,9 +114,9 @@ impl Julia {
             let dist = self.estimate(p);
             p += d * dist;
             t += dist;
-            // NaN (degenerate derivative) ends the march as a hit too, as in
-            // Sunflow, where the comparisons below are all false for NaN.
-            if !(dist * inv_len >= self.epsilon) {
+            // A NaN estimate (zero derivative) would march forever in
+            // Sunflow; here it ends the march as a hit.
+            if dist * inv_len < self.epsilon || dist.is_nan() {
                 break;
             }
             if p.dot(p) > BOUNDING_RADIUS2 {
