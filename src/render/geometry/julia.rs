@@ -166,3 +166,33 @@ impl Julia {
         self.epsilon * 20.0
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn march_stops_on_the_set_and_misses_outside() {
+        let j = Julia::new([-0.4, 0.2, 0.3, -0.2], 15, 1e-5);
+        // A ray along the real axis through the origin hits the set (the
+        // default c's orbit of 0 stays bounded); the hit point has a small
+        // estimate and lies inside the bounding sphere.
+        let (o, d) = (Vec3::new(-3.0, 0.0, 0.0), Vec3::X);
+        let t = j.intersect(o, d, 0.0, f32::INFINITY);
+        assert!(t.is_finite() && t > 3.0 - 3f32.sqrt() && t < 3.0, "t = {t}");
+        assert!(j.estimate(o + d * t) < 1e-4);
+        // The same ray scaled (as under an instance transform) hits at the
+        // same point.
+        let t2 = j.intersect(o, d * 0.5, 0.0, f32::INFINITY);
+        assert!(((o + d * 0.5 * t2) - (o + d * t)).length() < 1e-3);
+        // tmax before the hit: no hit.
+        assert!(j.intersect(o, d, 0.0, t * 0.9).is_infinite());
+        // A ray that passes the bounding sphere misses.
+        assert!(j
+            .intersect(Vec3::new(-3.0, 2.0, 0.0), Vec3::X, 0.0, f32::INFINITY)
+            .is_infinite());
+        // The normal at the hit faces back along the ray.
+        let s = j.surface(&Xform::new(glam::Mat4::IDENTITY), o + d * t);
+        assert!(s.n.dot(d) < 0.0, "n = {:?}", s.n);
+    }
+}

@@ -288,3 +288,83 @@ impl FlakeRay {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every sphere of a flake, by brute force, for checking the pruned
+    /// descent against.
+    fn all_spheres(
+        f: &Sphereflake,
+        out: &mut Vec<(Vec3, f32)>,
+        level: u32,
+        c: Vec3,
+        dir: Vec3,
+        r: f32,
+    ) {
+        out.push((c, r));
+        if level == 0 {
+            return;
+        }
+        let basis = Onb::from_w(dir);
+        for p in &f.pattern {
+            let nd = basis.w * p.x - basis.v * p.y + basis.u * p.z;
+            let nr = r * (1.0 / 3.0);
+            all_spheres(f, out, level - 1, c + nd * (r + nr), nd, nr);
+        }
+    }
+
+    #[test]
+    fn pruned_descent_matches_brute_force() {
+        let f = Sphereflake::new(3, Vec3::new(0.3, -0.5, 1.0), 1.5);
+        let mut spheres = Vec::new();
+        all_spheres(&f, &mut spheres, 3, Vec3::ZERO, f.axis, f.radius);
+        assert_eq!(spheres.len(), 1 + 9 + 81 + 729);
+        let (lo, hi) = f.bounds();
+        for (c, r) in &spheres {
+            assert!((*c - *r).cmpge(lo).all() && (*c + *r).cmple(hi).all());
+        }
+        let mut hits = 0;
+        for i in 0..2000u32 {
+            // Rays from a sphere of radius 5 towards jittered points near the flake.
+            let a = i as f32 * 2.399_963;
+            let z = 1.0 - 2.0 * (i as f32 + 0.5) / 2000.0;
+            let o = Vec3::new(
+                a.cos() * (1.0 - z * z).sqrt(),
+                a.sin() * (1.0 - z * z).sqrt(),
+                z,
+            ) * 5.0;
+            let target = Vec3::new((a * 3.1).sin(), (a * 1.7).cos(), (a * 2.3).sin()) * 1.8;
+            let d = (target - o) * 0.7;
+            let mut best = f32::INFINITY;
+            for (c, r) in &spheres {
+                let oc = o - *c;
+                let (qa, qb, qc) = (d.dot(d), 2.0 * d.dot(oc), oc.dot(oc) - r * r);
+                let disc = qb * qb - 4.0 * qa * qc;
+                if disc > 0.0 {
+                    let t = (-qb - disc.sqrt()) / (2.0 * qa);
+                    if t > 0.0 {
+                        best = best.min(t);
+                    }
+                }
+            }
+            let mut centre = Vec3::ZERO;
+            let t = f.intersect(o, d, 0.0, f32::INFINITY, &mut centre);
+            assert_eq!(t.is_finite(), best.is_finite(), "ray {i}");
+            assert_eq!(f.occluded(o, d, 0.0, f32::INFINITY), best.is_finite());
+            if best.is_finite() {
+                hits += 1;
+                assert!((t - best).abs() < 1e-4 * best, "ray {i}: {t} vs {best}");
+                let r = spheres
+                    .iter()
+                    .find(|(c, _)| *c == centre)
+                    .expect("centre")
+                    .1;
+                assert!(((o + d * t - centre).length() - r).abs() < 1e-4);
+                assert!(!f.occluded(o, d, 0.0, t * 0.999) || t * 0.999 > best);
+            }
+        }
+        assert!(hits > 200, "only {hits} hits");
+    }
+}
