@@ -168,7 +168,7 @@ impl Sphereflake {
         }
         // Children: centre, direction and entry t of each bound that the
         // ray meets before the current closest hit.
-        let basis = Onb::from_w(dir);
+        let basis = unit_frame(dir);
         let nr = r * (1.0 / 3.0);
         let scale = r + nr;
         let br = nr * (1.0 + self.bound_offset[level as usize - 1]);
@@ -223,6 +223,25 @@ impl Sphereflake {
             basis: Onb::from_wv(n, v),
             slot: 0,
         }
+    }
+}
+
+/// Sunflow's `Onb::from_w` for an already unit `w` (child directions are
+/// unit by construction), skipping its normalisation of `w`.
+#[inline(always)]
+fn unit_frame(w: Vec3) -> Onb {
+    let v = if w.x.abs() < w.y.abs() && w.x.abs() < w.z.abs() {
+        Vec3::new(0.0, w.z, -w.y)
+    } else if w.y.abs() < w.z.abs() {
+        Vec3::new(w.z, 0.0, -w.x)
+    } else {
+        Vec3::new(w.y, -w.x, 0.0)
+    };
+    let v = v * (1.0 / v.length());
+    Onb {
+        u: v.cross(w),
+        v,
+        w,
     }
 }
 
