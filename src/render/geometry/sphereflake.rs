@@ -375,11 +375,11 @@ mod tests {
             if best.is_finite() {
                 hits += 1;
                 assert!((t - best).abs() < 1e-4 * best, "ray {i}: {t} vs {best}");
-                let r = spheres
+                let &(c, r) = spheres
                     .iter()
-                    .find(|(c, _)| *c == centre)
-                    .expect("centre")
-                    .1;
+                    .min_by(|a, b| a.0.distance(centre).total_cmp(&b.0.distance(centre)))
+                    .unwrap();
+                assert!(c.distance(centre) < 1e-5, "ray {i}: centre {centre}");
                 assert!(((o + d * t - centre).length() - r).abs() < 1e-4);
                 assert!(!f.occluded(o, d, 0.0, t * 0.999) || t * 0.999 > best);
             }
