@@ -6,7 +6,9 @@ use super::camera::Camera;
 use super::filter::Filter;
 use super::geometry::analytic::PlaneShape;
 use super::geometry::mesh::Mesh;
-use super::geometry::{bezier, filemesh, hair, particles, Instance, Motion, Shape, World};
+use super::geometry::{
+    bezier, filemesh, hair, julia, particles, sphereflake, Instance, Motion, Shape, World,
+};
 use super::lights::{ibl, sunsky, CornellBox, Light, TriangleLight};
 use super::math::{Onb, Rgb, Xform};
 use super::shaders::{Shader, Tex};
@@ -375,6 +377,16 @@ impl Builder<'_> {
                 width,
                 points,
             } => Shape::Hair(hair::Hair::new(points.clone(), *segments, *width)),
+            GeometryKind::Julia {
+                q,
+                iterations,
+                epsilon,
+            } => Shape::Julia(julia::Julia::new(*q, *iterations, *epsilon)),
+            GeometryKind::Sphereflake {
+                level,
+                axis,
+                radius,
+            } => Shape::Sphereflake(sphereflake::Sphereflake::new(*level, *axis, *radius)),
             other => {
                 let kind = format!("{other:?}");
                 let kind = kind
