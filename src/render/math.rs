@@ -197,6 +197,8 @@ pub fn luminance(c: Rgb) -> f32 {
 #[inline(always)]
 pub fn sin_cos(x: f32) -> (f32, f32) {
     const TWO_OVER_PI: f32 = std::f32::consts::FRAC_2_PI;
+    // The high part of a two-term split of π/2, not FRAC_PI_2 itself.
+    #[allow(clippy::approx_constant)]
     const PIO2_HI: f32 = 1.570_796_3;
     const PIO2_LO: f32 = -4.371_139e-8;
     let qf = x * TWO_OVER_PI;

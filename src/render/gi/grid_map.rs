@@ -15,7 +15,8 @@ use glam::Vec3;
 use rayon::prelude::*;
 use std::collections::HashMap;
 
-/// cos 10°.
+/// cos 10° (not an approximation of a std constant, whatever clippy says).
+#[allow(clippy::approx_constant)]
 const NORMAL_THRESHOLD: f32 = 0.984_807_75;
 
 struct Group {

@@ -243,6 +243,8 @@ impl SampleFrame {
 /// Four-lane version of [`crate::render::math::sin_cos`] for angles ≥ 0.
 #[inline(always)]
 fn sin_cos4(x: Vec4) -> (Vec4, Vec4) {
+    // The high part of a two-term split of π/2, not FRAC_PI_2 itself.
+    #[allow(clippy::approx_constant)]
     const PIO2_HI: f32 = 1.570_796_3;
     const PIO2_LO: f32 = -4.371_139e-8;
     let q = (x * std::f32::consts::FRAC_2_PI + Vec4::splat(0.5)).as_ivec4();
