@@ -116,9 +116,12 @@ impl Light {
                 for i in 0..n {
                     let u1 = st.random(i, 0, n) as f32;
                     let u2 = st.random(i, 1, n) as f32;
-                    let (dir, rad, pdf) = sky.sample(u1, u2);
+                    let (dir, local, pdf) = sky.sample_dir(u1, u2);
                     if pdf > 0.0 && dir.dot(st.ng) > 0.0 && dir.dot(st.n) > 0.0 {
-                        push_infinite(st, ctx, dir, rad / (n as f32 * pdf));
+                        // radiance only for unshadowed samples (it is the costly part)
+                        push_infinite_with(st, ctx, dir, || {
+                            sky.radiance_local(local) / (n as f32 * pdf)
+                        });
                     }
                 }
             }
@@ -163,10 +166,17 @@ impl Light {
 /// `f32::MAX` so that the sky itself (hit only by unbounded rays) does not
 /// shadow it, as in Sunflow.
 fn push_infinite(st: &ShadingState, ctx: &mut Ctx, dir: Vec3, c: Rgb) {
+    push_infinite_with(st, ctx, dir, || c);
+}
+
+/// [`push_infinite`] with the colour computed only when the ray is not blocked.
+#[inline]
+fn push_infinite_with(st: &ShadingState, ctx: &mut Ctx, dir: Vec3, c: impl FnOnce() -> Rgb) {
     let mut ray = Ray::new(st.p, dir);
     ray.tmax = f32::MAX;
     let tr = ctx.transmission(&ray);
     if tr != Vec3::ZERO {
+        let c = c();
         ctx.samples.push(LightSample {
             dir,
             diffuse: c * tr,

@@ -417,6 +417,16 @@ impl SunSky {
     /// The pdf is 0 only where the sky (or ground) is black.
     #[inline]
     pub fn sample(&self, u1: f32, u2: f32) -> (Vec3, Vec3, f32) {
+        let (dir, local, pdf) = self.sample_dir(u1, u2);
+        (dir, self.sky_radiance_local(local), pdf)
+    }
+
+    /// [`SunSky::sample`] without the radiance: (world direction, local
+    /// direction for [`SunSky::radiance_local`], solid-angle pdf). The
+    /// radiance costs an acos and four exps, so the light evaluates it only
+    /// for samples that survive the hemisphere and shadow tests.
+    #[inline]
+    pub fn sample_dir(&self, u1: f32, u2: f32) -> (Vec3, Vec3, f32) {
         let (x, y, uv, mass) = self.table.sample(u1, u2);
         let b = uv.y * TABLE_THETA as f32 - y as f32;
         let a = uv.x * TABLE_PHI as f32 - x as f32;
@@ -425,11 +435,13 @@ impl SunSky {
         // The pdf of the sampled cell itself (`pdf(dir)` re-derives the
         // cell from the direction, which costs an atan2 and an acos per
         // sample and differs only on cell edges).
-        (
-            dir,
-            self.sky_radiance_local(local),
-            mass / self.cell_solid_angle(y),
-        )
+        (dir, local, mass / self.cell_solid_angle(y))
+    }
+
+    /// Sky radiance of a local direction from [`SunSky::sample_dir`].
+    #[inline]
+    pub fn radiance_local(&self, local: Vec3) -> Vec3 {
+        self.sky_radiance_local(local)
     }
 
     /// Solid-angle pdf of [`SunSky::sample`] producing world direction `dir`.
