@@ -619,11 +619,17 @@ impl World {
                 true
             }
         };
-        if *hint != Hit::NONE_INST && !self.see_through[*hint as usize] && opaque_blocker(*hint) {
-            return ShadowClass::Opaque;
-        }
+        // A missed (opaque) hint is skipped below: it would miss again.
+        let tried = if *hint != Hit::NONE_INST && !self.see_through[*hint as usize] {
+            if opaque_blocker(*hint) {
+                return ShadowClass::Opaque;
+            }
+            *hint
+        } else {
+            Hit::NONE_INST
+        };
         for &i in &self.unbounded {
-            if opaque_blocker(i) {
+            if i != tried && opaque_blocker(i) {
                 *hint = i;
                 return ShadowClass::Opaque;
             }
@@ -633,7 +639,7 @@ impl World {
             let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
             tlas.ray_traverse_miss(r, |_, id| {
                 let i = self.tlas_inst[id];
-                if i != skip && opaque_blocker(i) {
+                if i != skip && i != tried && opaque_blocker(i) {
                     found = i;
                     tmin
                 } else {
@@ -648,7 +654,7 @@ impl World {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let i = self.few[4 * g + k];
-                    if i != skip && opaque_blocker(i) {
+                    if i != skip && i != tried && opaque_blocker(i) {
                         found = i;
                         break 'groups;
                     }
@@ -699,11 +705,18 @@ impl World {
             Blockers::Opaque => !self.see_through[i as usize],
             Blockers::SeeThrough => self.see_through[i as usize],
         };
-        if *hint != Hit::NONE_INST && wanted(*hint) && self.blocks(*hint, o, d, tmin, tmax, time) {
-            return true;
-        }
+        // The last blocker first; when it misses, the loops below skip it
+        // (testing it again could only miss again).
+        let tried = if *hint != Hit::NONE_INST && wanted(*hint) {
+            if self.blocks(*hint, o, d, tmin, tmax, time) {
+                return true;
+            }
+            *hint
+        } else {
+            Hit::NONE_INST
+        };
         for &i in &self.unbounded {
-            if wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
+            if i != tried && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
                 *hint = i;
                 return true;
             }
@@ -713,7 +726,7 @@ impl World {
             let mut found = Hit::NONE_INST;
             let miss = tlas.ray_traverse_miss(r, |_, id| {
                 let i = self.tlas_inst[id];
-                if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
+                if i != skip && i != tried && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
                     found = i;
                     tmin
                 } else {
@@ -732,7 +745,11 @@ impl World {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let i = self.few[4 * g + k];
-                    if i != skip && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
+                    if i != skip
+                        && i != tried
+                        && wanted(i)
+                        && self.blocks(i, o, d, tmin, tmax, time)
+                    {
                         *hint = i;
                         return true;
                     }
