@@ -368,6 +368,9 @@ pub fn basis_from_w(w: Vec3) -> (Vec3, Vec3) {
     )
 }
 
+/// Guide buckets per cell of a [`Distribution1D`].
+const GUIDE_PER_CELL: usize = 4;
+
 /// Piecewise-constant 1D distribution over `n` equal cells of [0, 1).
 #[derive(Clone, Debug)]
 pub struct Distribution1D {
@@ -376,7 +379,8 @@ pub struct Distribution1D {
     /// Sum of the weights it was built from (0 means it fell back to uniform).
     total: f64,
     /// Guide table: `guide[k]` is a cell at or before the answer for every
-    /// `u` in `[k/n, (k+1)/n)`, so `sample` scans a cell or two forward
+    /// `u` in `[k/m, (k+1)/m)` (`m = GUIDE_PER_CELL · n` buckets, so that
+    /// peaky tables rarely need more than one step), so `sample` scans forward
     /// instead of a branchy binary search (same cell as the search).
     guide: Vec<u32>,
 }
@@ -386,6 +390,7 @@ impl Distribution1D {
     /// give a uniform distribution and `total() == 0`.
     pub fn new(weights: &[f32]) -> Distribution1D {
         assert!(!weights.is_empty(), "distribution needs at least one cell");
+        assert!(weights.len() < i32::MAX as usize / GUIDE_PER_CELL);
         let n = weights.len();
         let mut cdf = Vec::with_capacity(n + 1);
         cdf.push(0.0f32);
@@ -403,9 +408,10 @@ impl Distribution1D {
         cdf[n] = 1.0;
         // A start no later than the first cell whose upper bound exceeds
         // any u of bucket k (the margin covers rounding of u·n).
-        let guide = (0..n)
+        let m = GUIDE_PER_CELL * n;
+        let guide = (0..m)
             .map(|k| {
-                let lo = k as f32 / n as f32 - 1e-6;
+                let lo = k as f32 / m as f32 - 1e-6;
                 cdf[1..].partition_point(|&c| c <= lo).min(n - 1) as u32
             })
             .collect();
@@ -436,17 +442,22 @@ impl Distribution1D {
 
     /// Sample a cell with `u ∈ [0, 1)`: (cell index, position inside the cell in
     /// [0, 1), cell probability mass). Never returns a zero-mass cell.
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, u: f32) -> (usize, f32, f32) {
-        let n = self.len();
+        let cdf = &self.cdf[..];
+        let n = cdf.len() - 1;
         // First cell whose upper cdf bound exceeds u (skips zero-mass cells).
-        let k = ((u * n as f32) as usize).min(n - 1);
+        // Through i32 (exact for any table size used here): a float → usize
+        // cast costs several instructions more, and this runs per sample.
+        // Negative and NaN u give 0, as the usize cast did.
+        let m = self.guide.len();
+        let k = ((u * m as f32) as i32).clamp(0, m as i32 - 1) as usize;
         let mut i = self.guide[k] as usize;
-        while i < n - 1 && self.cdf[i + 1] <= u {
+        while i < n - 1 && cdf[i + 1] <= u {
             i += 1;
         }
-        let lo = self.cdf[i];
-        let p = self.cdf[i + 1] - lo;
+        let (lo, hi) = (cdf[i], cdf[i + 1]);
+        let p = hi - lo;
         let t = if p > 0.0 {
             ((u - lo) / p).clamp(0.0, 0.999_999_94)
         } else {
@@ -533,7 +544,15 @@ mod tests {
             let expect = d.cdf[1..].partition_point(|&c| c <= u).min(n - 1);
             assert_eq!(d.sample(u).0, expect, "u = {u}");
         }
-        for u in [0.0f32, 0.999_999_94, 1.0 / 97.0, 50.0 / 97.0] {
+        // every guide-bucket edge and the floats just below it
+        let edges = (0..GUIDE_PER_CELL * n).flat_map(|k| {
+            let e = k as f32 / (GUIDE_PER_CELL * n) as f32;
+            [e, f32::from_bits(e.to_bits().saturating_sub(1))]
+        });
+        for u in [0.0f32, 0.999_999_94, 1.0 / 97.0, 50.0 / 97.0]
+            .into_iter()
+            .chain(edges)
+        {
             let expect = d.cdf[1..].partition_point(|&c| c <= u).min(n - 1);
             assert_eq!(d.sample(u).0, expect, "u = {u}");
         }
