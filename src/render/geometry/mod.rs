@@ -154,6 +154,8 @@ impl Shape {
         match self {
             Shape::Mesh(m) => m.occluded(o, d, tmin, tmax),
             Shape::Sphere => analytic::sphere_occludes(o.into(), d.into(), tmin, tmax),
+            // direct: the generic path below builds a `Hit` for every shadow ray
+            Shape::Plane(p) => p.intersect(o.into(), d.into(), tmin, tmax) < tmax,
             Shape::Particles(p) => p.occluded(o, d, tmin, tmax),
             Shape::Hair(h) => h.occluded(o, d, tmin, tmax),
             Shape::Sphereflake(f) => f.occluded(o.into(), d.into(), tmin, tmax),
