@@ -272,8 +272,8 @@ impl Builder<'_> {
         })
     }
 
-    /// The render shape for a geometry, or `None` (with a warning) for kinds
-    /// this core does not render.
+    /// The render shape for a geometry, or `None` (with a warning) for one
+    /// that cannot be built (e.g. a bezier-mesh with too few control points).
     fn shape(&mut self, g: &scene::GeometryDesc) -> Result<Option<Shape>, RenderError> {
         Ok(Some(match &g.kind {
             GeometryKind::Mesh(m) => Shape::Mesh(Mesh::new(m)),
@@ -387,19 +387,6 @@ impl Builder<'_> {
                 axis,
                 radius,
             } => Shape::Sphereflake(sphereflake::Sphereflake::new(*level, *axis, *radius)),
-            other => {
-                let kind = format!("{other:?}");
-                let kind = kind
-                    .split([' ', '{', '('])
-                    .next()
-                    .unwrap_or("?")
-                    .to_string();
-                self.warnings.push(format!(
-                    "geometry {:?} of type {kind} is not rendered by this version (skipped)",
-                    g.name
-                ));
-                return Ok(None);
-            }
         }))
     }
 

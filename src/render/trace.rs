@@ -2,7 +2,7 @@
 //! refraction / glossy bounces with their depth limits (no caustic paths
 //! after a diffuse bounce), shadow rays, and ray counters.
 use super::build::RenderData;
-use super::geometry::{Blockers, Hit, ShadowClass};
+use super::geometry::{Hit, ShadowClass};
 use super::math::{Ray, Rgb};
 use super::state::{LightSample, ShadingState};
 use super::BucketStats;
@@ -61,13 +61,9 @@ impl<'a> Ctx<'a> {
     pub fn occluded(&mut self, ray: &Ray) -> bool {
         self.stats.rays += 1;
         self.stats.shadow_rays += 1;
-        self.rd.world.occluded(
-            ray,
-            &mut self.last_blocker,
-            self.skip_instance,
-            Blockers::All,
-            self.time,
-        )
+        self.rd
+            .world
+            .occluded(ray, &mut self.last_blocker, self.skip_instance, self.time)
     }
 
     /// Fraction of light passing along a shadow ray: 1 when nothing blocks

@@ -375,14 +375,6 @@ fn splat3(v: Vec3A) -> [Vec4; 3] {
     [Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z)]
 }
 
-/// Which instances a shadow test considers.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Blockers {
-    All,
-    Opaque,
-    SeeThrough,
-}
-
 /// The answer of [`World::shadow_class`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ShadowClass {
@@ -596,75 +588,23 @@ impl World {
         hit
     }
 
-    /// What blocks `ray`: an opaque instance (tested first, stops at the first
+    /// What blocks `ray`: an opaque instance (the search stops at the first
     /// found), only see-through ones, or nothing. One traversal answers what
-    /// `occluded` with `Blockers::Opaque` then `Blockers::SeeThrough` would,
-    /// which halves the cost of unblocked shadow rays in scenes with glass.
-    /// `hint` and `skip` as for [`World::occluded`]; the hint follows opaque
-    /// blockers only.
+    /// separate tests for opaque and for see-through blockers would, which
+    /// halves the cost of unblocked shadow rays in scenes with glass.
+    /// `hint`, `skip` and `time` as for [`World::occluded`]; the hint follows
+    /// opaque blockers only.
     pub fn shadow_class(&self, ray: &Ray, hint: &mut u32, skip: u32, time: f32) -> ShadowClass {
-        if ray.tmax == f32::INFINITY && self.infinite.is_some() {
-            return ShadowClass::Opaque;
-        }
-        let (o, d) = (Vec3A::from(ray.o), positive_zeros(Vec3A::from(ray.d)));
-        let (tmin, tmax) = (ray.tmin, ray.tmax);
         let mut see_through = false;
-        // Tests one instance; true when it is an opaque blocker.
-        let mut opaque_blocker = |i: u32| -> bool {
-            if !self.blocks(i, o, d, tmin, tmax, time) {
-                return false;
-            }
-            if self.see_through[i as usize] {
+        let opaque = self.first_blocker(ray, hint, skip, time, |i, blocks| {
+            if blocks && self.see_through[i as usize] {
                 see_through = true;
                 false
             } else {
-                true
+                blocks
             }
-        };
-        // A missed (opaque) hint is skipped below: it would miss again.
-        let tried = if *hint != Hit::NONE_INST && !self.see_through[*hint as usize] {
-            if opaque_blocker(*hint) {
-                return ShadowClass::Opaque;
-            }
-            *hint
-        } else {
-            Hit::NONE_INST
-        };
-        for &i in &self.unbounded {
-            if i != tried && opaque_blocker(i) {
-                *hint = i;
-                return ShadowClass::Opaque;
-            }
-        }
-        let mut found = Hit::NONE_INST;
-        if let Some(tlas) = &self.tlas {
-            let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
-            tlas.ray_traverse_miss(r, |_, id| {
-                let i = self.tlas_inst[id];
-                if i != skip && i != tried && opaque_blocker(i) {
-                    found = i;
-                    tmin
-                } else {
-                    f32::INFINITY
-                }
-            });
-        } else {
-            let (o4, inv4) = (splat3(o), splat3(d.recip()));
-            'groups: for (g, b) in self.few_boxes.iter().enumerate() {
-                let mut m = b.hits(&o4, &inv4, tmin, tmax);
-                while m != 0 {
-                    let k = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let i = self.few[4 * g + k];
-                    if i != skip && i != tried && opaque_blocker(i) {
-                        found = i;
-                        break 'groups;
-                    }
-                }
-            }
-        }
-        if found != Hit::NONE_INST {
-            *hint = found;
+        });
+        if opaque {
             ShadowClass::Opaque
         } else if see_through {
             ShadowClass::SeeThrough
@@ -686,79 +626,72 @@ impl World {
     /// `skip` names an instance known not to block this ray (or
     /// `Hit::NONE_INST`).
     ///
-    /// `which` limits the test to opaque or to see-through instances.
-    ///
     /// `time` is the scene time (moving instances).
-    pub fn occluded(
+    pub fn occluded(&self, ray: &Ray, hint: &mut u32, skip: u32, time: f32) -> bool {
+        self.first_blocker(ray, hint, skip, time, |_, blocks| blocks)
+    }
+
+    /// The shadow-ray search shared by [`World::occluded`] and
+    /// [`World::shadow_class`]: offers `stops` each instance the ray may
+    /// touch — the hint first, then the unbounded instances, then those whose
+    /// bounds it crosses (except `skip`) — with whether that instance blocks
+    /// the ray, until `stops` returns true. Returns
+    /// whether it did (always true for an unbounded ray when an infinite
+    /// instance exists) and makes that instance the new hint. A hint that did
+    /// not stop the search is not offered again: it would answer the same.
+    #[inline(always)]
+    fn first_blocker(
         &self,
         ray: &Ray,
         hint: &mut u32,
         skip: u32,
-        which: Blockers,
         time: f32,
+        mut stops: impl FnMut(u32, bool) -> bool,
     ) -> bool {
         if ray.tmax == f32::INFINITY && self.infinite.is_some() {
             return true;
         }
         let (o, d) = (Vec3A::from(ray.o), positive_zeros(Vec3A::from(ray.d)));
         let (tmin, tmax) = (ray.tmin, ray.tmax);
-        let wanted = |i: u32| match which {
-            Blockers::All => true,
-            Blockers::Opaque => !self.see_through[i as usize],
-            Blockers::SeeThrough => self.see_through[i as usize],
-        };
-        // The last blocker first; when it misses, the loops below skip it
-        // (testing it again could only miss again).
-        let tried = if *hint != Hit::NONE_INST && wanted(*hint) {
-            if self.blocks(*hint, o, d, tmin, tmax, time) {
-                return true;
-            }
-            *hint
-        } else {
-            Hit::NONE_INST
-        };
-        for &i in &self.unbounded {
-            if i != tried && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
-                *hint = i;
-                return true;
-            }
+        let mut offer = |i: u32| stops(i, self.blocks(i, o, d, tmin, tmax, time));
+        let tried = *hint;
+        if tried != Hit::NONE_INST && offer(tried) {
+            return true;
         }
-        if let Some(tlas) = &self.tlas {
+        let mut found = Hit::NONE_INST;
+        if let Some(&i) = self.unbounded.iter().find(|&&i| i != tried && offer(i)) {
+            found = i;
+        } else if let Some(tlas) = &self.tlas {
             let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
-            let mut found = Hit::NONE_INST;
-            let miss = tlas.ray_traverse_miss(r, |_, id| {
+            tlas.ray_traverse_miss(r, |_, id| {
                 let i = self.tlas_inst[id];
-                if i != skip && i != tried && wanted(i) && self.blocks(i, o, d, tmin, tmax, time) {
+                if i != skip && i != tried && offer(i) {
                     found = i;
                     tmin
                 } else {
                     f32::INFINITY
                 }
             });
-            if !miss {
-                *hint = found;
-            }
-            !miss
         } else {
             let (o4, inv4) = (splat3(o), splat3(d.recip()));
-            for (g, b) in self.few_boxes.iter().enumerate() {
+            'groups: for (g, b) in self.few_boxes.iter().enumerate() {
                 let mut m = b.hits(&o4, &inv4, tmin, tmax);
                 while m != 0 {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let i = self.few[4 * g + k];
-                    if i != skip
-                        && i != tried
-                        && wanted(i)
-                        && self.blocks(i, o, d, tmin, tmax, time)
-                    {
-                        *hint = i;
-                        return true;
+                    if i != skip && i != tried && offer(i) {
+                        found = i;
+                        break 'groups;
                     }
                 }
             }
-            false
         }
+        if found == Hit::NONE_INST {
+            return false;
+        }
+        *hint = found;
+        true
     }
 
     /// The shader/modifier slot of a hit without building its frame.
@@ -890,9 +823,9 @@ mod tests {
         let mut hint = Hit::NONE_INST;
         let mut s = Ray::between(Vec3::new(4.0, 0.0, 5.0), Vec3::new(4.0, 0.0, -5.0));
         s.tmin = 0.0;
-        assert!(w.occluded(&s, &mut hint, Hit::NONE_INST, Blockers::All, 1.0));
+        assert!(w.occluded(&s, &mut hint, Hit::NONE_INST, 1.0));
         let mut hint = Hit::NONE_INST;
-        assert!(!w.occluded(&s, &mut hint, Hit::NONE_INST, Blockers::All, 0.0));
+        assert!(!w.occluded(&s, &mut hint, Hit::NONE_INST, 0.0));
         // Shading at t = 1 uses the t = 1 placement: normal up at the top.
         let p = r.at(h.t);
         let sf = w.surface(&h, p, r.d, 1.0);
