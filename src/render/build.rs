@@ -390,27 +390,20 @@ impl Builder<'_> {
         }))
     }
 
-    fn add_instance(
-        &mut self,
-        shape: Shape,
-        o2w: Mat4,
-        shaders: Vec<Option<u32>>,
-        light: Option<u32>,
-    ) {
+    fn add_instance(&mut self, shape: Shape, o2w: Mat4, shaders: Vec<Option<u32>>) {
         self.shapes.push(shape);
         self.instances.push(Instance {
             shape: self.shapes.len() as u32 - 1,
             xform: Xform::new(o2w),
             shaders,
             modifiers: Vec::new(),
-            light,
             motion: None,
         });
     }
 
     fn add_sky(&mut self, light: u32) {
         let s = self.push_shader(Shader::Sky { light });
-        self.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)], Some(light));
+        self.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)]);
     }
 
     fn push_shader(&mut self, s: Shader) -> u32 {
@@ -441,7 +434,6 @@ impl Builder<'_> {
                 radius,
                 samples,
             } => {
-                let li = self.lights.len() as u32;
                 self.lights.push(Light::Sphere {
                     center: *center,
                     radius: *radius,
@@ -452,7 +444,7 @@ impl Builder<'_> {
                     radiance: rgb(*radiance),
                 });
                 let m = Mat4::from_translation(*center) * Mat4::from_scale(Vec3::splat(*radius));
-                self.add_instance(Shape::Sphere, m, vec![Some(s)], Some(li));
+                self.add_instance(Shape::Sphere, m, vec![Some(s)]);
             }
             LightKind::Mesh {
                 radiance,
@@ -460,7 +452,6 @@ impl Builder<'_> {
                 points,
                 triangles,
             } => {
-                let li = self.lights.len() as u32;
                 let mut tl =
                     TriangleLight::new(points.clone(), triangles.clone(), rgb(*radiance), *samples);
                 if tl.is_planar() {
@@ -478,7 +469,7 @@ impl Builder<'_> {
                     MeshAttr::None,
                     None,
                 );
-                self.add_instance(Shape::Mesh(mesh), Mat4::IDENTITY, vec![Some(s)], Some(li));
+                self.add_instance(Shape::Mesh(mesh), Mat4::IDENTITY, vec![Some(s)]);
             }
             LightKind::CornellBox {
                 corner0,
@@ -506,12 +497,7 @@ impl Builder<'_> {
                 let (lo, hi) = (cb.lo, cb.hi);
                 self.lights.push(Light::Cornell(cb));
                 let s = self.push_shader(Shader::CornellBox { light: li });
-                self.add_instance(
-                    Shape::Cornell { lo, hi },
-                    Mat4::IDENTITY,
-                    vec![Some(s)],
-                    Some(li),
-                );
+                self.add_instance(Shape::Cornell { lo, hi }, Mat4::IDENTITY, vec![Some(s)]);
             }
             LightKind::Sunsky {
                 up,
@@ -689,7 +675,6 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
             xform: Xform::new(still),
             shaders: inst.shaders.iter().map(|s| s.map(|i| i as u32)).collect(),
             modifiers: inst.modifiers.iter().map(|m| m.map(|i| i as u32)).collect(),
-            light: None,
         });
     }
     // Hair without a shader of its own uses the built-in hair shader.
@@ -714,7 +699,7 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
     }
     if let Some(bg) = scene.background {
         let s = b.push_shader(Shader::Background { color: rgb(bg) });
-        b.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)], None);
+        b.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)]);
     }
     let img = &scene.image;
     let mut aa = AaPlan::new(

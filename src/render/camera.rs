@@ -98,10 +98,6 @@ impl Camera {
         open + (close - open) * t
     }
 
-    pub fn is_moving(&self) -> bool {
-        self.transform.is_motion()
-    }
-
     /// Ray through y-up raster position (x, y) of a w × h image; `None`
     /// where the lens produces no ray (outside the fisheye circle).
     ///

@@ -1,6 +1,6 @@
 //! Small math pieces shared by the core: colours as `Vec3`, Sunflow's
 //! orthonormal basis construction, affine transforms kept as both directions.
-use glam::{Mat4, Vec3, Vec3A};
+use glam::{Mat4, Vec3};
 
 /// Linear RGB.
 pub type Rgb = Vec3;
@@ -103,14 +103,6 @@ impl Xform {
             self.o2w.transform_vector3(v)
         }
     }
-    #[inline]
-    pub fn vector_to_object(&self, v: Vec3) -> Vec3 {
-        if self.identity {
-            v
-        } else {
-            self.w2o.transform_vector3(v)
-        }
-    }
     /// World-space normal to object space (not normalised).
     #[inline]
     pub fn normal_to_object(&self, n: Vec3) -> Vec3 {
@@ -166,15 +158,6 @@ impl Ray {
     pub fn at(&self, t: f32) -> Vec3 {
         self.o + self.d * t
     }
-    #[inline]
-    pub fn to_obvhs(&self) -> obvhs::ray::Ray {
-        obvhs::ray::Ray::new(
-            Vec3A::from(self.o),
-            Vec3A::from(self.d),
-            self.tmin,
-            self.tmax,
-        )
-    }
 }
 
 /// Sunflow's `Color.hasContrast` per channel: |a−b|/(a+b) > thresh.
@@ -187,54 +170,4 @@ pub fn has_contrast(a: Rgb, b: Rgb, thresh: f32) -> bool {
 #[inline]
 pub fn luminance(c: Rgb) -> f32 {
     0.2989 * c.x + 0.5866 * c.y + 0.1145 * c.z
-}
-
-/// sin and cos of an f32 angle (within 1e-6 for |x| < 7, the range the
-/// area-light sampler uses): a
-/// quadrant reduction by π/2 (split constant) and minimax-style polynomials
-/// on [−π/4, π/4]. Inlined in the area-light loops, where the library call
-/// was a measurable share of the time.
-#[inline(always)]
-pub fn sin_cos(x: f32) -> (f32, f32) {
-    const TWO_OVER_PI: f32 = std::f32::consts::FRAC_2_PI;
-    // The high part of a two-term split of π/2, not FRAC_PI_2 itself.
-    #[allow(clippy::approx_constant)]
-    const PIO2_HI: f32 = 1.570_796_3;
-    const PIO2_LO: f32 = -4.371_139e-8;
-    let qf = x * TWO_OVER_PI;
-    let q = if qf >= 0.0 {
-        (qf + 0.5) as i32
-    } else {
-        (qf - 0.5) as i32
-    };
-    let r = (x - q as f32 * PIO2_HI) - q as f32 * PIO2_LO;
-    let r2 = r * r;
-    // Taylor-derived coefficients, accurate to ~1e-8 on |r| <= π/4.
-    let s = r + r
-        * r2
-        * (-1.666_666_6e-1 + r2 * (8.333_331e-3 + r2 * (-1.984_059e-4 + r2 * 2.718_311e-6)));
-    let c =
-        1.0 + r2 * (-0.5 + r2 * (4.166_664_6e-2 + r2 * (-1.388_731_6e-3 + r2 * 2.443_315_7e-5)));
-    match q & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn sin_cos_matches_std() {
-        let mut worst = 0.0f32;
-        let mut x = -7.0f32;
-        while x < 7.0 {
-            let (s, c) = super::sin_cos(x);
-            let (es, ec) = x.sin_cos();
-            worst = worst.max((s - es).abs()).max((c - ec).abs());
-            x += 0.001_37;
-        }
-        assert!(worst < 1e-6, "max error {worst}");
-    }
 }

@@ -182,8 +182,6 @@ pub struct Instance {
     /// Built shader indices per slot (`None` = no shader: black, still opaque).
     pub shaders: Vec<Option<u32>>,
     pub modifiers: Vec<Option<u32>>,
-    /// Primitive lights (mesh/sphere lights, cornell box) shade themselves.
-    pub light: Option<u32>,
     /// Motion-blurred placement; `xform` then holds step 0.
     pub motion: Option<Box<Motion>>,
 }
@@ -802,7 +800,6 @@ mod tests {
             xform: Xform::new(t.first()),
             shaders: vec![None],
             modifiers: Vec::new(),
-            light: None,
             motion: Motion::new(&t).map(Box::new),
         };
         World::new(vec![Shape::Sphere], vec![inst])

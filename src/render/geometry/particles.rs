@@ -45,10 +45,6 @@ impl Particles {
         }
     }
 
-    pub fn len(&self) -> usize {
-        self.centers.len()
-    }
-
     #[inline]
     fn sphere_t(&self, c: Vec3A, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> f32 {
         let oc = o - c;

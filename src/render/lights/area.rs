@@ -164,21 +164,6 @@ impl TriangleLight {
         }
         ctx.skip_instance = prev_skip;
     }
-
-    /// Total emitted power estimate (radiance × area × π), for photon splits.
-    pub fn area(&self) -> f32 {
-        self.triangles
-            .iter()
-            .map(|t| {
-                let (a, b, c) = (
-                    self.points[t[0] as usize],
-                    self.points[t[1] as usize],
-                    self.points[t[2] as usize],
-                );
-                0.5 * (b - a).cross(c - a).length()
-            })
-            .sum()
-    }
 }
 
 /// Per shading point and triangle: what Arvo's sampling needs.
@@ -240,7 +225,10 @@ impl SampleFrame {
     }
 }
 
-/// Four-lane version of [`crate::render::math::sin_cos`] for angles ≥ 0.
+/// sin and cos of four f32 angles ≥ 0 (within 1e-6 for x < 7, the range the
+/// area-light sampler uses): a quadrant reduction by π/2 (split constant) and
+/// Taylor-derived polynomials on [−π/4, π/4]. Inlined in the area-light
+/// loops, where the library call was a measurable share of the time.
 #[inline(always)]
 fn sin_cos4(x: Vec4) -> (Vec4, Vec4) {
     // The high part of a two-term split of π/2, not FRAC_PI_2 itself.
@@ -270,4 +258,25 @@ fn sin_cos4(x: Vec4) -> (Vec4, Vec4) {
 fn unit(v: Vec3) -> Option<Vec3> {
     let l = v.length();
     (l > 1e-6).then(|| v / l)
+}
+
+#[cfg(test)]
+mod sin_cos_tests {
+    use glam::Vec4;
+
+    #[test]
+    fn sin_cos4_matches_std() {
+        let mut worst = 0.0f32;
+        let mut x = 0.0f32;
+        while x < 7.0 {
+            let v = Vec4::new(x, x + 0.000_3, x + 0.000_7, x + 0.001);
+            let (s, c) = super::sin_cos4(v);
+            for k in 0..4 {
+                let (es, ec) = v[k].sin_cos();
+                worst = worst.max((s[k] - es).abs()).max((c[k] - ec).abs());
+            }
+            x += 0.001_37;
+        }
+        assert!(worst < 1e-6, "max error {worst}");
+    }
 }
