@@ -36,12 +36,18 @@ async fn cancel_stops_within_one_bucket() {
     tokio::time::sleep(Duration::from_millis(500)).await;
     let after = server.job(&id).await;
     assert_eq!(after["status"], "canceled");
-    // With one render thread at most the bucket in flight still lands.
+    // With one render thread the dispatcher holds two buckets: the one
+    // rendering, and one already rendered whose result it is recording (or
+    // one queued, which the cancel skips). At most those two still land.
     let done = after["buckets_done"].as_i64().unwrap();
     assert!(
-        done <= at_cancel + 1,
+        done <= at_cancel + 2,
         "{done} buckets done, {at_cancel} at cancel"
     );
+    // And nothing lands after that.
+    tokio::time::sleep(Duration::from_millis(700)).await;
+    let later = server.job(&id).await;
+    assert_eq!(later["buckets_done"].as_i64().unwrap(), done);
     assert!(done < total);
     assert_eq!(
         server

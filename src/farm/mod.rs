@@ -386,7 +386,22 @@ impl Farm {
         let Some(before) = before else {
             return Ok(None);
         };
-        let result = self.store().cancel_job(id, crate::store::now_ms()).await?;
+        // Flag the in-memory slot first, so no queued render of this job starts
+        // while the database update is on its way.
+        let slot = self.shared.slots.lock().unwrap().get(id).cloned();
+        if let Some(slot) = &slot {
+            slot.canceled.store(true, Ordering::SeqCst);
+        }
+        let result = match self.store().cancel_job(id, crate::store::now_ms()).await {
+            Ok(result) => result,
+            Err(e) => {
+                // Not canceled after all: its buckets must render again.
+                if let Some(slot) = &slot {
+                    slot.canceled.store(false, Ordering::SeqCst);
+                }
+                return Err(e.into());
+            }
+        };
         if let Some((_, true)) = &result {
             self.job_changed(id, Some(before.status), JobStatus::Canceled);
         }
