@@ -229,9 +229,11 @@ impl ShadingState {
         let rd = ctx.rd;
         // gi hook: the irradiance-cache prepass only needs the GI lookups.
         if !(ctx.gi.prepass && self.diffuse_depth == 0) {
+            let mut batch = super::lights::ShadowBatch::new();
             for light in &rd.lights {
-                light.sample(rd, self, ctx);
+                light.sample(rd, self, ctx, &mut batch);
             }
+            batch.flush(ctx);
             super::gi::caustic_samples(self, ctx);
         }
         self.samples = (start, ctx.samples.len());

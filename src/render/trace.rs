@@ -2,7 +2,7 @@
 //! refraction / glossy bounces with their depth limits (no caustic paths
 //! after a diffuse bounce), shadow rays, and ray counters.
 use super::build::RenderData;
-use super::geometry::{Hit, ShadowClass};
+use super::geometry::{Hit, MarchScratch, ShadowClass};
 use super::math::{Ray, Rgb};
 use super::state::{LightSample, ShadingState};
 use super::BucketStats;
@@ -23,6 +23,8 @@ pub struct Ctx<'a> {
     /// Scene time of the current camera sample (moving instances); every
     /// ray spawned from it sees the scene at that time.
     pub time: f32,
+    /// Buffers of the batched ray queries.
+    march: MarchScratch,
 }
 
 /// What a camera sample saw, for the adaptive sampler.
@@ -37,6 +39,9 @@ pub struct EyeSample {
 
 pub const NO_ID: u32 = u32::MAX;
 
+/// Rays per batched shadow query ([`Ctx::transmission_many`]).
+pub const SHADOW_BATCH: usize = 16;
+
 impl<'a> Ctx<'a> {
     pub fn new(rd: &'a RenderData) -> Ctx<'a> {
         Ctx {
@@ -47,6 +52,7 @@ impl<'a> Ctx<'a> {
             skip_instance: Hit::NONE_INST,
             gi: Default::default(),
             time: 0.0,
+            march: MarchScratch::default(),
         }
     }
 
@@ -64,6 +70,43 @@ impl<'a> Ctx<'a> {
         self.rd
             .world
             .occluded(ray, &mut self.last_blocker, self.skip_instance, self.time)
+    }
+
+    /// [`Ctx::trace`] of several rays at once (faster against ray-marched
+    /// shapes; the same hits).
+    pub fn trace_many(&mut self, rays: &[Ray], hits: &mut [Hit]) {
+        self.stats.rays += rays.len() as u64;
+        self.rd
+            .world
+            .trace_many(rays, self.time, hits, &mut self.march);
+    }
+
+    /// [`Ctx::transmission`] of several rays at once: `tr[k]` for `rays[k]`.
+    pub fn transmission_many(&mut self, rays: &[Ray], tr: &mut [Rgb]) {
+        if self.rd.has_transparency {
+            for (r, t) in rays.iter().zip(tr.iter_mut()) {
+                *t = self.transmission(r);
+            }
+            return;
+        }
+        let n = rays.len();
+        self.stats.rays += n as u64;
+        self.stats.shadow_rays += n as u64;
+        let mut blocked = [false; SHADOW_BATCH];
+        for (rays, tr) in rays.chunks(SHADOW_BATCH).zip(tr.chunks_mut(SHADOW_BATCH)) {
+            let blocked = &mut blocked[..rays.len()];
+            self.rd.world.occluded_many(
+                rays,
+                &mut self.last_blocker,
+                self.skip_instance,
+                self.time,
+                blocked,
+                &mut self.march,
+            );
+            for (t, &b) in tr.iter_mut().zip(blocked.iter()) {
+                *t = if b { Vec3::ZERO } else { Vec3::ONE };
+            }
+        }
     }
 
     /// Fraction of light passing along a shadow ray: 1 when nothing blocks

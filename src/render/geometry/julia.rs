@@ -13,13 +13,44 @@
 use super::analytic::solve_quadratic;
 use super::Surface;
 use crate::render::math::{Onb, Xform};
-use glam::{Vec2, Vec3, Vec4};
+use glam::{BVec4A, Vec2, Vec3, Vec4};
 
 const BOUNDING_RADIUS2: f32 = 3.0;
 /// |z|² beyond which the orbit counts as escaped while marching.
 const ESCAPE2: f32 = 10.0;
 /// Step of the finite-difference gradient giving the normal.
 const DELTA: f32 = 1e-4;
+/// Iteration counts up to which |z'|² fits an f32: at most 40 (4 × the
+/// escape radius) to the power of the count, below f32::MAX up to 23.
+const F32_DERIVATIVE_ITERATIONS: u32 = 23;
+
+/// An object-space ray for [`Julia::intersect_many`].
+#[derive(Clone, Copy, Debug)]
+pub struct MarchRay {
+    pub o: Vec3,
+    pub d: Vec3,
+    pub tmin: f32,
+    pub tmax: f32,
+}
+
+/// The precision of the running |z'|².
+trait Derivative: Copy + std::ops::Mul<Output = Self> + From<f32> {
+    fn sqrt_f32(self) -> f32;
+}
+
+impl Derivative for f32 {
+    #[inline(always)]
+    fn sqrt_f32(self) -> f32 {
+        self.sqrt()
+    }
+}
+
+impl Derivative for f64 {
+    #[inline(always)]
+    fn sqrt_f32(self) -> f32 {
+        self.sqrt() as f32
+    }
+}
 
 #[derive(Clone, Debug)]
 pub struct Julia {
@@ -64,22 +95,33 @@ impl Julia {
     ///
     /// Only |z'| enters the estimate, and the quaternion norm is
     /// multiplicative, so z' ← 2·z·z' reduces to |z'|² ← 4·|z|²·|z'|²: a
-    /// quarter of the work of carrying z' itself. It is kept in f64 so long
-    /// iteration counts cannot overflow it.
+    /// quarter of the work of carrying z' itself. It grows at most 40× per
+    /// iteration (|z|² ≤ the escape radius before each step), so up to
+    /// [`F32_DERIVATIVE_ITERATIONS`] it is kept in f32 (as the batched
+    /// march does, which gives both the same bits), beyond in f64.
     #[inline(always)]
     fn estimate(&self, p: Vec3) -> f32 {
+        if self.iterations <= F32_DERIVATIVE_ITERATIONS {
+            self.estimate_in::<f32>(p)
+        } else {
+            self.estimate_in::<f64>(p)
+        }
+    }
+
+    #[inline(always)]
+    fn estimate_in<D: Derivative>(&self, p: Vec3) -> f32 {
         // Scalar lanes: the loop is one long dependency chain, and the
         // real part reuses |z|² (w² − |v|² = 2w² − |z|²) to shorten it.
         let [cw, cx, cy, cz] = self.c.to_array();
         let (mut w, mut x, mut y, mut z) = (p.x, p.y, p.z, 0.0f32);
-        let mut dz2 = 1.0f64;
+        let mut dz2 = D::from(1.0);
         let mut dotz = if self.iterations == 0 {
             0.0
         } else {
             w * w + x * x + y * y
         };
         for _ in 0..self.iterations {
-            dz2 *= 4.0 * dotz as f64;
+            dz2 = dz2 * D::from(4.0 * dotz);
             let w2 = w + w;
             let nw = w2 * w + cw - dotz;
             x = w2 * x + cx;
@@ -92,22 +134,90 @@ impl Julia {
             }
         }
         let nz = dotz.sqrt();
-        0.5 * nz * nz.ln() / (dz2.sqrt() as f32)
+        0.5 * nz * nz.ln() / dz2.sqrt_f32()
+    }
+
+    /// [`Self::estimate_in`] for `4·G` points at once (f32 derivative),
+    /// lane by lane the same operations in the same order, so the same
+    /// bits. The `G` groups of four are independent chains the processor
+    /// overlaps.
+    #[inline(always)]
+    fn estimate_lanes<const G: usize>(&self, p: &[[Vec4; 3]; G]) -> [Vec4; G] {
+        let [cw, cx, cy, cz] = self.c.to_array();
+        let (cw, cx, cy, cz) = (
+            Vec4::splat(cw),
+            Vec4::splat(cx),
+            Vec4::splat(cy),
+            Vec4::splat(cz),
+        );
+        let mut q = [[Vec4::ZERO; 4]; G];
+        let mut dz2 = [Vec4::ONE; G];
+        let mut dotz = [Vec4::ZERO; G];
+        let mut alive = [BVec4A::splat(true); G];
+        for g in 0..G {
+            let [w, x, y] = p[g];
+            q[g] = [w, x, y, Vec4::ZERO];
+            if self.iterations > 0 {
+                dotz[g] = w * w + x * x + y * y;
+            }
+        }
+        let escape = Vec4::splat(ESCAPE2);
+        for _ in 0..self.iterations {
+            let mut any = false;
+            for g in 0..G {
+                let [w, x, y, z] = q[g];
+                let ndz2 = dz2[g] * (Vec4::splat(4.0) * dotz[g]);
+                let w2 = w + w;
+                let nw = w2 * w + cw - dotz[g];
+                let nx = w2 * x + cx;
+                let ny = w2 * y + cy;
+                let nz = w2 * z + cz;
+                let ndotz = (nw * nw + nx * nx) + (ny * ny + nz * nz);
+                let a = alive[g];
+                // Only |z|² and |z'|² of an escaped lane are used: its z may
+                // run on (to ∞ or NaN, harmless) without a select.
+                q[g] = [nw, nx, ny, nz];
+                dz2[g] = Vec4::select(a, ndz2, dz2[g]);
+                dotz[g] = Vec4::select(a, ndotz, dotz[g]);
+                // As the scalar `break` on dotz > ESCAPE2 (a NaN goes on).
+                alive[g] = a & !ndotz.cmpgt(escape);
+                any |= alive[g].any();
+            }
+            if !any {
+                break;
+            }
+        }
+        let mut dist = [Vec4::ZERO; G];
+        for g in 0..G {
+            let nz = dotz[g].sqrt();
+            let ln = Vec4::new(nz.x.ln(), nz.y.ln(), nz.z.ln(), nz.w.ln());
+            dist[g] = Vec4::splat(0.5) * nz * ln / dz2[g].sqrt();
+        }
+        dist
+    }
+
+    /// Where the march of an object-space ray starts: its origin inside the
+    /// bounding sphere, else where it enters it; `None` when it misses the
+    /// sphere within (tmin, tmax).
+    #[inline(always)]
+    fn march_start(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> Option<f32> {
+        let qc = o.dot(o) - BOUNDING_RADIUS2;
+        if qc <= 0.0 {
+            return Some(tmin);
+        }
+        let qa = d.dot(d);
+        let qb = 2.0 * d.dot(o);
+        match solve_quadratic(qa as f64, qb as f64, qc as f64) {
+            Some((t0, t1)) if t0 < tmax as f64 && t1 > tmin as f64 => Some(t0 as f32),
+            _ => None,
+        }
     }
 
     /// Closest hit t of the object-space ray in (tmin, tmax), ∞ for none.
     pub fn intersect(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
-        let qc = o.dot(o) - BOUNDING_RADIUS2;
-        let mut t = tmin;
-        if qc > 0.0 {
-            // Outside the bounding sphere: start marching where the ray enters.
-            let qa = d.dot(d);
-            let qb = 2.0 * d.dot(o);
-            match solve_quadratic(qa as f64, qb as f64, qc as f64) {
-                Some((t0, t1)) if t0 < tmax as f64 && t1 > tmin as f64 => t = t0 as f32,
-                _ => return f32::INFINITY,
-            }
-        }
+        let Some(mut t) = self.march_start(o, d, tmin, tmax) else {
+            return f32::INFINITY;
+        };
         let mut p = o + d * t;
         let inv_len = 1.0 / d.length();
         loop {
@@ -127,6 +237,94 @@ impl Julia {
             t
         } else {
             f32::INFINITY
+        }
+    }
+
+    /// [`Self::intersect`] of many rays: `out[k]` for `rays[k]`, the same
+    /// values. One ray's march is a single long chain of dependent
+    /// operations, so the processor idles on latency; eight rays marched
+    /// side by side in SIMD lanes, each lane refilled with the next ray as
+    /// soon as its march ends, go about as fast as one.
+    pub fn intersect_many(&self, rays: &[MarchRay], out: &mut [f32]) {
+        debug_assert_eq!(rays.len(), out.len());
+        if self.iterations > F32_DERIVATIVE_ITERATIONS || rays.len() == 1 {
+            for (r, t) in rays.iter().zip(out.iter_mut()) {
+                *t = self.intersect(r.o, r.d, r.tmin, r.tmax);
+            }
+        } else if rays.len() <= 4 {
+            self.march_lanes::<1>(rays, out);
+        } else {
+            self.march_lanes::<2>(rays, out);
+        }
+    }
+
+    /// The streaming march of [`Self::intersect_many`] on `4·G` lanes.
+    fn march_lanes<const G: usize>(&self, rays: &[MarchRay], out: &mut [f32]) {
+        const FREE: usize = usize::MAX;
+        let mut lane_ray = [[FREE; 4]; G];
+        // Free lanes keep marching harmless finite values.
+        let mut p = [[Vec4::ONE; 3]; G];
+        let mut d = [[Vec4::ZERO; 3]; G];
+        let (mut t, mut inv_len) = ([Vec4::ZERO; G], [Vec4::ZERO; G]);
+        let (eps, r2) = (Vec4::splat(self.epsilon), Vec4::splat(BOUNDING_RADIUS2));
+        let mut next = 0;
+        loop {
+            let mut busy = false;
+            for g in 0..G {
+                for k in 0..4 {
+                    while lane_ray[g][k] == FREE && next < rays.len() {
+                        let r = &rays[next];
+                        match self.march_start(r.o, r.d, r.tmin, r.tmax) {
+                            None => out[next] = f32::INFINITY,
+                            Some(t0) => {
+                                let start = r.o + r.d * t0;
+                                for c in 0..3 {
+                                    p[g][c][k] = start[c];
+                                    d[g][c][k] = r.d[c];
+                                }
+                                t[g][k] = t0;
+                                inv_len[g][k] = 1.0 / r.d.length();
+                                lane_ray[g][k] = next;
+                            }
+                        }
+                        next += 1;
+                    }
+                    busy |= lane_ray[g][k] != FREE;
+                }
+            }
+            if !busy {
+                return;
+            }
+            let dist = self.estimate_lanes::<G>(&p);
+            for g in 0..G {
+                let [px, py, pz] = &mut p[g];
+                let [dx, dy, dz] = d[g];
+                let step = dist[g];
+                *px += dx * step;
+                *py += dy * step;
+                *pz += dz * step;
+                t[g] += step;
+                let ended = ((step * inv_len[g]).cmplt(eps) | step.cmpne(step)).bitmask();
+                let left = (*px * *px + *py * *py + *pz * *pz).cmpgt(r2).bitmask();
+                for (k, lane) in lane_ray[g].iter_mut().enumerate() {
+                    let i = *lane;
+                    if i == FREE {
+                        continue;
+                    }
+                    if ended >> k & 1 != 0 {
+                        let (tk, r) = (t[g][k], &rays[i]);
+                        out[i] = if tk > r.tmin && tk < r.tmax {
+                            tk
+                        } else {
+                            f32::INFINITY
+                        };
+                        *lane = FREE;
+                    } else if left >> k & 1 != 0 {
+                        out[i] = f32::INFINITY;
+                        *lane = FREE;
+                    }
+                }
+            }
         }
     }
 
@@ -194,5 +392,51 @@ mod tests {
         // The normal at the hit faces back along the ray.
         let s = j.surface(&Xform::new(glam::Mat4::IDENTITY), o + d * t);
         assert!(s.n.dot(d) < 0.0, "n = {:?}", s.n);
+    }
+
+    #[test]
+    fn batched_march_gives_the_bits_of_single_marches() {
+        for iterations in [0, 1, 8, 15, 30] {
+            let j = Julia::new([-0.125, -0.256, 0.847, 0.0895], iterations, 1e-3);
+            // A fan of rays from outside and from points inside the
+            // bounding sphere: hits, misses, rays ending before the set,
+            // and rays that never reach the sphere.
+            let mut rays = Vec::new();
+            for k in 0..61 {
+                let a = k as f32 * 0.11;
+                let o = if k % 3 == 0 {
+                    Vec3::new(0.3 * a.cos(), 0.2, 0.3 * a.sin())
+                } else {
+                    Vec3::new(-4.0, 1.2 * a.sin(), 1.2 * a.cos())
+                };
+                let d = Vec3::new(1.0 + 0.2 * a.sin(), -0.1 * a.cos(), 0.02 * a) * 0.7;
+                let tmax = if k % 5 == 0 { 3.0 } else { f32::INFINITY };
+                rays.push(MarchRay {
+                    o,
+                    d,
+                    tmin: 0.01,
+                    tmax,
+                });
+            }
+            let mut out = vec![0.0; rays.len()];
+            j.intersect_many(&rays, &mut out);
+            let mut hits = 0;
+            for (r, &t) in rays.iter().zip(&out) {
+                let single = j.intersect(r.o, r.d, r.tmin, r.tmax);
+                assert_eq!(
+                    t.to_bits(),
+                    single.to_bits(),
+                    "{iterations} iterations: {r:?}"
+                );
+                hits += t.is_finite() as u32;
+            }
+            // (No iterations: a NaN estimate everywhere, so no hits at all.)
+            if iterations > 0 {
+                assert!(
+                    hits > 3 && hits < rays.len() as u32,
+                    "{iterations}: {hits} hits"
+                );
+            }
+        }
     }
 }

@@ -261,6 +261,19 @@ pub struct World {
     world_spheres: Vec<Option<(Vec3A, f32)>>,
     /// Per instance: lets shadow rays through (glass); see `set_see_through`.
     see_through: Vec<bool>,
+    /// Per instance: a ray-marched shape (julia), which the batched queries
+    /// march several rays at a time.
+    marched: Vec<bool>,
+    any_marched: bool,
+}
+
+/// Reusable buffers of [`World::trace_many`] and [`World::occluded_many`].
+#[derive(Default)]
+pub struct MarchScratch {
+    /// (ray index, instance) pairs left to march.
+    pending: Vec<(u32, u32)>,
+    rays: Vec<julia::MarchRay>,
+    ts: Vec<f32>,
 }
 
 /// Whether a world-space sphere blocks the ray within (tmin, tmax).
@@ -454,7 +467,13 @@ impl World {
                 .collect();
             (Some(bvh), order)
         };
+        let marched: Vec<bool> = instances
+            .iter()
+            .map(|inst| matches!(shapes[inst.shape as usize], Shape::Julia(_)))
+            .collect();
         World {
+            any_marched: marched.iter().any(|&m| m),
+            marched,
             shapes,
             instances,
             tlas,
@@ -536,19 +555,78 @@ impl World {
 
     /// [`World::trace`] at scene time `time` (moving instances).
     pub fn trace_at(&self, ray: &Ray, time: f32) -> Hit {
+        let hit = self.closest(ray, time, |_| false);
+        self.or_infinite(ray, hit)
+    }
+
+    /// Closest hits of several rays: `hits[k]` is `trace_at(&rays[k], time)`.
+    /// Rays reaching a ray-marched shape are marched together (see
+    /// [`julia::Julia::intersect_many`]) after everything else is traced.
+    pub fn trace_many(
+        &self,
+        rays: &[Ray],
+        time: f32,
+        hits: &mut [Hit],
+        scratch: &mut MarchScratch,
+    ) {
+        debug_assert_eq!(rays.len(), hits.len());
+        if !self.any_marched {
+            for (r, h) in rays.iter().zip(hits.iter_mut()) {
+                *h = self.trace_at(r, time);
+            }
+            return;
+        }
+        scratch.pending.clear();
+        for (k, (r, h)) in rays.iter().zip(hits.iter_mut()).enumerate() {
+            *h = self.closest(r, time, |i| {
+                let defer = self.marched[i as usize];
+                if defer {
+                    scratch.pending.push((k as u32, i));
+                }
+                defer
+            });
+        }
+        // Every pending ray is marched up to its nearest other hit; the
+        // march does not depend on tmax, so the nearest of all is the same.
+        self.march_pending(rays, time, scratch, |k| hits[k].t.min(rays[k].tmax));
+        for (n, &(k, i)) in scratch.pending.iter().enumerate() {
+            let (h, t) = (&mut hits[k as usize], scratch.ts[n]);
+            if t < h.t.min(rays[k as usize].tmax) {
+                *h = Hit {
+                    t,
+                    inst: i,
+                    ..Hit::none()
+                };
+            }
+        }
+        for (r, h) in rays.iter().zip(hits.iter_mut()) {
+            *h = self.or_infinite(r, *h);
+        }
+    }
+
+    /// The closest hit of `ray` among instances that `defer` declines
+    /// (it sees every instance the ray may hit), without the infinite one.
+    #[inline(always)]
+    fn closest(&self, ray: &Ray, time: f32, mut defer: impl FnMut(u32) -> bool) -> Hit {
         let mut hit = Hit::none();
         let (o, d) = (Vec3A::from(ray.o), positive_zeros(Vec3A::from(ray.d)));
         let tmin = ray.tmin;
         let mut tmax = ray.tmax;
+        let mut test = |i: u32, tmax: f32, hit: &mut Hit| {
+            if defer(i) {
+                f32::INFINITY
+            } else {
+                self.hit_instance(i, o, d, (tmin, tmax), time, hit)
+            }
+        };
         for &i in &self.unbounded {
-            let t = self.hit_instance(i, o, d, (tmin, tmax), time, &mut hit);
+            let t = test(i, tmax, &mut hit);
             tmax = tmax.min(t);
         }
         if let Some(tlas) = &self.tlas {
             let r = obvhs::ray::Ray::new(o, d, tmin, tmax);
             tlas.ray_traverse(r, &mut obvhs::ray::RayHit::none(), |tr, id| {
-                let t =
-                    self.hit_instance(self.tlas_inst[id], o, d, (tmin, tr.tmax), time, &mut hit);
+                let t = test(self.tlas_inst[id], tr.tmax, &mut hit);
                 if t < tr.tmax {
                     t
                 } else {
@@ -558,7 +636,7 @@ impl World {
         } else if let [i] = self.few[..] {
             // A lone bounded instance (typically one big mesh): its own
             // BVH culls the ray, so the world-box test would be pure overhead.
-            self.hit_instance(i, o, d, (tmin, tmax), time, &mut hit);
+            test(i, tmax, &mut hit);
         } else if !self.few.is_empty() {
             let (o4, inv4) = (splat3(o), splat3(d.recip()));
             for (g, b) in self.few_boxes.iter().enumerate() {
@@ -566,24 +644,68 @@ impl World {
                 while m != 0 {
                     let k = m.trailing_zeros() as usize;
                     m &= m - 1;
-                    let i = self.few[4 * g + k];
-                    let t = self.hit_instance(i, o, d, (tmin, tmax), time, &mut hit);
+                    let t = test(self.few[4 * g + k], tmax, &mut hit);
                     tmax = tmax.min(t);
                 }
             }
         }
-        if !hit.is_hit() && ray.tmax == f32::INFINITY {
-            if let Some(i) = self.infinite {
-                hit = Hit {
-                    t: f32::INFINITY,
-                    inst: i,
-                    prim: 0,
-                    u: 0.0,
-                    v: 0.0,
-                };
-            }
-        }
         hit
+    }
+
+    /// An unbounded ray that hit nothing hits the infinite instance, if any.
+    #[inline(always)]
+    fn or_infinite(&self, ray: &Ray, hit: Hit) -> Hit {
+        match self.infinite {
+            Some(i) if !hit.is_hit() && ray.tmax == f32::INFINITY => Hit {
+                t: f32::INFINITY,
+                inst: i,
+                prim: 0,
+                u: 0.0,
+                v: 0.0,
+            },
+            _ => hit,
+        }
+    }
+
+    /// Marches `scratch.pending` (ray index, instance) pairs, each up to
+    /// `tmax(ray index)`: afterwards `scratch.ts[n]` is the hit t of pair n
+    /// (the pairs are reordered, grouped by shape).
+    fn march_pending(
+        &self,
+        rays: &[Ray],
+        time: f32,
+        scratch: &mut MarchScratch,
+        tmax: impl Fn(usize) -> f32,
+    ) {
+        let MarchScratch {
+            pending,
+            rays: marches,
+            ts,
+        } = scratch;
+        let shape_of = |&(_, i): &(u32, u32)| self.instances[i as usize].shape;
+        pending.sort_unstable_by_key(shape_of);
+        ts.clear();
+        ts.resize(pending.len(), f32::INFINITY);
+        let mut start = 0;
+        for run in pending.chunk_by(|a, b| shape_of(a) == shape_of(b)) {
+            marches.clear();
+            marches.extend(run.iter().map(|&(k, i)| {
+                let (r, inst) = (&rays[k as usize], &self.instances[i as usize]);
+                let d = positive_zeros(Vec3A::from(r.d));
+                let (lo, ld) = Self::local(inst, Vec3A::from(r.o), d, time);
+                julia::MarchRay {
+                    o: lo.into(),
+                    d: positive_zeros(ld).into(),
+                    tmin: r.tmin,
+                    tmax: tmax(k as usize),
+                }
+            }));
+            let Shape::Julia(j) = &self.shapes[shape_of(&run[0]) as usize] else {
+                unreachable!("only julia shapes are marched");
+            };
+            j.intersect_many(marches, &mut ts[start..start + run.len()]);
+            start += run.len();
+        }
     }
 
     /// What blocks `ray`: an opaque instance (the search stops at the first
@@ -594,14 +716,21 @@ impl World {
     /// opaque blockers only.
     pub fn shadow_class(&self, ray: &Ray, hint: &mut u32, skip: u32, time: f32) -> ShadowClass {
         let mut see_through = false;
-        let opaque = self.first_blocker(ray, hint, skip, time, |i, blocks| {
-            if blocks && self.see_through[i as usize] {
-                see_through = true;
-                false
-            } else {
-                blocks
-            }
-        });
+        let opaque = self.first_blocker(
+            ray,
+            hint,
+            skip,
+            time,
+            |i, blocks| {
+                if blocks && self.see_through[i as usize] {
+                    see_through = true;
+                    false
+                } else {
+                    blocks
+                }
+            },
+            |_| false,
+        );
         if opaque {
             ShadowClass::Opaque
         } else if see_through {
@@ -626,7 +755,57 @@ impl World {
     ///
     /// `time` is the scene time (moving instances).
     pub fn occluded(&self, ray: &Ray, hint: &mut u32, skip: u32, time: f32) -> bool {
-        self.first_blocker(ray, hint, skip, time, |_, blocks| blocks)
+        self.first_blocker(ray, hint, skip, time, |_, blocks| blocks, |_| false)
+    }
+
+    /// [`World::occluded`] of several rays: `blocked[k]` for `rays[k]`.
+    /// Rays that only a ray-marched shape may block are marched together
+    /// (see [`julia::Julia::intersect_many`]).
+    pub fn occluded_many(
+        &self,
+        rays: &[Ray],
+        hint: &mut u32,
+        skip: u32,
+        time: f32,
+        blocked: &mut [bool],
+        scratch: &mut MarchScratch,
+    ) {
+        debug_assert_eq!(rays.len(), blocked.len());
+        if !self.any_marched {
+            for (r, b) in rays.iter().zip(blocked.iter_mut()) {
+                *b = self.occluded(r, hint, skip, time);
+            }
+            return;
+        }
+        scratch.pending.clear();
+        for (k, (r, b)) in rays.iter().zip(blocked.iter_mut()).enumerate() {
+            let mark = scratch.pending.len();
+            *b = self.first_blocker(
+                r,
+                hint,
+                skip,
+                time,
+                |_, blocks| blocks,
+                |i| {
+                    let defer = self.marched[i as usize] && i != skip;
+                    if defer {
+                        scratch.pending.push((k as u32, i));
+                    }
+                    defer
+                },
+            );
+            if *b {
+                // Blocked already: nothing left to march for this ray.
+                scratch.pending.truncate(mark);
+            }
+        }
+        self.march_pending(rays, time, scratch, |k| rays[k].tmax);
+        for (n, &(k, i)) in scratch.pending.iter().enumerate() {
+            if scratch.ts[n] < rays[k as usize].tmax && !blocked[k as usize] {
+                blocked[k as usize] = true;
+                *hint = i;
+            }
+        }
     }
 
     /// The shadow-ray search shared by [`World::occluded`] and
@@ -645,13 +824,14 @@ impl World {
         skip: u32,
         time: f32,
         mut stops: impl FnMut(u32, bool) -> bool,
+        mut defer: impl FnMut(u32) -> bool,
     ) -> bool {
         if ray.tmax == f32::INFINITY && self.infinite.is_some() {
             return true;
         }
         let (o, d) = (Vec3A::from(ray.o), positive_zeros(Vec3A::from(ray.d)));
         let (tmin, tmax) = (ray.tmin, ray.tmax);
-        let mut offer = |i: u32| stops(i, self.blocks(i, o, d, tmin, tmax, time));
+        let mut offer = |i: u32| !defer(i) && stops(i, self.blocks(i, o, d, tmin, tmax, time));
         let tried = *hint;
         if tried != Hit::NONE_INST && offer(tried) {
             return true;

@@ -3,6 +3,7 @@
 //! diffuse bounce and one ray at every deeper one, each shaded by the hit
 //! surface's own shader (which recurses until `trace-depths diff`).
 use super::{cosine_dir, final_gather, shade_own};
+use crate::render::geometry::Hit;
 use crate::render::math::{Ray, Rgb};
 use crate::render::state::ShadingState;
 use crate::render::trace::Ctx;
@@ -24,10 +25,32 @@ impl PathGi {
             1
         };
         let mut irr = Vec3::ZERO;
-        for i in 0..n {
-            let (w, _) = cosine_dir(st, i, n);
-            if let Some(mut g) = final_gather(st, ctx, Ray::new(st.p, w), i) {
-                irr += shade_own(&mut g, ctx);
+        if n == 1 || st.diffuse_depth >= ctx.rd.depths.diffuse {
+            for i in 0..n {
+                let (w, _) = cosine_dir(st, i, n);
+                if let Some(mut g) = final_gather(st, ctx, Ray::new(st.p, w), i) {
+                    irr += shade_own(&mut g, ctx);
+                }
+            }
+            return irr * (PI / n as f32);
+        }
+        // The gather rays of a chunk are traced together (faster against
+        // ray-marched shapes), then their hits shaded in order.
+        const CHUNK: u32 = 16;
+        let mut rays = [Ray::new(st.p, Vec3::Z); CHUNK as usize];
+        let mut hits = [Hit::none(); CHUNK as usize];
+        for first in (0..n).step_by(CHUNK as usize) {
+            let len = CHUNK.min(n - first) as usize;
+            for (k, ray) in rays[..len].iter_mut().enumerate() {
+                *ray = Ray::new(st.p, cosine_dir(st, first + k as u32, n).0);
+            }
+            ctx.trace_many(&rays[..len], &mut hits[..len]);
+            for (k, (ray, hit)) in rays[..len].iter().zip(&hits[..len]).enumerate() {
+                if hit.is_hit() {
+                    let mut g = st.final_gather(*ray, *hit, first + k as u32);
+                    g.prepare(ctx.rd);
+                    irr += shade_own(&mut g, ctx);
+                }
             }
         }
         irr * (PI / n as f32)

@@ -12,7 +12,7 @@ pub use cornell::CornellBox;
 use super::build::RenderData;
 use super::math::{Onb, Ray, Rgb};
 use super::state::{LightSample, ShadingState};
-use super::trace::Ctx;
+use super::trace::{Ctx, SHADOW_BATCH};
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -53,8 +53,20 @@ pub enum Light {
 }
 
 impl Light {
-    pub fn sample(&self, rd: &RenderData, st: &ShadingState, ctx: &mut Ctx) {
+    /// Adds this light's samples for `st` to `ctx.samples`. Lights that
+    /// [`batch`](Light::batches) their shadow rays leave theirs in `batch`,
+    /// to be flushed (in order) before any other light adds samples.
+    pub fn sample(
+        &self,
+        rd: &RenderData,
+        st: &ShadingState,
+        ctx: &mut Ctx,
+        batch: &mut ShadowBatch,
+    ) {
         let _ = rd;
+        if !self.batches() {
+            batch.flush(ctx);
+        }
         match self {
             Light::Point { pos, power } => {
                 let d = *pos - st.p;
@@ -103,7 +115,7 @@ impl Light {
                 radius,
                 radiance,
                 samples,
-            } => sphere_samples(*center, *radius, *radiance, *samples, st, ctx),
+            } => sphere_samples(*center, *radius, *radiance, *samples, st, ctx, batch),
             Light::Triangles(t) => t.sample(st, ctx),
             Light::Cornell(c) => c.sample(st, ctx),
             Light::SunSky { sky, samples } => {
@@ -160,6 +172,11 @@ impl Light {
             }
         }
     }
+
+    /// Whether [`Light::sample`] queues its shadow rays in the batch.
+    fn batches(&self) -> bool {
+        matches!(self, Light::Sphere { .. })
+    }
 }
 
 /// A sample toward an infinitely distant source: the shadow ray stops at
@@ -192,6 +209,7 @@ fn sphere_samples(
     samples: u32,
     st: &ShadingState,
     ctx: &mut Ctx,
+    batch: &mut ShadowBatch,
 ) {
     if samples == 0 {
         return;
@@ -234,13 +252,53 @@ fn sphere_samples(
         };
         let mut ray = Ray::new(st.p, dir);
         ray.tmax = t0 as f32 - 1e-3;
-        let tr = ctx.transmission(&ray);
-        if tr != Vec3::ZERO {
-            ctx.samples.push(LightSample {
-                dir,
-                diffuse: c * tr,
-                specular: c * tr,
-            });
+        batch.push(ctx, ray, c);
+    }
+}
+
+/// Light samples whose shadow rays are tested together
+/// ([`Ctx::transmission_many`]); they reach `ctx.samples` in push order.
+pub struct ShadowBatch {
+    rays: [Ray; SHADOW_BATCH],
+    colors: [Rgb; SHADOW_BATCH],
+    len: usize,
+}
+
+impl ShadowBatch {
+    pub fn new() -> ShadowBatch {
+        ShadowBatch {
+            rays: [Ray::new(Vec3::ZERO, Vec3::Z); SHADOW_BATCH],
+            colors: [Vec3::ZERO; SHADOW_BATCH],
+            len: 0,
+        }
+    }
+
+    /// A sample of colour `c` along `ray` (unit direction toward the light).
+    #[inline]
+    fn push(&mut self, ctx: &mut Ctx, ray: Ray, c: Rgb) {
+        if self.len == SHADOW_BATCH {
+            self.flush(ctx);
+        }
+        self.rays[self.len] = ray;
+        self.colors[self.len] = c;
+        self.len += 1;
+    }
+
+    pub fn flush(&mut self, ctx: &mut Ctx) {
+        let n = std::mem::take(&mut self.len);
+        if n == 0 {
+            return;
+        }
+        let mut tr = [Vec3::ZERO; SHADOW_BATCH];
+        ctx.transmission_many(&self.rays[..n], &mut tr[..n]);
+        for ((ray, &c), &tr) in self.rays[..n].iter().zip(&self.colors[..n]).zip(&tr[..n]) {
+            if tr != Vec3::ZERO {
+                ctx.samples.push(LightSample {
+                    dir: ray.d,
+                    diffuse: c * tr,
+                    specular: c * tr,
+                });
+            }
         }
     }
 }
