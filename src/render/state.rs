@@ -19,6 +19,7 @@ pub struct LightSample {
     pub specular: Rgb,
 }
 
+#[derive(Clone)]
 pub struct ShadingState {
     pub p: Vec3,
     pub n: Vec3,
@@ -47,6 +48,9 @@ pub struct ShadingState {
     q1: f64,
     /// Range of this state's samples in `Ctx::samples`.
     pub samples: (usize, usize),
+    /// Light samples gathered ahead (see `lights::prepare_light_samples`):
+    /// `init_light_samples` takes these instead of sampling again.
+    pub ready_samples: Option<(usize, usize)>,
     /// Raster position of the camera sample this state descends from.
     pub raster: Vec2,
     /// Scene time (motion blur), inherited by every bounce.
@@ -103,6 +107,7 @@ impl ShadingState {
             q0: qmc::halton(qd as usize, qi),
             q1: qmc::halton(qd as usize + 1, qi),
             samples: (0, 0),
+            ready_samples: None,
             raster,
             time: prev.map_or(0.0, |p| p.time),
         }
@@ -225,15 +230,20 @@ impl ShadingState {
     /// caustic photons around it (Sunflow's `initLightSamples` +
     /// `initCausticSamples`, which every lit shader calls together).
     pub fn init_light_samples(&mut self, ctx: &mut Ctx) {
+        if let Some(ready) = self.ready_samples.take() {
+            self.samples = ready;
+            return;
+        }
         let start = ctx.samples.len();
         let rd = ctx.rd;
         // gi hook: the irradiance-cache prepass only needs the GI lookups.
         if !(ctx.gi.prepass && self.diffuse_depth == 0) {
-            let mut batch = super::lights::ShadowBatch::new();
+            let mut batch = ctx.take_shadow_batch();
             for light in &rd.lights {
                 light.sample(rd, self, ctx, &mut batch);
             }
             batch.flush(ctx);
+            ctx.put_shadow_batch(batch);
             super::gi::caustic_samples(self, ctx);
         }
         self.samples = (start, ctx.samples.len());

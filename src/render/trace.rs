@@ -3,6 +3,7 @@
 //! after a diffuse bounce), shadow rays, and ray counters.
 use super::build::RenderData;
 use super::geometry::{Hit, MarchScratch, ShadowClass};
+use super::lights::ShadowBatch;
 use super::math::{Ray, Rgb};
 use super::state::{LightSample, ShadingState};
 use super::BucketStats;
@@ -25,6 +26,8 @@ pub struct Ctx<'a> {
     pub time: f32,
     /// Buffers of the batched ray queries.
     march: MarchScratch,
+    /// Kept between shading points so it is not rebuilt for each.
+    shadow_batch: Option<Box<ShadowBatch>>,
 }
 
 /// What a camera sample saw, for the adaptive sampler.
@@ -53,6 +56,7 @@ impl<'a> Ctx<'a> {
             gi: Default::default(),
             time: 0.0,
             march: MarchScratch::default(),
+            shadow_batch: None,
         }
     }
 
@@ -70,6 +74,18 @@ impl<'a> Ctx<'a> {
         self.rd
             .world
             .occluded(ray, &mut self.last_blocker, self.skip_instance, self.time)
+    }
+
+    /// The shadow-ray batch for light sampling (see [`ShadowBatch`]); give
+    /// it back with [`Ctx::put_shadow_batch`].
+    pub fn take_shadow_batch(&mut self) -> Box<ShadowBatch> {
+        self.shadow_batch
+            .take()
+            .unwrap_or_else(|| Box::new(ShadowBatch::new()))
+    }
+
+    pub fn put_shadow_batch(&mut self, batch: Box<ShadowBatch>) {
+        self.shadow_batch = Some(batch);
     }
 
     /// [`Ctx::trace`] of several rays at once (faster against ray-marched

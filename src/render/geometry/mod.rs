@@ -4,6 +4,7 @@
 //! same [`Hit`] record and [`Surface`] frame.
 pub mod analytic;
 pub mod banchoff;
+mod batch;
 pub mod bezier;
 pub mod filemesh;
 pub mod hair;
@@ -11,6 +12,8 @@ pub mod julia;
 pub mod mesh;
 pub mod particles;
 pub mod sphereflake;
+
+pub use batch::MarchScratch;
 
 use crate::render::math::{Onb, Ray, Xform};
 use crate::scene::Transform;
@@ -265,15 +268,6 @@ pub struct World {
     /// march several rays at a time.
     marched: Vec<bool>,
     any_marched: bool,
-}
-
-/// Reusable buffers of [`World::trace_many`] and [`World::occluded_many`].
-#[derive(Default)]
-pub struct MarchScratch {
-    /// (ray index, instance) pairs left to march.
-    pending: Vec<(u32, u32)>,
-    rays: Vec<julia::MarchRay>,
-    ts: Vec<f32>,
 }
 
 /// Whether a world-space sphere blocks the ray within (tmin, tmax).
@@ -559,51 +553,6 @@ impl World {
         self.or_infinite(ray, hit)
     }
 
-    /// Closest hits of several rays: `hits[k]` is `trace_at(&rays[k], time)`.
-    /// Rays reaching a ray-marched shape are marched together (see
-    /// [`julia::Julia::intersect_many`]) after everything else is traced.
-    pub fn trace_many(
-        &self,
-        rays: &[Ray],
-        time: f32,
-        hits: &mut [Hit],
-        scratch: &mut MarchScratch,
-    ) {
-        debug_assert_eq!(rays.len(), hits.len());
-        if !self.any_marched {
-            for (r, h) in rays.iter().zip(hits.iter_mut()) {
-                *h = self.trace_at(r, time);
-            }
-            return;
-        }
-        scratch.pending.clear();
-        for (k, (r, h)) in rays.iter().zip(hits.iter_mut()).enumerate() {
-            *h = self.closest(r, time, |i| {
-                let defer = self.marched[i as usize];
-                if defer {
-                    scratch.pending.push((k as u32, i));
-                }
-                defer
-            });
-        }
-        // Every pending ray is marched up to its nearest other hit; the
-        // march does not depend on tmax, so the nearest of all is the same.
-        self.march_pending(rays, time, scratch, |k| hits[k].t.min(rays[k].tmax));
-        for (n, &(k, i)) in scratch.pending.iter().enumerate() {
-            let (h, t) = (&mut hits[k as usize], scratch.ts[n]);
-            if t < h.t.min(rays[k as usize].tmax) {
-                *h = Hit {
-                    t,
-                    inst: i,
-                    ..Hit::none()
-                };
-            }
-        }
-        for (r, h) in rays.iter().zip(hits.iter_mut()) {
-            *h = self.or_infinite(r, *h);
-        }
-    }
-
     /// The closest hit of `ray` among instances that `defer` declines
     /// (it sees every instance the ray may hit), without the infinite one.
     #[inline(always)]
@@ -667,47 +616,6 @@ impl World {
         }
     }
 
-    /// Marches `scratch.pending` (ray index, instance) pairs, each up to
-    /// `tmax(ray index)`: afterwards `scratch.ts[n]` is the hit t of pair n
-    /// (the pairs are reordered, grouped by shape).
-    fn march_pending(
-        &self,
-        rays: &[Ray],
-        time: f32,
-        scratch: &mut MarchScratch,
-        tmax: impl Fn(usize) -> f32,
-    ) {
-        let MarchScratch {
-            pending,
-            rays: marches,
-            ts,
-        } = scratch;
-        let shape_of = |&(_, i): &(u32, u32)| self.instances[i as usize].shape;
-        pending.sort_unstable_by_key(shape_of);
-        ts.clear();
-        ts.resize(pending.len(), f32::INFINITY);
-        let mut start = 0;
-        for run in pending.chunk_by(|a, b| shape_of(a) == shape_of(b)) {
-            marches.clear();
-            marches.extend(run.iter().map(|&(k, i)| {
-                let (r, inst) = (&rays[k as usize], &self.instances[i as usize]);
-                let d = positive_zeros(Vec3A::from(r.d));
-                let (lo, ld) = Self::local(inst, Vec3A::from(r.o), d, time);
-                julia::MarchRay {
-                    o: lo.into(),
-                    d: positive_zeros(ld).into(),
-                    tmin: r.tmin,
-                    tmax: tmax(k as usize),
-                }
-            }));
-            let Shape::Julia(j) = &self.shapes[shape_of(&run[0]) as usize] else {
-                unreachable!("only julia shapes are marched");
-            };
-            j.intersect_many(marches, &mut ts[start..start + run.len()]);
-            start += run.len();
-        }
-    }
-
     /// What blocks `ray`: an opaque instance (the search stops at the first
     /// found), only see-through ones, or nothing. One traversal answers what
     /// separate tests for opaque and for see-through blockers would, which
@@ -756,56 +664,6 @@ impl World {
     /// `time` is the scene time (moving instances).
     pub fn occluded(&self, ray: &Ray, hint: &mut u32, skip: u32, time: f32) -> bool {
         self.first_blocker(ray, hint, skip, time, |_, blocks| blocks, |_| false)
-    }
-
-    /// [`World::occluded`] of several rays: `blocked[k]` for `rays[k]`.
-    /// Rays that only a ray-marched shape may block are marched together
-    /// (see [`julia::Julia::intersect_many`]).
-    pub fn occluded_many(
-        &self,
-        rays: &[Ray],
-        hint: &mut u32,
-        skip: u32,
-        time: f32,
-        blocked: &mut [bool],
-        scratch: &mut MarchScratch,
-    ) {
-        debug_assert_eq!(rays.len(), blocked.len());
-        if !self.any_marched {
-            for (r, b) in rays.iter().zip(blocked.iter_mut()) {
-                *b = self.occluded(r, hint, skip, time);
-            }
-            return;
-        }
-        scratch.pending.clear();
-        for (k, (r, b)) in rays.iter().zip(blocked.iter_mut()).enumerate() {
-            let mark = scratch.pending.len();
-            *b = self.first_blocker(
-                r,
-                hint,
-                skip,
-                time,
-                |_, blocks| blocks,
-                |i| {
-                    let defer = self.marched[i as usize] && i != skip;
-                    if defer {
-                        scratch.pending.push((k as u32, i));
-                    }
-                    defer
-                },
-            );
-            if *b {
-                // Blocked already: nothing left to march for this ray.
-                scratch.pending.truncate(mark);
-            }
-        }
-        self.march_pending(rays, time, scratch, |k| rays[k].tmax);
-        for (n, &(k, i)) in scratch.pending.iter().enumerate() {
-            if scratch.ts[n] < rays[k as usize].tmax && !blocked[k as usize] {
-                blocked[k as usize] = true;
-                *hint = i;
-            }
-        }
     }
 
     /// The shadow-ray search shared by [`World::occluded`] and

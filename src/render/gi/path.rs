@@ -4,6 +4,7 @@
 //! surface's own shader (which recurses until `trace-depths diff`).
 use super::{cosine_dir, final_gather, shade_own};
 use crate::render::geometry::Hit;
+use crate::render::lights::prepare_light_samples;
 use crate::render::math::{Ray, Rgb};
 use crate::render::state::ShadingState;
 use crate::render::trace::Ctx;
@@ -45,13 +46,21 @@ impl PathGi {
                 *ray = Ray::new(st.p, cosine_dir(st, first + k as u32, n).0);
             }
             ctx.trace_many(&rays[..len], &mut hits[..len]);
+            let mut gathered: [Option<ShadingState>; CHUNK as usize] = Default::default();
             for (k, (ray, hit)) in rays[..len].iter().zip(&hits[..len]).enumerate() {
                 if hit.is_hit() {
                     let mut g = st.final_gather(*ray, *hit, first + k as u32);
                     g.prepare(ctx.rd);
-                    irr += shade_own(&mut g, ctx);
+                    gathered[k] = Some(g);
                 }
             }
+            // Their shadow rays too are tested together.
+            let mark = ctx.samples.len();
+            prepare_light_samples(&mut gathered[..len], ctx);
+            for g in gathered[..len].iter_mut().flatten() {
+                irr += shade_own(g, ctx);
+            }
+            ctx.samples.truncate(mark);
         }
         irr * (PI / n as f32)
     }

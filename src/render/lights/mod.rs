@@ -258,10 +258,16 @@ fn sphere_samples(
 
 /// Light samples whose shadow rays are tested together
 /// ([`Ctx::transmission_many`]); they reach `ctx.samples` in push order.
+/// Each sample belongs to the `owner` current at its push (a shading state
+/// of [`prepare_light_samples`]); [`ShadowBatch::range`] gives where an
+/// owner's samples landed.
 pub struct ShadowBatch {
     rays: [Ray; SHADOW_BATCH],
     colors: [Rgb; SHADOW_BATCH],
+    owners: [u8; SHADOW_BATCH],
     len: usize,
+    pub owner: u8,
+    ranges: [(usize, usize); SHADOW_BATCH],
 }
 
 impl ShadowBatch {
@@ -269,8 +275,18 @@ impl ShadowBatch {
         ShadowBatch {
             rays: [Ray::new(Vec3::ZERO, Vec3::Z); SHADOW_BATCH],
             colors: [Vec3::ZERO; SHADOW_BATCH],
+            owners: [0; SHADOW_BATCH],
             len: 0,
+            owner: 0,
+            ranges: [(usize::MAX, usize::MAX); SHADOW_BATCH],
         }
+    }
+
+    /// Empty, with no owner's samples placed yet.
+    fn reset(&mut self) {
+        self.len = 0;
+        self.owner = 0;
+        self.ranges = [(usize::MAX, usize::MAX); SHADOW_BATCH];
     }
 
     /// A sample of colour `c` along `ray` (unit direction toward the light).
@@ -281,6 +297,7 @@ impl ShadowBatch {
         }
         self.rays[self.len] = ray;
         self.colors[self.len] = c;
+        self.owners[self.len] = self.owner;
         self.len += 1;
     }
 
@@ -291,14 +308,75 @@ impl ShadowBatch {
         }
         let mut tr = [Vec3::ZERO; SHADOW_BATCH];
         ctx.transmission_many(&self.rays[..n], &mut tr[..n]);
-        for ((ray, &c), &tr) in self.rays[..n].iter().zip(&self.colors[..n]).zip(&tr[..n]) {
-            if tr != Vec3::ZERO {
+        for k in 0..n {
+            if tr[k] != Vec3::ZERO {
+                let (c, tr) = (self.colors[k], tr[k]);
+                let at = ctx.samples.len();
+                let range = &mut self.ranges[self.owners[k] as usize];
+                if range.0 == usize::MAX {
+                    range.0 = at;
+                }
+                range.1 = at + 1;
                 ctx.samples.push(LightSample {
-                    dir: ray.d,
+                    dir: self.rays[k].d,
                     diffuse: c * tr,
                     specular: c * tr,
                 });
             }
         }
     }
+
+    /// Where the samples of `owner` are in `ctx.samples`, once flushed.
+    fn range(&self, owner: usize) -> (usize, usize) {
+        match self.ranges[owner] {
+            (usize::MAX, _) => (0, 0),
+            r => r,
+        }
+    }
+}
+
+/// Gathers the light samples of several shading states (up to
+/// [`SHADOW_BATCH`]) together, so that their shadow rays are tested in
+/// batches; each state then finds them ready in `init_light_samples`. Done
+/// only where that gives exactly the samples the shader would gather
+/// itself: every light batches its shadow rays, there are no caustic
+/// photons, and the state's shader starts with faceforward + light samples.
+pub fn prepare_light_samples(states: &mut [Option<ShadingState>], ctx: &mut Ctx) {
+    let rd = ctx.rd;
+    if rd.gi.caustics.is_some() || !rd.lights.iter().all(Light::batches) {
+        return;
+    }
+    debug_assert!(states.len() <= SHADOW_BATCH);
+    let mut batch = ctx.take_shadow_batch();
+    batch.reset();
+    let mut prepared = 0u32;
+    for (k, slot) in states.iter().enumerate() {
+        let Some(st) = slot else {
+            continue;
+        };
+        let lights_first = st
+            .shader
+            .is_some_and(|s| rd.shaders[s as usize].samples_lights_first());
+        if !lights_first || (ctx.gi.prepass && st.diffuse_depth == 0) {
+            continue;
+        }
+        // The shader's own faceforward moves the point: sample from a copy
+        // in the state the shader will be in.
+        let mut probe = st.clone();
+        probe.faceforward();
+        batch.owner = k as u8;
+        for light in &rd.lights {
+            light.sample(rd, &probe, ctx, &mut batch);
+        }
+        prepared |= 1 << k;
+    }
+    batch.flush(ctx);
+    for (k, slot) in states.iter_mut().enumerate() {
+        if let Some(st) = slot {
+            if prepared >> k & 1 != 0 {
+                st.ready_samples = Some(batch.range(k));
+            }
+        }
+    }
+    ctx.put_shadow_batch(batch);
 }

@@ -119,6 +119,12 @@ impl Shader {
         }
     }
 
+    /// Whether `radiance` begins with `faceforward` and the light samples
+    /// (so they can be gathered ahead, see `lights::prepare_light_samples`).
+    pub fn samples_lights_first(&self) -> bool {
+        matches!(self, Shader::Diffuse { .. } | Shader::Phong { .. })
+    }
+
     /// Shadow opacity of a see-through surface.
     pub fn opacity(&self) -> Rgb {
         match self {
