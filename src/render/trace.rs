@@ -158,12 +158,14 @@ impl<'a> Ctx<'a> {
     /// fifth counts as opaque). Restarting at the hit distance can find the
     /// same sphere surface again when the distance rounds down in `f32`, so
     /// shadows of glass spheres are speckled exactly as in the reference.
+    /// Called only for rays with no opaque blocker, so each step searches
+    /// the see-through instances alone.
     fn shadow_opacity(&mut self, ray: Ray, depth: u32) -> Rgb {
         self.stats.rays += 1;
         self.stats.shadow_rays += 1;
         let rd = self.rd;
         let max_t = ray.tmax;
-        let hit = rd.world.trace_at(&ray, self.time);
+        let hit = rd.world.trace_see_through(&ray, self.time);
         if !hit.is_hit() {
             return Vec3::ZERO;
         }
@@ -188,6 +190,19 @@ impl<'a> Ctx<'a> {
         let mut next = Ray::new(ray.o, ray.d.normalize());
         next.tmin = hit.t;
         next.tmax = max_t;
+        let same =
+            next.o == ray.o && next.d == ray.d && next.tmin == ray.tmin && next.tmax == ray.tmax;
+        if same {
+            // The restart is this very ray again (the hit distance rounded
+            // down to its own tmin): every deeper step finds the same
+            // surface until the depth limit, so fold those steps without
+            // tracing them.
+            let mut rest = Vec3::ONE;
+            for _ in depth + 1..4 {
+                rest = op + (Vec3::ONE - op) * rest;
+            }
+            return op + (Vec3::ONE - op) * rest;
+        }
         op + (Vec3::ONE - op) * self.shadow_opacity(next, depth + 1)
     }
 

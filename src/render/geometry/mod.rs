@@ -739,6 +739,14 @@ impl World {
         }
     }
 
+    /// The closest hit along `ray` among the see-through instances only.
+    /// For the opacity chain of a shadow ray that [`World::shadow_class`]
+    /// found blocked by see-through instances alone: nothing opaque lies on
+    /// it, so only those can be hit.
+    pub fn trace_see_through(&self, ray: &Ray, time: f32) -> Hit {
+        self.closest(ray, time, |i| !self.see_through[i as usize])
+    }
+
     /// Mark the instances whose surfaces let shadow rays through.
     pub fn set_see_through(&mut self, flags: Vec<bool>) {
         assert_eq!(flags.len(), self.instances.len());
