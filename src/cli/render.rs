@@ -99,8 +99,12 @@ pub fn run(args: RenderArgs) -> ExitCode {
     };
     let t0 = Instant::now();
     let tiles: Vec<Tile> = pool.install(|| {
+        // One bucket per rayon job: bucket costs vary a lot (sky against
+        // glossy spheres), and a thread that runs out of work can only
+        // steal whole jobs.
         (0..n)
             .into_par_iter()
+            .with_max_len(1)
             .map(|k| {
                 let t = built.render_bucket(k);
                 bar.inc(1);

@@ -139,6 +139,8 @@ impl BuiltScene {
         use rayon::prelude::*;
         let tiles: Vec<Tile> = (0..self.buckets.len())
             .into_par_iter()
+            // One bucket per job, so idle threads can always steal one.
+            .with_max_len(1)
             .map(|k| self.render_bucket(k))
             .collect();
         let mut film = Film::new(self.width(), self.height());

@@ -321,6 +321,7 @@ pub fn trace(
     let scale = 1.0 / count as f32;
     let chunks: Vec<Vec<PhotonHit>> = (0..count.div_ceil(CHUNK))
         .into_par_iter()
+        .with_max_len(1)
         .map(|c| {
             let mut out = Vec::new();
             for i in c * CHUNK..((c + 1) * CHUNK).min(count) {

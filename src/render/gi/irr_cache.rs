@@ -317,6 +317,7 @@ impl IrrCache {
                 let base = &tree;
                 let found: Vec<Vec<Record>> = pts
                     .par_chunks(32)
+                    .with_max_len(1)
                     .map_init(
                         || {
                             let mut ctx = Ctx::new(rd);
