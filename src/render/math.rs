@@ -17,7 +17,10 @@ pub struct Onb {
 
 impl Onb {
     pub fn from_w(w: Vec3) -> Onb {
-        let w = w.normalize();
+        Onb::from_unit_w(w.normalize())
+    }
+    /// [`Onb::from_w`] for an already unit `w`, skipping its normalisation.
+    pub fn from_unit_w(w: Vec3) -> Onb {
         let v = if w.x.abs() < w.y.abs() && w.x.abs() < w.z.abs() {
             Vec3::new(0.0, w.z, -w.y)
         } else if w.y.abs() < w.z.abs() {

@@ -78,7 +78,12 @@ pub fn sphere_occludes(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> bool {
 /// Sunflow's sphere frame: normal from the object point, uv from spherical
 /// angles, basis oriented along the ∂P/∂u direction.
 pub fn sphere_surface(xf: &Xform, p_world: Vec3) -> Surface {
-    let local = xf.point_to_object(p_world).normalize();
+    sphere_frame(xf, xf.point_to_object(p_world).normalize())
+}
+
+/// [`sphere_surface`] from the unit object-space direction `local` of the
+/// point from its sphere's centre (sphereflake spheres are not at the origin).
+pub fn sphere_frame(xf: &Xform, local: Vec3) -> Surface {
     let mut phi = local.y.atan2(local.x);
     if phi < 0.0 {
         phi += 2.0 * PI;

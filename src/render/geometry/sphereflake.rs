@@ -10,8 +10,7 @@
 //! a hit found early culls most of the rest.
 use super::Surface;
 use crate::render::math::{Onb, Xform};
-use glam::{Vec2, Vec3};
-use std::f32::consts::PI;
+use glam::Vec3;
 
 pub const MAX_LEVEL: usize = 20;
 
@@ -168,7 +167,8 @@ impl Sphereflake {
         }
         // Children: centre, direction and entry t of each bound that the
         // ray meets before the current closest hit.
-        let basis = unit_frame(dir);
+        // Child directions are unit by construction.
+        let basis = Onb::from_unit_w(dir);
         let nr = r * (1.0 / 3.0);
         let scale = r + nr;
         let br = nr * (1.0 + self.bound_offset[level as usize - 1]);
@@ -206,42 +206,7 @@ impl Sphereflake {
     /// Shading frame at world point `p_world` on the sphere centred at
     /// object-space `centre`; uv and tangent as for the unit sphere.
     pub fn surface(xf: &Xform, p_world: Vec3, centre: Vec3) -> Surface {
-        let local = (xf.point_to_object(p_world) - centre).normalize();
-        let mut phi = local.y.atan2(local.x);
-        if phi < 0.0 {
-            phi += 2.0 * PI;
-        }
-        let theta = local.z.clamp(-1.0, 1.0).acos();
-        let uv = Vec2::new(phi / (2.0 * PI), theta / PI);
-        let tangent = Vec3::new(-2.0 * PI * local.y, 2.0 * PI * local.x, 0.0);
-        let n = xf.normal_to_world(local).normalize();
-        let v = xf.vector_to_world(tangent);
-        Surface {
-            n,
-            ng: n,
-            uv,
-            basis: Onb::from_wv(n, v),
-            slot: 0,
-        }
-    }
-}
-
-/// Sunflow's `Onb::from_w` for an already unit `w` (child directions are
-/// unit by construction), skipping its normalisation of `w`.
-#[inline(always)]
-fn unit_frame(w: Vec3) -> Onb {
-    let v = if w.x.abs() < w.y.abs() && w.x.abs() < w.z.abs() {
-        Vec3::new(0.0, w.z, -w.y)
-    } else if w.y.abs() < w.z.abs() {
-        Vec3::new(w.z, 0.0, -w.x)
-    } else {
-        Vec3::new(w.y, -w.x, 0.0)
-    };
-    let v = v * (1.0 / v.length());
-    Onb {
-        u: v.cross(w),
-        v,
-        w,
+        super::analytic::sphere_frame(xf, (xf.point_to_object(p_world) - centre).normalize())
     }
 }
 
@@ -268,9 +233,10 @@ impl FlakeRay {
         }
     }
 
-    /// The closest root of a sphere inside (tmin, tmax).
+    /// The two roots of a sphere (b = d·vc, vcd = |vc|²), if the ray
+    /// crosses it and the crossing overlaps (tmin, tmax).
     #[inline(always)]
-    fn sphere(&self, b: f32, vcd: f32, r: f32, tmax: f32) -> Option<f32> {
+    fn roots(&self, b: f32, vcd: f32, r: f32, tmax: f32) -> Option<(f32, f32)> {
         let disc = b * b - self.qa * (vcd - r * r);
         if disc <= 0.0 {
             return None;
@@ -280,7 +246,16 @@ impl FlakeRay {
         let t2 = (b + s) * self.qa_inv;
         if t1 >= tmax || t2 <= self.tmin {
             None
-        } else if t1 > self.tmin {
+        } else {
+            Some((t1, t2))
+        }
+    }
+
+    /// The closest root of a sphere inside (tmin, tmax).
+    #[inline(always)]
+    fn sphere(&self, b: f32, vcd: f32, r: f32, tmax: f32) -> Option<f32> {
+        let (t1, t2) = self.roots(b, vcd, r, tmax)?;
+        if t1 > self.tmin {
             Some(t1)
         } else if t2 < tmax {
             Some(t2)
@@ -293,18 +268,8 @@ impl FlakeRay {
     /// (tmin, tmax).
     #[inline(always)]
     fn bound(&self, b: f32, vcd: f32, r: f32, tmax: f32) -> Option<f32> {
-        let disc = b * b - self.qa * (vcd - r * r);
-        if disc <= 0.0 {
-            return None;
-        }
-        let s = disc.sqrt();
-        let t1 = (b - s) * self.qa_inv;
-        let t2 = (b + s) * self.qa_inv;
-        if t1 >= tmax || t2 <= self.tmin {
-            None
-        } else {
-            Some(t1.max(self.tmin))
-        }
+        let (t1, _) = self.roots(b, vcd, r, tmax)?;
+        Some(t1.max(self.tmin))
     }
 }
 
