@@ -190,9 +190,8 @@ impl<'a> Ctx<'a> {
         let mut next = Ray::new(ray.o, ray.d.normalize());
         next.tmin = hit.t;
         next.tmax = max_t;
-        let same =
-            next.o == ray.o && next.d == ray.d && next.tmin == ray.tmin && next.tmax == ray.tmax;
-        if same {
+        // (`next` keeps the origin and tmax, so it equals `ray` when these do.)
+        if next.d == ray.d && next.tmin == ray.tmin {
             // The restart is this very ray again (the hit distance rounded
             // down to its own tmin): every deeper step finds the same
             // surface until the depth limit, so fold those steps without

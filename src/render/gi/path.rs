@@ -2,7 +2,7 @@
 //! interreflection. `samples` cosine-distributed gather rays at the first
 //! diffuse bounce and one ray at every deeper one, each shaded by the hit
 //! surface's own shader (which recurses until `trace-depths diff`).
-use super::{cosine_dir, final_gather, shade_own};
+use super::{cosine_dir, shade_own};
 use crate::render::geometry::Hit;
 use crate::render::lights::prepare_light_samples;
 use crate::render::math::{Ray, Rgb};
@@ -25,16 +25,11 @@ impl PathGi {
         } else {
             1
         };
-        let mut irr = Vec3::ZERO;
-        if n == 1 || st.diffuse_depth >= ctx.rd.depths.diffuse {
-            for i in 0..n {
-                let (w, _) = cosine_dir(st, i, n);
-                if let Some(mut g) = final_gather(st, ctx, Ray::new(st.p, w), i) {
-                    irr += shade_own(&mut g, ctx);
-                }
-            }
-            return irr * (PI / n as f32);
+        if st.diffuse_depth >= ctx.rd.depths.diffuse {
+            // No gather rays left at this depth (Sunflow's traceFinalGather).
+            return Vec3::ZERO;
         }
+        let mut irr = Vec3::ZERO;
         // The gather rays of a chunk are traced together (faster against
         // ray-marched shapes), then their hits shaded in order.
         const CHUNK: u32 = 16;
