@@ -2,6 +2,7 @@
 //! filter border, adaptive refinement by contrast, bilinear fill of the
 //! samples it skips, then reconstruction filtering into pixels.
 pub mod order;
+mod reconstruct;
 mod simple;
 
 use super::build::RenderData;
@@ -260,46 +261,15 @@ pub fn render_bucket(rd: &RenderData, rect: BucketRect) -> Tile {
         }
         x += msu;
     }
-    // Reconstruction. Quirk kept from Sunflow (§7.5): the window starts fs
-    // sub-pixels before the pixel's first sub-pixel and has 2·fs+1 taps, so
-    // with supersampling it is asymmetric (it misses the last sub−1 samples
-    // right and below). We match it for pixel-level agreement with Sunflow.
-    let samples = &grid.s;
-    let w = grid.w;
-    let mut pixels = Vec::with_capacity((bw * bh) as usize);
-    for y in 0..bh {
-        let cy = hf - (y0 + y) as f32 - 0.5;
-        for x in 0..bw {
-            let cx = (x0 + x) as f32 + 0.5;
-            let mut c = Vec3::ZERO;
-            let mut a = 0.0;
-            let mut wsum = 0.0;
-            for j in 0..=(2 * fs) {
-                let row = (y * sub + j) as usize * w;
-                for i in 0..=(2 * fs) {
-                    let smp = &samples[row + (x * sub + i) as usize];
-                    let dx = smp.rx - cx;
-                    if dx.abs() > plan.fhs {
-                        continue;
-                    }
-                    let dy = smp.ry - cy;
-                    if dy.abs() > plan.fhs {
-                        continue;
-                    }
-                    let f = plan.filter.eval(dx, dy);
-                    c += smp.c * f;
-                    a += smp.alpha * f;
-                    wsum += f;
-                }
-            }
-            if wsum != 0.0 {
-                let inv = 1.0 / wsum;
-                c *= inv;
-                a *= inv;
-            }
-            pixels.push([c.x, c.y, c.z, a]);
-        }
-    }
+    let layout = reconstruct::Layout {
+        x0,
+        y0,
+        bw,
+        bh,
+        hf,
+        w: grid.w,
+    };
+    let pixels = reconstruct::pixels(&grid.s, plan, &layout);
     Tile {
         rect,
         pixels,
