@@ -2,7 +2,7 @@
 //! refraction / glossy bounces with their depth limits (no caustic paths
 //! after a diffuse bounce), shadow rays, and ray counters.
 use super::build::RenderData;
-use super::geometry::{Hit, MarchScratch, ShadowClass};
+use super::geometry::{Hit, MarchScratch, ShadowBundle, ShadowClass};
 use super::lights::ShadowBatch;
 use super::math::{Ray, Rgb};
 use super::state::{LightSample, ShadingState};
@@ -28,6 +28,10 @@ pub struct Ctx<'a> {
     march: MarchScratch,
     /// Kept between shading points so it is not rebuilt for each.
     shadow_batch: Option<Box<ShadowBatch>>,
+    /// Whether area-light shadow rays may go through [`ShadowBundle`]s
+    /// (opaque scene without moving or ray-marched instances).
+    bundles: bool,
+    bundle: ShadowBundle,
 }
 
 /// What a camera sample saw, for the adaptive sampler.
@@ -57,6 +61,32 @@ impl<'a> Ctx<'a> {
             time: 0.0,
             march: MarchScratch::default(),
             shadow_batch: None,
+            bundles: !rd.has_transparency && rd.world.bundles_shadows(),
+            bundle: ShadowBundle::default(),
+        }
+    }
+
+    /// Prepare the shadow bundle for rays from `apex` to points of the
+    /// world-space convex polygon `base` (see [`ShadowBundle`]); false when
+    /// such rays must use [`Ctx::transmission`] instead.
+    pub fn begin_bundle(&mut self, apex: Vec3, base: &[Vec3]) -> bool {
+        self.bundles
+            && self
+                .rd
+                .world
+                .bundle_begin(apex, base, self.skip_instance, &mut self.bundle)
+    }
+
+    /// [`Ctx::transmission`] of a ray of the bundle prepared last by a
+    /// successful [`Ctx::begin_bundle`]: the same answer.
+    #[inline]
+    pub fn bundle_transmission(&mut self, ray: &Ray) -> Rgb {
+        self.stats.rays += 1;
+        self.stats.shadow_rays += 1;
+        if self.rd.world.bundle_occluded(ray, &self.bundle, self.time) {
+            Vec3::ZERO
+        } else {
+            Vec3::ONE
         }
     }
 

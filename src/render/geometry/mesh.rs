@@ -255,6 +255,24 @@ impl Mesh {
         })
     }
 
+    /// The CWBVH when rays traverse one (not for tiny meshes or BVH2 builds).
+    pub(super) fn cwbvh(&self) -> Option<&obvhs::cwbvh::CwBvh> {
+        match &self.bvh {
+            Blas::Cw(b) if self.tris.len() > SMALL_MESH => Some(b),
+            _ => None,
+        }
+    }
+
+    /// Number of triangles in BVH order (all of them).
+    pub(super) fn tri_len(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// Rows of triangle `k` (BVH order); row 2 is its plane.
+    pub(super) fn tri_rows(&self, k: usize) -> [[f32; 4]; 3] {
+        self.tris[k].rows
+    }
+
     /// The face's index into the instance's shader and modifier lists.
     pub fn face_slot(&self, prim: u32) -> usize {
         self.face_shaders

@@ -6,6 +6,7 @@ pub mod analytic;
 pub mod banchoff;
 mod batch;
 pub mod bezier;
+pub mod bundle;
 pub mod filemesh;
 pub mod hair;
 pub mod julia;
@@ -14,6 +15,7 @@ pub mod particles;
 pub mod sphereflake;
 
 pub use batch::MarchScratch;
+pub use bundle::ShadowBundle;
 
 use crate::render::math::{Onb, Ray, Xform};
 use crate::scene::Transform;
@@ -228,6 +230,18 @@ impl Motion {
 }
 
 impl Instance {
+    /// A static instance of `shape` without shaders (for tests).
+    #[cfg(test)]
+    pub fn test_instance(shape: u32, xform: Xform) -> Instance {
+        Instance {
+            shape,
+            xform,
+            shaders: vec![None],
+            modifiers: Vec::new(),
+            motion: None,
+        }
+    }
+
     pub fn shader(&self, slot: usize) -> Option<u32> {
         self.shaders.get(slot).copied().flatten()
     }
@@ -259,6 +273,8 @@ pub struct World {
     /// a top-level traversal; then these replace `tlas`.
     few: Vec<u32>,
     few_boxes: Vec<Box4>,
+    /// World bounds of `few`, one by one (shadow bundles test them).
+    few_bounds: Vec<Aabb>,
     /// Per instance: world centre and squared radius when it is a sphere
     /// under a similarity transform (shadow rays then skip the transform).
     world_spheres: Vec<Option<(Vec3A, f32)>>,
@@ -268,6 +284,8 @@ pub struct World {
     /// march several rays at a time.
     marched: Vec<bool>,
     any_marched: bool,
+    /// No instance moves.
+    all_static: bool,
 }
 
 /// Whether a world-space sphere blocks the ray within (tmin, tmax).
@@ -443,10 +461,11 @@ impl World {
                 _ => None,
             })
             .collect();
-        let (mut few, mut few_boxes) = (Vec::new(), Vec::new());
+        let (mut few, mut few_boxes, mut few_bounds) = (Vec::new(), Vec::new(), Vec::new());
         let (tlas, tlas_inst) = if aabbs.len() <= FEW_INSTANCES {
             few = ids;
             few_boxes = Box4::pack(&aabbs);
+            few_bounds = aabbs;
             (None, Vec::new())
         } else {
             let bvh = obvhs::cwbvh::builder::build_cwbvh(
@@ -466,6 +485,7 @@ impl World {
             .map(|inst| matches!(shapes[inst.shape as usize], Shape::Julia(_)))
             .collect();
         World {
+            all_static: instances.iter().all(|i| i.motion.is_none()),
             any_marched: marched.iter().any(|&m| m),
             marched,
             shapes,
@@ -476,6 +496,7 @@ impl World {
             infinite,
             few,
             few_boxes,
+            few_bounds,
             world_spheres,
             see_through: vec![false; n_inst],
         }

@@ -18,6 +18,10 @@ pub struct TriangleLight {
     /// plane: shadow rays toward it stop short of that plane, so they can
     /// skip testing it.
     pub skip_instance: u32,
+    /// For a planar light: the convex outline of its points (in order),
+    /// which bounds the shadow rays of all its triangles at once (see
+    /// `ShadowBundle`), when it has at most `bundle::MAX_BASE` corners.
+    outline: Option<Vec<Vec3>>,
 }
 
 impl TriangleLight {
@@ -38,14 +42,20 @@ impl TriangleLight {
                 (b - a).cross(c - a).normalize_or_zero()
             })
             .collect();
-        TriangleLight {
+        let mut tl = TriangleLight {
             points,
             triangles,
             normals,
             radiance,
             samples,
             skip_instance: crate::render::geometry::Hit::NONE_INST,
+            outline: None,
+        };
+        if tl.is_planar() {
+            tl.outline = convex_outline(&tl.points, tl.normals[0])
+                .filter(|o| o.len() <= crate::render::geometry::bundle::MAX_BASE);
         }
+        tl
     }
 
     /// Whether every triangle lies in one plane (with the same facing).
@@ -66,6 +76,8 @@ impl TriangleLight {
         let prev_skip = std::mem::replace(&mut ctx.skip_instance, self.skip_instance);
         let n = st.n;
         let p = st.p;
+        // The outline's bundle, once prepared (Some(whether it succeeded)).
+        let mut whole: Option<bool> = None;
         for (ti, tri) in self.triangles.iter().enumerate() {
             let ng = self.normals[ti];
             let v0 = self.points[tri[0] as usize];
@@ -132,6 +144,19 @@ impl TriangleLight {
                 area,
                 plane,
             };
+            // Enough rays to pay for one bundle search: one for the whole
+            // light when its outline bounds them all, else one per triangle.
+            let bundled = match (&self.outline, whole) {
+                (Some(_), Some(b)) => b,
+                (Some(o), None) => {
+                    let b = count * self.triangles.len() as u32 >= 4 && ctx.begin_bundle(p, o);
+                    whole = Some(b);
+                    b
+                }
+                (None, _) => {
+                    count >= 4 && ctx.begin_bundle(p, &tri.map(|k| self.points[k as usize]))
+                }
+            };
             let mut j = 0;
             while j < count {
                 let lanes = (count - j).min(4);
@@ -150,7 +175,11 @@ impl TriangleLight {
                     let mut ray = Ray::new(p, dir);
                     // Stop just short of the emitter so it cannot shadow itself.
                     ray.tmax = ts[k] * (1.0 - 1e-4);
-                    let tr = ctx.transmission(&ray);
+                    let tr = if bundled {
+                        ctx.bundle_transmission(&ray)
+                    } else {
+                        ctx.transmission(&ray)
+                    };
                     if tr != Vec3::ZERO {
                         ctx.samples.push(LightSample {
                             dir,
@@ -255,9 +284,69 @@ fn sin_cos4(x: Vec4) -> (Vec4, Vec4) {
     (Vec4::select(neg, -s0, s0), Vec4::select(neg, -c0, c0))
 }
 
+/// The convex hull of coplanar `points` (plane normal `n`), counter-
+/// clockwise about `n`, without collinear corners; `None` if they span no
+/// area.
+fn convex_outline(points: &[Vec3], n: Vec3) -> Option<Vec<Vec3>> {
+    let (u, v) = n.any_orthonormal_pair();
+    let mut pts: Vec<(f32, f32, Vec3)> = points.iter().map(|&p| (p.dot(u), p.dot(v), p)).collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let cross = |o: &(f32, f32, Vec3), a: &(f32, f32, Vec3), b: &(f32, f32, Vec3)| {
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
+    // Andrew's monotone chain: lower hull, then upper hull.
+    let mut hull: Vec<(f32, f32, Vec3)> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &(f32, f32, Vec3)>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for p in iter {
+            while hull.len() >= start + 2
+                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(*p);
+        }
+        hull.pop();
+    }
+    (hull.len() >= 3).then(|| hull.into_iter().map(|h| h.2).collect())
+}
+
 fn unit(v: Vec3) -> Option<Vec3> {
     let l = v.length();
     (l > 1e-6).then(|| v / l)
+}
+
+#[cfg(test)]
+mod outline_tests {
+    use glam::Vec3;
+
+    #[test]
+    fn outline_of_a_quad_with_inner_and_edge_points() {
+        let pts = [
+            Vec3::new(0.0, 0.0, 2.0),
+            Vec3::new(1.0, 0.0, 2.0),
+            Vec3::new(0.5, 0.0, 2.0), // on an edge
+            Vec3::new(1.0, 1.0, 2.0),
+            Vec3::new(0.3, 0.4, 2.0), // inside
+            Vec3::new(0.0, 1.0, 2.0),
+        ];
+        let o = super::convex_outline(&pts, Vec3::Z).unwrap();
+        assert_eq!(o.len(), 4);
+        for c in [pts[0], pts[1], pts[3], pts[5]] {
+            assert!(o.contains(&c));
+        }
+        // Consecutive corners turn the same way about the normal.
+        for k in 0..4 {
+            let (a, b, c) = (o[k], o[(k + 1) % 4], o[(k + 2) % 4]);
+            assert!((b - a).cross(c - b).z.abs() > 0.5);
+        }
+        assert!(super::convex_outline(&pts[..3], Vec3::Z).is_none());
+    }
 }
 
 #[cfg(test)]
