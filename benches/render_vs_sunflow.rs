@@ -10,7 +10,8 @@
 //!    sunfarm's parse and build times (large instanced scenes such as
 //!    `third_party/threeflow.js/examples/renders/geometry_cubes.sc`).
 //! 2. Primary-ray throughput (closest hit, no shading) on a procedural
-//!    1M-triangle mesh, one thread and all threads, with BVH build time
+//!    1M-triangle mesh, one thread and all threads (tile by tile through
+//!    camera-ray bundles, as the bucket renderer traces), with BVH build time
 //!    and peak resident memory.
 //!
 //! Environment: `THREADS` (default: all cores), `SCENES` (comma-separated
@@ -315,9 +316,10 @@ fn main() {
     let (t0, c0) = (Instant::now(), process_cpu());
     let (rays_n, _) = pool.install(|| {
         use rayon::prelude::*;
-        (0..h)
+        // Bands of 8 rows: the tiles of the camera-ray bundles.
+        (0..h.div_ceil(8))
             .into_par_iter()
-            .map(|y| built.trace_camera_rays(y, y + 1))
+            .map(|b| built.trace_camera_rays(8 * b, 8 * b + 8))
             .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
     });
     let (all, all_cpu) = (t0.elapsed().as_secs_f64(), process_cpu() - c0);

@@ -180,6 +180,47 @@ impl Camera {
     }
 }
 
+impl Camera {
+    /// For a static pinhole camera: the eye and the four corners, at depth
+    /// `far` along the view axis, of the cone of camera rays through the
+    /// raster rectangle [x0, x1] × [y0, y1] (as [`Camera::ray`] maps it).
+    pub fn pinhole_cone(
+        &self,
+        (x0, y0, x1, y1): (f32, f32, f32, f32),
+        w: u32,
+        h: u32,
+        far: f32,
+    ) -> Option<(Vec3, [Vec3; 4])> {
+        let LensModel::Pinhole {
+            au,
+            av,
+            shift_x,
+            shift_y,
+        } = self.lens
+        else {
+            return None;
+        };
+        if self.transform.is_motion() {
+            return None;
+        }
+        let (wf, hf) = (w as f32, h as f32);
+        let corner = |x: f32, y: f32| {
+            let du = shift_x - au + (2.0 * au * x) / (wf - 1.0);
+            let dv = shift_y - av + (2.0 * av * y) / (hf - 1.0);
+            self.c2w.transform_point3(Vec3::new(du, dv, -1.0) * far)
+        };
+        Some((
+            self.c2w.transform_point3(Vec3::ZERO),
+            [
+                corner(x0, y0),
+                corner(x1, y0),
+                corner(x1, y1),
+                corner(x0, y1),
+            ],
+        ))
+    }
+}
+
 fn concentric_disk(lx: f64, ly: f64, radius: f32) -> (f32, f32) {
     let r1 = 2.0 * lx - 1.0;
     let r2 = 2.0 * ly - 1.0;

@@ -161,16 +161,25 @@ impl BuiltScene {
     /// the benchmarks. Returns (rays, hits).
     pub fn trace_camera_rays(&self, y0: u32, y1: u32) -> (u64, u64) {
         let d = &self.data;
+        let mut ctx = trace::Ctx::new(d);
         let (mut rays, mut hits) = (0u64, 0u64);
-        for y in y0..y1.min(d.height) {
-            let ry = d.height as f32 - (y as f32 + 0.5);
-            for x in 0..d.width {
-                if let Some(r) = d
-                    .camera
-                    .ray(x as f32 + 0.5, ry, d.width, d.height, 0.5, 0.5, 0.0)
-                {
-                    rays += 1;
-                    hits += d.world.trace(&r).is_hit() as u64;
+        // Tile by tile, as the bucket renderer goes (camera-ray bundles).
+        let tile = trace::PRIMARY_TILE as u32;
+        let y1 = y1.min(d.height);
+        let hf = d.height as f32;
+        for ty in (y0..y1).step_by(tile as usize) {
+            for tx in (0..d.width).step_by(tile as usize) {
+                let (tx1, ty1) = ((tx + tile).min(d.width), (ty + tile).min(y1));
+                ctx.bundle_eye_rays([tx as f32, hf - ty1 as f32, tx1 as f32, hf - ty as f32]);
+                for y in ty..ty1 {
+                    let ry = d.height as f32 - (y as f32 + 0.5);
+                    for x in tx..tx1 {
+                        let rx = x as f32 + 0.5;
+                        if let Some(r) = d.camera.ray(rx, ry, d.width, d.height, 0.5, 0.5, 0.0) {
+                            rays += 1;
+                            hits += ctx.trace_eye(&r, rx, ry).is_hit() as u64;
+                        }
+                    }
                 }
             }
         }

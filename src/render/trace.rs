@@ -32,6 +32,22 @@ pub struct Ctx<'a> {
     /// (opaque scene without moving or ray-marched instances).
     bundles: bool,
     bundle: ShadowBundle,
+    /// Camera-ray bundles (static pinhole cameras only).
+    primary: Option<Box<PrimaryBundle>>,
+}
+
+/// Camera rays are bundled per tile of about this many pixels square.
+pub const PRIMARY_TILE: f32 = 8.0;
+
+/// The camera-ray bundle of one raster tile (see [`Ctx::trace_eye`]).
+struct PrimaryBundle {
+    /// Depth beyond every bounded instance.
+    far: f32,
+    /// The raster rectangle (x0, y0, x1, y1) the bundle covers; `ok` when
+    /// it was prepared.
+    rect: [f32; 4],
+    ok: bool,
+    bundle: ShadowBundle,
 }
 
 /// What a camera sample saw, for the adaptive sampler.
@@ -63,7 +79,38 @@ impl<'a> Ctx<'a> {
             shadow_batch: None,
             bundles: !rd.has_transparency && rd.world.bundles_shadows(),
             bundle: ShadowBundle::default(),
+            primary: Self::primary_bundle(rd),
         }
+    }
+
+    fn primary_bundle(rd: &RenderData) -> Option<Box<PrimaryBundle>> {
+        if !rd.world.bundles_shadows() {
+            return None;
+        }
+        let bounds = rd.world.bounds()?;
+        let (eye, _) = rd
+            .camera
+            .pinhole_cone((0.0, 0.0, 1.0, 1.0), rd.width, rd.height, 1.0)?;
+        let e = glam::Vec3A::from(eye);
+        let r = (0..8)
+            .map(|k| {
+                let pick = |bit: u32, lo: f32, hi: f32| if k & bit == 0 { lo } else { hi };
+                let c = glam::Vec3A::new(
+                    pick(1, bounds.min.x, bounds.max.x),
+                    pick(2, bounds.min.y, bounds.max.y),
+                    pick(4, bounds.min.z, bounds.max.z),
+                );
+                (c - e).length()
+            })
+            .fold(0.0f32, f32::max);
+        // Camera directions have unit depth, so this depth lies beyond
+        // every point of the bounds.
+        Some(Box::new(PrimaryBundle {
+            far: 2.0 * r + 1.0,
+            rect: [f32::NAN; 4],
+            ok: false,
+            bundle: ShadowBundle::default(),
+        }))
     }
 
     /// Prepare the shadow bundle for rays from `apex` to points of the
@@ -88,6 +135,42 @@ impl<'a> Ctx<'a> {
         } else {
             Vec3::ONE
         }
+    }
+
+    /// Bundle the camera rays through the raster rectangle (x0, y0, x1,
+    /// y1) (camera raster coordinates, y up): [`Ctx::trace_eye`] then
+    /// traces rays inside it through one bundle (see [`ShadowBundle`]).
+    /// A no-op unless the camera and scene allow bundles.
+    pub fn bundle_eye_rays(&mut self, rect: [f32; 4]) {
+        let rd = self.rd;
+        if let Some(p) = &mut self.primary {
+            p.rect = rect;
+            p.ok = rd
+                .camera
+                .pinhole_cone(
+                    (rect[0], rect[1], rect[2], rect[3]),
+                    rd.width,
+                    rd.height,
+                    p.far,
+                )
+                .is_some_and(|(eye, base)| {
+                    rd.world.bundle_begin_primary(eye, &base, &mut p.bundle)
+                });
+        }
+    }
+
+    /// [`Ctx::trace`] of the camera ray through raster position (rx, ry):
+    /// through the bundle of [`Ctx::bundle_eye_rays`] when it covers that
+    /// position (the same hit), else on its own.
+    pub fn trace_eye(&mut self, ray: &Ray, rx: f32, ry: f32) -> Hit {
+        if let Some(p) = &self.primary {
+            let [x0, y0, x1, y1] = p.rect;
+            if p.ok && rx >= x0 && rx <= x1 && ry >= y0 && ry <= y1 {
+                self.stats.rays += 1;
+                return self.rd.world.bundle_trace(ray, &p.bundle, self.time);
+            }
+        }
+        self.trace(ray)
     }
 
     #[inline]
@@ -254,7 +337,7 @@ impl<'a> Ctx<'a> {
         else {
             return miss;
         };
-        let hit = self.trace(&ray);
+        let hit = self.trace_eye(&ray, rx, ry);
         if !hit.is_hit() {
             return miss;
         }

@@ -8,7 +8,7 @@ mod simple;
 use super::build::RenderData;
 use super::math::{has_contrast, Rgb};
 use super::sampler;
-use super::trace::{Ctx, EyeSample, NO_ID};
+use super::trace::{Ctx, EyeSample, NO_ID, PRIMARY_TILE};
 use super::{BucketRect, Tile};
 use glam::Vec3;
 
@@ -251,15 +251,34 @@ pub fn render_bucket(rd: &RenderData, rect: BucketRect) -> Tile {
         plan,
         ctx: &mut ctx,
     };
+    // Blocks go tile by tile (about PRIMARY_TILE pixels square) so that
+    // consecutive camera rays share their tile's bundle. Every block's
+    // result depends only on its own corners, so the order does not change
+    // the image.
     let msu = ms as usize;
-    let mut x = 0;
-    while x + 1 < sbw as usize {
-        let mut y = 0;
-        while y + 1 < sbh as usize {
-            grid.refine(x, y, msu, plan.thresh);
-            y += msu;
+    let tile = msu * ((PRIMARY_TILE as usize * sub as usize) / msu).max(1);
+    let (gw, gh) = (sbw as usize, sbh as usize);
+    for ty in (0..gh).step_by(tile) {
+        for tx in (0..gw).step_by(tile) {
+            // The tile's samples (corners included, jitter up to one
+            // sub-pixel) lie in this raster rectangle.
+            let (tx1, ty1) = ((tx + tile + 1) as i32, (ty + tile + 1) as i32);
+            grid.ctx.bundle_eye_rays([
+                (sx0 + tx as i32) as f32 * inv_sub,
+                hf - (sy0 + ty1) as f32 * inv_sub,
+                (sx0 + tx1) as f32 * inv_sub,
+                hf - (sy0 + ty as i32) as f32 * inv_sub,
+            ]);
+            let mut x = tx;
+            while x < (tx + tile).min(gw) && x + 1 < gw {
+                let mut y = ty;
+                while y < (ty + tile).min(gh) && y + 1 < gh {
+                    grid.refine(x, y, msu, plan.thresh);
+                    y += msu;
+                }
+                x += msu;
+            }
         }
-        x += msu;
     }
     let layout = reconstruct::Layout {
         x0,

@@ -10,7 +10,7 @@
 //! when one of its candidate triangles (found conservatively) or one of the
 //! other instances it may touch blocks it, and which blocker is found first
 //! does not matter to a yes/no answer.
-use super::{Shape, World};
+use super::{Hit, Shape, World};
 use crate::render::math::Ray;
 use glam::{Mat4, UVec2, Vec3, Vec3A, Vec4};
 use obvhs::aabb::Aabb;
@@ -20,6 +20,12 @@ use obvhs::cwbvh::{node::CwBvhNode, CwBvh};
 /// the pyramid reaches more triangles than this (a blocker lies across
 /// it, and traversing with early exit is then cheaper than testing them).
 const MAX_CANDIDATES: usize = 24;
+
+/// The same for camera-ray bundles, which test every candidate.
+const MAX_PRIMARY_CANDIDATES: usize = 512;
+
+/// Camera-ray bundles with more instances to test whole are not used.
+const MAX_PRIMARY_WHOLE: usize = 4;
 
 /// Most polygon corners a [`Pyramid`] takes.
 pub const MAX_BASE: usize = 7;
@@ -256,9 +262,48 @@ fn node_mask(node: &CwBvhNode, oct_inv4: u32, t: &Pyramid) -> u32 {
 #[derive(Clone, Copy)]
 struct Tri4 {
     rows: [[Vec4; 4]; 3],
+    /// Each lane's index in the mesh's own triangle list.
+    prim: [u32; 4],
+    /// In camera-ray bundles: the least depth of the four along the hull's
+    /// axis (object space; groups ascend in it), a lower bound of the hit
+    /// distance times the ray direction's length. −∞ otherwise.
+    depth: f32,
 }
 
 impl Tri4 {
+    /// The nearest of the four hits closer than `tmax`, with the operations
+    /// of `mesh::intersect_tri` in each lane: (lane, t, u, v).
+    #[inline(always)]
+    fn closest(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(usize, f32, f32, f32)> {
+        let [r0, r1, r2] = &self.rows;
+        let (ox, oy, oz) = (Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z));
+        let (dx, dy, dz) = (Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z));
+        let to = r2[0] * ox + r2[1] * oy + r2[2] * oz + r2[3];
+        let td = r2[0] * dx + r2[1] * dy + r2[2] * dz;
+        let t = -to / td;
+        let ok = t.cmpgt(Vec4::splat(tmin)) & t.cmplt(Vec4::splat(tmax));
+        if !ok.any() {
+            return None;
+        }
+        let (px, py, pz) = (ox + dx * t, oy + dy * t, oz + dz * t);
+        let u = r0[0] * px + r0[1] * py + r0[2] * pz + r0[3];
+        let v = r1[0] * px + r1[1] * py + r1[2] * pz + r1[3];
+        let ok = ok & u.cmpge(Vec4::ZERO) & u.cmple(Vec4::ONE);
+        let out = v.cmplt(Vec4::ZERO) | (u + v).cmpgt(Vec4::ONE);
+        let mut m = (ok & !out).bitmask();
+        let mut best = None;
+        let mut bt = tmax;
+        while m != 0 {
+            let k = m.trailing_zeros() as usize;
+            m &= m - 1;
+            if t[k] < bt {
+                bt = t[k];
+                best = Some((k, t[k], u[k], v[k]));
+            }
+        }
+        best
+    }
+
     /// Whether the ray hits one of the four, with the operations of
     /// `mesh::intersect_tri` in each lane (so the same answer).
     #[inline(always)]
@@ -290,8 +335,12 @@ pub struct ShadowBundle {
     meshes: Vec<(u32, u32)>,
     /// Candidate triangles, four per group.
     groups: Vec<Tri4>,
-    /// Scratch: one mesh's candidates (indices in its BVH order).
+    /// Scratch: one mesh's candidates (indices in its BVH order) and
+    /// their depths.
     tris: Vec<u32>,
+    depths: Vec<f32>,
+    /// Prepared for nearest hits (camera rays), not for shadow tests.
+    nearest: bool,
     /// Instances tested whole, ray by ray.
     whole: Vec<u32>,
 }
@@ -310,6 +359,19 @@ impl World {
     /// hull is too flat to cull with; then test the rays with
     /// [`World::occluded`].
     pub fn bundle_begin(&self, apex: Vec3, base: &[Vec3], skip: u32, b: &mut ShadowBundle) -> bool {
+        b.nearest = false;
+        self.bundle_prepare(apex, base, skip, MAX_CANDIDATES, b)
+    }
+
+    /// [`World::bundle_begin`] with at most `limit` candidates per mesh.
+    fn bundle_prepare(
+        &self,
+        apex: Vec3,
+        base: &[Vec3],
+        skip: u32,
+        limit: usize,
+        b: &mut ShadowBundle,
+    ) -> bool {
         let Some(t) = Pyramid::new(apex, base) else {
             return false;
         };
@@ -320,7 +382,7 @@ impl World {
             .extend(self.unbounded.iter().copied().filter(|&i| i != skip));
         let take = |i: u32, b: &mut ShadowBundle| {
             if i != skip {
-                self.bundle_instance(i, &t, b);
+                self.bundle_instance(i, &t, limit, b);
             }
         };
         if let Some(tlas) = &self.tlas {
@@ -340,7 +402,7 @@ impl World {
     }
 
     /// Add instance `i`, whose bounds meet the hull, to the bundle.
-    fn bundle_instance(&self, i: u32, t: &Pyramid, b: &mut ShadowBundle) {
+    fn bundle_instance(&self, i: u32, t: &Pyramid, limit: usize, b: &mut ShadowBundle) {
         let inst = &self.instances[i as usize];
         let Shape::Mesh(m) = &self.shapes[inst.shape as usize] else {
             b.whole.push(i);
@@ -362,24 +424,122 @@ impl World {
             }
         };
         b.tris.clear();
-        if !m.candidates(t, MAX_CANDIDATES, &mut b.tris) {
+        if !m.candidates(t, limit, &mut b.tris) {
             b.whole.push(i);
-        } else if !b.tris.is_empty() {
-            for four in b.tris.chunks(4) {
-                let mut g = Tri4 {
-                    rows: [[Vec4::ZERO; 4]; 3],
-                };
-                for (lane, &k) in four.iter().enumerate() {
-                    for (r, row) in m.tri_rows(k as usize).iter().enumerate() {
-                        for c in 0..4 {
-                            g.rows[r][c][lane] = row[c];
-                        }
+            return;
+        }
+        if b.tris.is_empty() {
+            return;
+        }
+        // Camera rays want the nearest hit: order the candidates by their
+        // nearest depth along the hull's axis, so a ray can stop at the
+        // first group that lies wholly beyond its hit.
+        let axis = t.direction().normalize();
+        let apex = t.corners[0];
+        b.depths.clear();
+        if b.nearest {
+            b.depths.extend(b.tris.iter().map(|&k| {
+                let p = m.triangle_points(m.tri_index(k as usize));
+                p.iter()
+                    .map(|&q| (Vec3A::from(q) - apex).dot(axis))
+                    .fold(f32::INFINITY, f32::min)
+            }));
+            let mut order: Vec<(f32, u32)> = b
+                .depths
+                .iter()
+                .copied()
+                .zip(b.tris.iter().copied())
+                .collect();
+            order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            b.depths.clear();
+            b.tris.clear();
+            for (d, k) in order {
+                b.depths.push(d);
+                b.tris.push(k);
+            }
+        }
+        for (n, four) in b.tris.chunks(4).enumerate() {
+            let mut g = Tri4 {
+                rows: [[Vec4::ZERO; 4]; 3],
+                prim: [0; 4],
+                depth: b.depths.get(4 * n).copied().unwrap_or(f32::NEG_INFINITY),
+            };
+            for (lane, &k) in four.iter().enumerate() {
+                g.prim[lane] = m.tri_index(k as usize);
+                for (r, row) in m.tri_rows(k as usize).iter().enumerate() {
+                    for c in 0..4 {
+                        g.rows[r][c][lane] = row[c];
                     }
                 }
-                b.groups.push(g);
             }
-            b.meshes.push((i, b.groups.len() as u32));
+            b.groups.push(g);
         }
+        b.meshes.push((i, b.groups.len() as u32));
+    }
+
+    /// Prepare `b` for camera rays from `apex` through the convex polygon
+    /// `base`, which lies beyond every bounded instance (see
+    /// [`World::bundle_trace`]). False when the hull is too flat.
+    pub fn bundle_begin_primary(&self, apex: Vec3, base: &[Vec3], b: &mut ShadowBundle) -> bool {
+        b.nearest = true;
+        // Instances tested whole are tested by every ray of the bundle,
+        // not only those crossing their bounds: keep that list short.
+        self.bundle_prepare(apex, base, Hit::NONE_INST, MAX_PRIMARY_CANDIDATES, b)
+            && b.whole.len() <= MAX_PRIMARY_WHOLE
+    }
+
+    /// World bounds of the bounded instances (`None` if there are none).
+    pub fn bounds(&self) -> Option<Aabb> {
+        let mut b = Aabb::empty();
+        if let Some(tlas) = &self.tlas {
+            b = tlas.nodes.first()?.aabb();
+        } else {
+            for f in &self.few_bounds {
+                b = b.union(f);
+            }
+        }
+        (b.min.cmple(b.max).all()).then_some(b)
+    }
+
+    /// [`World::trace_at`] of a ray that starts at the apex of the hull `b`
+    /// was prepared for and stays inside it up to the far side of the
+    /// bounded instances: the nearest of its candidate triangles and of the
+    /// instances tested whole.
+    pub fn bundle_trace(&self, ray: &Ray, b: &ShadowBundle, time: f32) -> Hit {
+        let (o, d) = (
+            Vec3A::from(ray.o),
+            super::positive_zeros(Vec3A::from(ray.d)),
+        );
+        let tmin = ray.tmin;
+        let mut tmax = ray.tmax;
+        let mut hit = Hit::none();
+        for &i in &b.whole {
+            let t = self.hit_instance(i, o, d, (tmin, tmax), time, &mut hit);
+            tmax = tmax.min(t);
+        }
+        let mut start = 0;
+        for &(i, end) in &b.meshes {
+            let inst = &self.instances[i as usize];
+            let (lo, ld) = Self::local(inst, o, d, time);
+            let scale = ld.length();
+            for g in &b.groups[start..end as usize] {
+                if g.depth >= tmax * scale {
+                    break;
+                }
+                if let Some((k, t, u, v)) = g.closest(lo, ld, tmin, tmax) {
+                    tmax = t;
+                    hit = Hit {
+                        t,
+                        inst: i,
+                        prim: g.prim[k],
+                        u,
+                        v,
+                    };
+                }
+            }
+            start = end as usize;
+        }
+        self.or_infinite(ray, hit)
     }
 
     /// Whether anything blocks `ray`, one of the rays `b` was prepared for.
@@ -555,6 +715,59 @@ mod tests {
             blocked > total / 10 && blocked < total * 9 / 10,
             "{blocked} of {total} blocked"
         );
+    }
+
+    /// Camera-ray bundles give `trace_at`'s hits: the same distance and
+    /// instance for every ray (and triangle, but at a shared edge either
+    /// neighbour may be reported), few and many instances.
+    #[test]
+    fn primary_bundle_hits_equal_trace() {
+        for n in [5, 40] {
+            let w = world(n);
+            let bounds = w.bounds().unwrap();
+            assert!(bounds.max.z > 0.4 && bounds.min.z < 0.5);
+            let mut b = ShadowBundle::default();
+            let (mut hits, mut other_prim, mut total) = (0, 0, 0);
+            for tile in 0..16 {
+                let apex = Vec3::new(0.2, 0.1, 9.0);
+                // A 4×4 grid of tiles of an 8×8 square 29 below the apex.
+                let (cx, cy) = ((tile % 4) as f32 * 2.0 - 4.0, (tile / 4) as f32 * 2.0 - 4.0);
+                let base = [(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0)]
+                    .map(|(x, y)| Vec3::new(apex.x + cx + x, apex.y + cy + y, -20.0));
+                // As `bundle_begin_primary`, without its limit on instances
+                // tested whole (spheres here), so those are covered too.
+                b.nearest = true;
+                assert!(w.bundle_prepare(
+                    apex,
+                    &base,
+                    Hit::NONE_INST,
+                    MAX_PRIMARY_CANDIDATES,
+                    &mut b
+                ));
+                for s in 0..400 {
+                    let (u, v) = (
+                        (s as f32 * 0.618_034).fract(),
+                        (s as f32 * 0.754_878 + 0.3).fract(),
+                    );
+                    let q = base[0] + (base[1] - base[0]) * u + (base[3] - base[0]) * v;
+                    let ray = Ray::new(apex, (q - apex).normalize());
+                    let (got, want) = (w.bundle_trace(&ray, &b, 0.0), w.trace_at(&ray, 0.0));
+                    assert_eq!(
+                        (got.t, got.inst),
+                        (want.t, want.inst),
+                        "{n} instances, tile {tile}, ray {s}"
+                    );
+                    hits += want.is_hit() as u32;
+                    other_prim += (got.prim != want.prim) as u32;
+                    total += 1;
+                }
+            }
+            assert!(
+                hits > total / 10 && hits < total * 9 / 10,
+                "{hits} of {total} hit"
+            );
+            assert!(other_prim * 100 <= total, "{other_prim} other triangles");
+        }
     }
 
     #[test]

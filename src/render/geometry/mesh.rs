@@ -268,6 +268,11 @@ impl Mesh {
         self.tris.len()
     }
 
+    /// The mesh's own index of triangle `k` (BVH order).
+    pub(super) fn tri_index(&self, k: usize) -> u32 {
+        self.tris[k].index
+    }
+
     /// Rows of triangle `k` (BVH order); row 2 is its plane.
     pub(super) fn tri_rows(&self, k: usize) -> [[f32; 4]; 3] {
         self.tris[k].rows
