@@ -7,6 +7,10 @@ FROM rust:1-bookworm AS build
 WORKDIR /src
 # Dependencies first, so source edits do not refetch the crate index.
 COPY Cargo.toml Cargo.lock ./
+# Target CPU (x86-64-v3, see .cargo/config.toml). For older hosts:
+#   docker build --build-arg RUSTFLAGS="-C target-cpu=x86-64" ...
+COPY .cargo ./.cargo
+ARG RUSTFLAGS
 COPY src ./src
 COPY migrations ./migrations
 COPY openapi.yaml ./

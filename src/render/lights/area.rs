@@ -294,16 +294,13 @@ fn convex_outline(points: &[Vec3], n: Vec3) -> Option<Vec<Vec3>> {
     let cross = |o: &(f32, f32, Vec3), a: &(f32, f32, Vec3), b: &(f32, f32, Vec3)| {
         (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
     };
-    // Andrew's monotone chain: lower hull, then upper hull.
+    // Andrew's monotone chain: the lower hull left to right, then the
+    // upper hull right to left; each drops its last point (the next starts
+    // there).
     let mut hull: Vec<(f32, f32, Vec3)> = Vec::new();
-    for pass in 0..2 {
+    for _ in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &(f32, f32, Vec3)>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
-        for p in iter {
+        for p in &pts {
             while hull.len() >= start + 2
                 && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
             {
@@ -312,6 +309,7 @@ fn convex_outline(points: &[Vec3], n: Vec3) -> Option<Vec<Vec3>> {
             hull.push(*p);
         }
         hull.pop();
+        pts.reverse();
     }
     (hull.len() >= 3).then(|| hull.into_iter().map(|h| h.2).collect())
 }
