@@ -335,10 +335,10 @@ pub struct ShadowBundle {
     meshes: Vec<(u32, u32)>,
     /// Candidate triangles, four per group.
     groups: Vec<Tri4>,
-    /// Scratch: one mesh's candidates (indices in its BVH order) and
-    /// their depths.
+    /// Scratch: one mesh's candidates (indices in its BVH order), then
+    /// with their depths in the order they are packed.
     tris: Vec<u32>,
-    depths: Vec<f32>,
+    order: Vec<(f32, u32)>,
     /// Prepared for nearest hits (camera rays), not for shadow tests.
     nearest: bool,
     /// Instances tested whole, ray by ray.
@@ -434,37 +434,30 @@ impl World {
         // Camera rays want the nearest hit: order the candidates by their
         // nearest depth along the hull's axis, so a ray can stop at the
         // first group that lies wholly beyond its hit.
-        let axis = t.direction().normalize();
-        let apex = t.corners[0];
-        b.depths.clear();
+        b.order.clear();
         if b.nearest {
-            b.depths.extend(b.tris.iter().map(|&k| {
+            let axis = t.direction().normalize();
+            let apex = t.corners[0];
+            b.order.extend(b.tris.iter().map(|&k| {
                 let p = m.triangle_points(m.tri_index(k as usize));
-                p.iter()
+                let depth = p
+                    .iter()
                     .map(|&q| (Vec3A::from(q) - apex).dot(axis))
-                    .fold(f32::INFINITY, f32::min)
+                    .fold(f32::INFINITY, f32::min);
+                (depth, k)
             }));
-            let mut order: Vec<(f32, u32)> = b
-                .depths
-                .iter()
-                .copied()
-                .zip(b.tris.iter().copied())
-                .collect();
-            order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-            b.depths.clear();
-            b.tris.clear();
-            for (d, k) in order {
-                b.depths.push(d);
-                b.tris.push(k);
-            }
+            b.order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        } else {
+            b.order
+                .extend(b.tris.iter().map(|&k| (f32::NEG_INFINITY, k)));
         }
-        for (n, four) in b.tris.chunks(4).enumerate() {
+        for four in b.order.chunks(4) {
             let mut g = Tri4 {
                 rows: [[Vec4::ZERO; 4]; 3],
                 prim: [0; 4],
-                depth: b.depths.get(4 * n).copied().unwrap_or(f32::NEG_INFINITY),
+                depth: four[0].0,
             };
-            for (lane, &k) in four.iter().enumerate() {
+            for (lane, &(_, k)) in four.iter().enumerate() {
                 g.prim[lane] = m.tri_index(k as usize);
                 for (r, row) in m.tri_rows(k as usize).iter().enumerate() {
                     for c in 0..4 {
@@ -521,7 +514,9 @@ impl World {
         for &(i, end) in &b.meshes {
             let inst = &self.instances[i as usize];
             let (lo, ld) = Self::local(inst, o, d, time);
-            let scale = ld.length();
+            // A little over |ld|, so that rounding of the depths cannot
+            // stop the loop before a group that still holds a closer hit.
+            let scale = ld.length() * (1.0 + 1e-5);
             for g in &b.groups[start..end as usize] {
                 if g.depth >= tmax * scale {
                     break;
