@@ -13,6 +13,7 @@
 use super::{Hit, Shape, World};
 use crate::render::math::Ray;
 use glam::{Mat4, UVec2, Vec3, Vec3A, Vec4};
+use wide::f32x8;
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::{node::CwBvhNode, CwBvh};
 
@@ -256,41 +257,55 @@ fn node_mask(node: &CwBvhNode, oct_inv4: u32, t: &Pyramid) -> u32 {
     mask
 }
 
-/// Four candidate triangles in SIMD lanes: rows as `mesh::RtTri` keeps
-/// them (row r, component c in `rows[r][c]`); unused lanes are all zero,
-/// which no ray hits (t = 0/0).
+/// Triangles per candidate group.
+const LANES: usize = 8;
+
+/// Eight candidate triangles in SIMD lanes (AVX on x86-64-v3, two SSE
+/// halves elsewhere): rows as `mesh::RtTri` keeps them (row r, component c
+/// in `rows[r][c]`); unused lanes are all zero, which no ray hits
+/// (t = 0/0).
 #[derive(Clone, Copy)]
-struct Tri4 {
-    rows: [[Vec4; 4]; 3],
+struct TriGroup {
+    rows: [[f32x8; 4]; 3],
     /// Each lane's index in the mesh's own triangle list.
-    prim: [u32; 4],
-    /// In camera-ray bundles: the least depth of the four along the hull's
+    prim: [u32; LANES],
+    /// In camera-ray bundles: the least depth of the group along the hull's
     /// axis (object space; groups ascend in it), a lower bound of the hit
     /// distance times the ray direction's length. −∞ otherwise.
     depth: f32,
 }
 
-impl Tri4 {
-    /// The nearest of the four hits closer than `tmax`, with the operations
-    /// of `mesh::intersect_tri` in each lane: (lane, t, u, v).
+impl TriGroup {
+    /// The lanes the ray hits within (tmin, tmax) as a bit mask, with t, u
+    /// and v per lane, computed with the operations of
+    /// `mesh::intersect_tri` in each lane (so the same answers).
     #[inline(always)]
-    fn closest(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(usize, f32, f32, f32)> {
+    fn hits(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(u32, f32x8, f32x8, f32x8)> {
         let [r0, r1, r2] = &self.rows;
-        let (ox, oy, oz) = (Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z));
-        let (dx, dy, dz) = (Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z));
+        let s = f32x8::splat;
+        let (ox, oy, oz) = (s(o.x), s(o.y), s(o.z));
+        let (dx, dy, dz) = (s(d.x), s(d.y), s(d.z));
         let to = r2[0] * ox + r2[1] * oy + r2[2] * oz + r2[3];
         let td = r2[0] * dx + r2[1] * dy + r2[2] * dz;
         let t = -to / td;
-        let ok = t.cmpgt(Vec4::splat(tmin)) & t.cmplt(Vec4::splat(tmax));
+        let ok = t.simd_gt(s(tmin)) & t.simd_lt(s(tmax));
         if !ok.any() {
             return None;
         }
         let (px, py, pz) = (ox + dx * t, oy + dy * t, oz + dz * t);
         let u = r0[0] * px + r0[1] * py + r0[2] * pz + r0[3];
         let v = r1[0] * px + r1[1] * py + r1[2] * pz + r1[3];
-        let ok = ok & u.cmpge(Vec4::ZERO) & u.cmple(Vec4::ONE);
-        let out = v.cmplt(Vec4::ZERO) | (u + v).cmpgt(Vec4::ONE);
-        let mut m = (ok & !out).bitmask();
+        let ok = ok & u.simd_ge(s(0.0)) & u.simd_le(s(1.0));
+        let out = v.simd_lt(s(0.0)) | (u + v).simd_gt(s(1.0));
+        let m = ok.to_bitmask() & !out.to_bitmask();
+        (m != 0).then_some((m, t, u, v))
+    }
+
+    /// The nearest of the group's hits closer than `tmax`: (lane, t, u, v).
+    #[inline(always)]
+    fn closest(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(usize, f32, f32, f32)> {
+        let (mut m, t, u, v) = self.hits(o, d, tmin, tmax)?;
+        let (t, u, v) = (t.to_array(), u.to_array(), v.to_array());
         let mut best = None;
         let mut bt = tmax;
         while m != 0 {
@@ -304,26 +319,10 @@ impl Tri4 {
         best
     }
 
-    /// Whether the ray hits one of the four, with the operations of
-    /// `mesh::intersect_tri` in each lane (so the same answer).
+    /// Whether the ray hits one of the group.
     #[inline(always)]
     fn blocks(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
-        let [r0, r1, r2] = &self.rows;
-        let (ox, oy, oz) = (Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z));
-        let (dx, dy, dz) = (Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z));
-        let to = r2[0] * ox + r2[1] * oy + r2[2] * oz + r2[3];
-        let td = r2[0] * dx + r2[1] * dy + r2[2] * dz;
-        let t = -to / td;
-        let ok = t.cmpgt(Vec4::splat(tmin)) & t.cmplt(Vec4::splat(tmax));
-        if !ok.any() {
-            return false;
-        }
-        let (px, py, pz) = (ox + dx * t, oy + dy * t, oz + dz * t);
-        let u = r0[0] * px + r0[1] * py + r0[2] * pz + r0[3];
-        let v = r1[0] * px + r1[1] * py + r1[2] * pz + r1[3];
-        let ok = ok & u.cmpge(Vec4::ZERO) & u.cmple(Vec4::ONE);
-        let out = v.cmplt(Vec4::ZERO) | (u + v).cmpgt(Vec4::ONE);
-        (ok & !out).any()
+        self.hits(o, d, tmin, tmax).is_some()
     }
 }
 
@@ -333,8 +332,8 @@ impl Tri4 {
 pub struct ShadowBundle {
     /// (instance, end of its run in `groups`).
     meshes: Vec<(u32, u32)>,
-    /// Candidate triangles, four per group.
-    groups: Vec<Tri4>,
+    /// Candidate triangles, `LANES` per group.
+    groups: Vec<TriGroup>,
     /// Scratch: one mesh's candidates (indices in its BVH order), then
     /// with their depths in the order they are packed.
     tris: Vec<u32>,
@@ -451,21 +450,22 @@ impl World {
             b.order
                 .extend(b.tris.iter().map(|&k| (f32::NEG_INFINITY, k)));
         }
-        for four in b.order.chunks(4) {
-            let mut g = Tri4 {
-                rows: [[Vec4::ZERO; 4]; 3],
-                prim: [0; 4],
-                depth: four[0].0,
-            };
-            for (lane, &(_, k)) in four.iter().enumerate() {
-                g.prim[lane] = m.tri_index(k as usize);
+        for chunk in b.order.chunks(LANES) {
+            let mut rows = [[[0.0f32; LANES]; 4]; 3];
+            let mut prim = [0; LANES];
+            for (lane, &(_, k)) in chunk.iter().enumerate() {
+                prim[lane] = m.tri_index(k as usize);
                 for (r, row) in m.tri_rows(k as usize).iter().enumerate() {
                     for c in 0..4 {
-                        g.rows[r][c][lane] = row[c];
+                        rows[r][c][lane] = row[c];
                     }
                 }
             }
-            b.groups.push(g);
+            b.groups.push(TriGroup {
+                rows: rows.map(|r| r.map(f32x8::new)),
+                prim,
+                depth: chunk[0].0,
+            });
         }
         b.meshes.push((i, b.groups.len() as u32));
     }
