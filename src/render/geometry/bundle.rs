@@ -12,10 +12,10 @@
 //! does not matter to a yes/no answer.
 use super::{Hit, Shape, World};
 use crate::render::math::Ray;
-use glam::{Mat4, UVec2, Vec3, Vec3A, Vec4};
-use wide::f32x8;
+use glam::{Mat4, UVec2, Vec3, Vec3A};
 use obvhs::aabb::Aabb;
 use obvhs::cwbvh::{node::CwBvhNode, CwBvh};
+use wide::f32x8;
 
 /// A mesh instance's candidates are dropped for a per-ray traversal when
 /// the pyramid reaches more triangles than this (a blocker lies across
@@ -151,23 +151,24 @@ impl Pyramid {
         true
     }
 
-    /// [`Pyramid::overlaps`] of four boxes (x, y, z lanes of their corners):
-    /// bit k set when box k may meet the hull.
+    /// [`Pyramid::overlaps`] of eight boxes (x, y, z lanes of their
+    /// corners): bit k set when box k may meet the hull.
     #[inline(always)]
-    fn overlaps4(&self, lo: &[Vec4; 3], hi: &[Vec4; 3]) -> u32 {
-        let mut ok = lo[0].cmple(Vec4::splat(self.hi.x))
-            & lo[1].cmple(Vec4::splat(self.hi.y))
-            & lo[2].cmple(Vec4::splat(self.hi.z))
-            & hi[0].cmpge(Vec4::splat(self.lo.x))
-            & hi[1].cmpge(Vec4::splat(self.lo.y))
-            & hi[2].cmpge(Vec4::splat(self.lo.z));
+    fn overlaps8(&self, lo: &[f32x8; 3], hi: &[f32x8; 3]) -> u32 {
+        let s = f32x8::splat;
+        let mut ok = lo[0].simd_le(s(self.hi.x))
+            & lo[1].simd_le(s(self.hi.y))
+            & lo[2].simd_le(s(self.hi.z))
+            & hi[0].simd_ge(s(self.lo.x))
+            & hi[1].simd_ge(s(self.lo.y))
+            & hi[2].simd_ge(s(self.lo.z));
         for k in 0..self.planes {
             let n = self.n[k];
             let near = |a: usize| if n[a] > 0.0 { lo[a] } else { hi[a] };
-            let depth = near(0) * n.x + near(1) * n.y + near(2) * n.z;
-            ok &= depth.cmple(Vec4::splat(self.d[k] + self.slack));
+            let depth = near(0) * s(n.x) + near(1) * s(n.y) + near(2) * s(n.z);
+            ok &= depth.simd_le(s(self.d[k] + self.slack));
         }
-        ok.bitmask()
+        ok.to_bitmask()
     }
 
     /// Whether a plane `r·x + w = 0` (not normalised) passes through the
@@ -214,34 +215,26 @@ fn leaves_in(bvh: &CwBvh, t: &Pyramid, mut visit: impl FnMut(usize) -> bool) {
 
 /// obvhs's child hit mask (as `CwBvhNode::intersect_ray` builds it) for
 /// the children whose boxes may meet `t`: the eight children's boxes are
-/// decoded and tested in two groups of four lanes.
+/// decoded and tested in eight lanes.
 #[inline(always)]
 fn node_mask(node: &CwBvhNode, oct_inv4: u32, t: &Pyramid) -> u32 {
     let e = node.compute_extent();
     let p = Vec3A::from(node.p);
-    let half = |q: &[u8; 8], h: usize| {
-        Vec4::new(
-            q[4 * h] as f32,
-            q[4 * h + 1] as f32,
-            q[4 * h + 2] as f32,
-            q[4 * h + 3] as f32,
-        )
+    // World bounds of the eight children, as `CwBvhNode::child_aabb`.
+    let axis = |q: &[u8; 8], e: f32, p: f32| {
+        f32x8::new(q.map(f32::from)) * f32x8::splat(e) + f32x8::splat(p)
     };
-    let mut hits = 0u32;
-    for h in 0..2 {
-        // World bounds of children 4h..4h+4, as `CwBvhNode::child_aabb`.
-        let lo = [
-            half(&node.child_min_x, h) * e.x + Vec4::splat(p.x),
-            half(&node.child_min_y, h) * e.y + Vec4::splat(p.y),
-            half(&node.child_min_z, h) * e.z + Vec4::splat(p.z),
-        ];
-        let hi = [
-            half(&node.child_max_x, h) * e.x + Vec4::splat(p.x),
-            half(&node.child_max_y, h) * e.y + Vec4::splat(p.y),
-            half(&node.child_max_z, h) * e.z + Vec4::splat(p.z),
-        ];
-        hits |= t.overlaps4(&lo, &hi) << (4 * h);
-    }
+    let lo = [
+        axis(&node.child_min_x, e.x, p.x),
+        axis(&node.child_min_y, e.y, p.y),
+        axis(&node.child_min_z, e.z, p.z),
+    ];
+    let hi = [
+        axis(&node.child_max_x, e.x, p.x),
+        axis(&node.child_max_y, e.y, p.y),
+        axis(&node.child_max_z, e.z, p.z),
+    ];
+    let mut hits = t.overlaps8(&lo, &hi);
     if hits == 0 {
         return 0;
     }
