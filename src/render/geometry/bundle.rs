@@ -416,7 +416,10 @@ impl World {
             }
         };
         b.tris.clear();
-        if !m.candidates(t, limit, &mut b.tris) {
+        // A camera pyramid reaches past the whole scene, so nearly every
+        // triangle plane crosses it: the plane filter only pays for the
+        // short pyramids of shadow rays.
+        if !m.candidates(t, !b.nearest, limit, &mut b.tris) {
             b.whole.push(i);
             return;
         }
@@ -556,13 +559,20 @@ impl World {
 }
 
 impl super::mesh::Mesh {
-    /// Append to `out` the triangles (BVH order) that may meet `t`, unless
-    /// there are more than `limit`: then return false.
-    pub(super) fn candidates(&self, t: &Pyramid, limit: usize, out: &mut Vec<u32>) -> bool {
+    /// Append to `out` the triangles (BVH order) that may meet `t` (with
+    /// `planes`, only those whose plane crosses it), unless there are more
+    /// than `limit`: then return false.
+    pub(super) fn candidates(
+        &self,
+        t: &Pyramid,
+        planes: bool,
+        limit: usize,
+        out: &mut Vec<u32>,
+    ) -> bool {
         let start = out.len();
         let keep = |k: usize, out: &mut Vec<u32>| {
             let [_, _, r2] = &self.tri_rows(k);
-            if t.crosses_plane(Vec3A::new(r2[0], r2[1], r2[2]), r2[3]) {
+            if !planes || t.crosses_plane(Vec3A::new(r2[0], r2[1], r2[2]), r2[3]) {
                 out.push(k as u32);
             }
             out.len() - start <= limit
