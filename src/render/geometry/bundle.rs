@@ -434,12 +434,11 @@ impl World {
             let axis = t.direction().normalize();
             let apex = t.corners[0];
             b.order.extend(b.tris.iter().map(|&k| {
-                let p = m.triangle_points(m.tri_index(k as usize));
-                let depth = p
-                    .iter()
-                    .map(|&q| (Vec3A::from(q) - apex).dot(axis))
-                    .fold(f32::INFINITY, f32::min);
-                (depth, k)
+                // The nearest depth of the triangle's bounding sphere: a
+                // lower bound of its vertices' depths, so still one of
+                // every hit on it.
+                let (c, r) = m.tri_sphere(k as usize);
+                ((c - apex).dot(axis) - r, k)
             }));
             b.order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
         } else {

@@ -76,6 +76,9 @@ struct RtTri {
     rows: [[f32; 4]; 3],
     /// Index in the mesh's own triangle list.
     index: u32,
+    /// A bounding sphere (centroid, radius): camera-ray bundles order
+    /// candidates by its nearest depth without reading the vertices.
+    sphere: [f32; 4],
 }
 
 impl RtTri {
@@ -102,9 +105,12 @@ impl RtTri {
             (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO)
         };
         let row = |r: Vec3| [r.x, r.y, r.z, -r.dot(v0)];
+        let c = (v0 + v1 + v2) / 3.0;
+        let r = c.distance(v0).max(c.distance(v1)).max(c.distance(v2));
         RtTri {
             rows: [row(r0), row(r1), row(r2)],
             index,
+            sphere: [c.x, c.y, c.z, r],
         }
     }
 }
@@ -271,6 +277,12 @@ impl Mesh {
     /// The mesh's own index of triangle `k` (BVH order).
     pub(super) fn tri_index(&self, k: usize) -> u32 {
         self.tris[k].index
+    }
+
+    /// Bounding sphere of triangle `k` (BVH order): centre and radius.
+    pub(super) fn tri_sphere(&self, k: usize) -> (Vec3A, f32) {
+        let [x, y, z, r] = self.tris[k].sphere;
+        (Vec3A::new(x, y, z), r)
     }
 
     /// Rows of triangle `k` (BVH order); row 2 is its plane.
