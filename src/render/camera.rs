@@ -123,8 +123,7 @@ impl Camera {
                 shift_x,
                 shift_y,
             } => {
-                let du = shift_x - au + (2.0 * au * x) / (wf - 1.0);
-                let dv = shift_y - av + (2.0 * av * y) / (hf - 1.0);
+                let (du, dv) = pinhole_plane((au, av), (shift_x, shift_y), x, y, wf, hf);
                 (Vec3::ZERO, Vec3::new(du, dv, -1.0))
             }
             LensModel::Thinlens {
@@ -181,6 +180,13 @@ impl Camera {
 }
 
 impl Camera {
+    /// The eye of a static pinhole camera (`None` for other lenses and
+    /// moving cameras), where every camera ray starts.
+    pub fn pinhole_eye(&self) -> Option<Vec3> {
+        let is_pinhole = matches!(self.lens, LensModel::Pinhole { .. });
+        (is_pinhole && !self.transform.is_motion()).then(|| self.c2w.transform_point3(Vec3::ZERO))
+    }
+
     /// For a static pinhole camera: the eye and the four corners, at depth
     /// `far` along the view axis, of the cone of camera rays through the
     /// raster rectangle [x0, x1] × [y0, y1] (as [`Camera::ray`] maps it).
@@ -191,6 +197,7 @@ impl Camera {
         h: u32,
         far: f32,
     ) -> Option<(Vec3, [Vec3; 4])> {
+        let eye = self.pinhole_eye()?;
         let LensModel::Pinhole {
             au,
             av,
@@ -200,17 +207,13 @@ impl Camera {
         else {
             return None;
         };
-        if self.transform.is_motion() {
-            return None;
-        }
         let (wf, hf) = (w as f32, h as f32);
         let corner = |x: f32, y: f32| {
-            let du = shift_x - au + (2.0 * au * x) / (wf - 1.0);
-            let dv = shift_y - av + (2.0 * av * y) / (hf - 1.0);
+            let (du, dv) = pinhole_plane((au, av), (shift_x, shift_y), x, y, wf, hf);
             self.c2w.transform_point3(Vec3::new(du, dv, -1.0) * far)
         };
         Some((
-            self.c2w.transform_point3(Vec3::ZERO),
+            eye,
             [
                 corner(x0, y0),
                 corner(x1, y0),
@@ -219,6 +222,24 @@ impl Camera {
             ],
         ))
     }
+}
+
+/// Where the pinhole ray through raster (x, y) of a wf × hf image crosses
+/// the image plane at depth 1 (camera space); [`Camera::ray`] and
+/// [`Camera::pinhole_cone`] share it so that cones hold their rays.
+#[inline]
+fn pinhole_plane(
+    (au, av): (f32, f32),
+    (sx, sy): (f32, f32),
+    x: f32,
+    y: f32,
+    wf: f32,
+    hf: f32,
+) -> (f32, f32) {
+    (
+        sx - au + (2.0 * au * x) / (wf - 1.0),
+        sy - av + (2.0 * av * y) / (hf - 1.0),
+    )
 }
 
 fn concentric_disk(lx: f64, ly: f64, radius: f32) -> (f32, f32) {

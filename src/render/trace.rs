@@ -2,7 +2,7 @@
 //! refraction / glossy bounces with their depth limits (no caustic paths
 //! after a diffuse bounce), shadow rays, and ray counters.
 use super::build::RenderData;
-use super::geometry::{Hit, MarchScratch, ShadowBundle, ShadowClass};
+use super::geometry::{Hit, MarchScratch, RayBundle, ShadowClass};
 use super::lights::ShadowBatch;
 use super::math::{Ray, Rgb};
 use super::state::{LightSample, ShadingState};
@@ -28,10 +28,10 @@ pub struct Ctx<'a> {
     march: MarchScratch,
     /// Kept between shading points so it is not rebuilt for each.
     shadow_batch: Option<Box<ShadowBatch>>,
-    /// Whether area-light shadow rays may go through [`ShadowBundle`]s
+    /// Whether area-light shadow rays may go through [`RayBundle`]s
     /// (opaque scene without moving or ray-marched instances).
     bundles: bool,
-    bundle: ShadowBundle,
+    bundle: RayBundle,
     /// Camera-ray bundles (static pinhole cameras only).
     primary: Option<Box<PrimaryBundle>>,
 }
@@ -47,7 +47,7 @@ struct PrimaryBundle {
     /// it was prepared.
     rect: [f32; 4],
     ok: bool,
-    bundle: ShadowBundle,
+    bundle: RayBundle,
 }
 
 /// What a camera sample saw, for the adaptive sampler.
@@ -77,44 +77,32 @@ impl<'a> Ctx<'a> {
             time: 0.0,
             march: MarchScratch::default(),
             shadow_batch: None,
-            bundles: !rd.has_transparency && rd.world.bundles_shadows(),
-            bundle: ShadowBundle::default(),
+            bundles: !rd.has_transparency && rd.world.bundles_rays(),
+            bundle: RayBundle::default(),
             primary: Self::primary_bundle(rd),
         }
     }
 
     fn primary_bundle(rd: &RenderData) -> Option<Box<PrimaryBundle>> {
-        if !rd.world.bundles_shadows() {
+        if !rd.world.bundles_rays() {
             return None;
         }
         let bounds = rd.world.bounds()?;
-        let (eye, _) = rd
-            .camera
-            .pinhole_cone((0.0, 0.0, 1.0, 1.0), rd.width, rd.height, 1.0)?;
-        let e = glam::Vec3A::from(eye);
-        let r = (0..8)
-            .map(|k| {
-                let pick = |bit: u32, lo: f32, hi: f32| if k & bit == 0 { lo } else { hi };
-                let c = glam::Vec3A::new(
-                    pick(1, bounds.min.x, bounds.max.x),
-                    pick(2, bounds.min.y, bounds.max.y),
-                    pick(4, bounds.min.z, bounds.max.z),
-                );
-                (c - e).length()
-            })
-            .fold(0.0f32, f32::max);
+        let eye = glam::Vec3A::from(rd.camera.pinhole_eye()?);
+        // Farther from the eye than any point of the bounds.
+        let r = (bounds.center() - eye).length() + 0.5 * bounds.diagonal().length();
         // Camera directions have unit depth, so this depth lies beyond
         // every point of the bounds.
         Some(Box::new(PrimaryBundle {
             far: 2.0 * r + 1.0,
             rect: [f32::NAN; 4],
             ok: false,
-            bundle: ShadowBundle::default(),
+            bundle: RayBundle::default(),
         }))
     }
 
     /// Prepare the shadow bundle for rays from `apex` to points of the
-    /// world-space convex polygon `base` (see [`ShadowBundle`]); false when
+    /// world-space convex polygon `base` (see [`RayBundle`]); false when
     /// such rays must use [`Ctx::transmission`] instead.
     pub fn begin_bundle(&mut self, apex: Vec3, base: &[Vec3]) -> bool {
         self.bundles
@@ -139,7 +127,7 @@ impl<'a> Ctx<'a> {
 
     /// Bundle the camera rays through the raster rectangle (x0, y0, x1,
     /// y1) (camera raster coordinates, y up): [`Ctx::trace_eye`] then
-    /// traces rays inside it through one bundle (see [`ShadowBundle`]).
+    /// traces rays inside it through one bundle (see [`RayBundle`]).
     /// A no-op unless the camera and scene allow bundles.
     pub fn bundle_eye_rays(&mut self, rect: [f32; 4]) {
         let rd = self.rd;

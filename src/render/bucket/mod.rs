@@ -270,9 +270,9 @@ pub fn render_bucket(rd: &RenderData, rect: BucketRect) -> Tile {
                 hf - (sy0 + ty as i32) as f32 * inv_sub,
             ]);
             let mut x = tx;
-            while x < (tx + tile).min(gw) && x + 1 < gw {
+            while x < tx + tile && x + 1 < gw {
                 let mut y = ty;
-                while y < (ty + tile).min(gh) && y + 1 < gh {
+                while y < ty + tile && y + 1 < gh {
                     grid.refine(x, y, msu, plan.thresh);
                     y += msu;
                 }

@@ -1,15 +1,16 @@
-//! Shadow-ray bundles: the shadow rays from one shading point to one
-//! triangle of an area light all lie inside the pyramid spanned by the
-//! point and the triangle. One traversal of each BVH with that pyramid
-//! (obvhs's `traverse!` with a pyramid node test) finds the few mesh
-//! triangles any of those rays could hit; each ray then tests only those,
-//! instead of traversing every BVH it crosses. Most rays of a meshlight
-//! are unblocked, and for them this replaces a dozen traversals by one.
+//! Ray bundles: rays that share an origin and stay inside one pyramid —
+//! the shadow rays from a shading point to an area light (the pyramid of
+//! the point and the light's convex outline, or one of its triangles), or
+//! the camera rays of one image tile (the pyramid of the eye and the tile's
+//! corners). One traversal of each BVH with that pyramid (obvhs's
+//! `traverse!` with a pyramid node test) finds the few mesh triangles any
+//! of those rays could hit; each ray then tests only those, eight at a
+//! time, instead of traversing every BVH it crosses.
 //!
-//! The answers are those of [`World::occluded`]: a ray is blocked exactly
-//! when one of its candidate triangles (found conservatively) or one of the
-//! other instances it may touch blocks it, and which blocker is found first
-//! does not matter to a yes/no answer.
+//! The answers are those of [`World::occluded`] and [`World::trace_at`]:
+//! the candidates are found conservatively, each is tested with the
+//! one-ray triangle test's operations, and the instances that are not
+//! meshes are tested whole.
 use super::{Hit, Shape, World};
 use crate::render::math::Ray;
 use glam::{Mat4, UVec2, Vec3, Vec3A};
@@ -322,7 +323,7 @@ impl TriGroup {
 /// What the rays of one bundle still test: per mesh instance its candidate
 /// triangles, and the instances they test whole.
 #[derive(Default)]
-pub struct ShadowBundle {
+pub struct RayBundle {
     /// (instance, end of its run in `groups`).
     meshes: Vec<(u32, u32)>,
     /// Candidate triangles, `LANES` per group.
@@ -338,10 +339,10 @@ pub struct ShadowBundle {
 }
 
 impl World {
-    /// Whether shadow bundles give the answers of [`World::occluded`] here:
-    /// not with moving instances or ray-marched shapes, which the candidate
-    /// search does not handle.
-    pub fn bundles_shadows(&self) -> bool {
+    /// Whether bundles give the answers of [`World::occluded`] and
+    /// [`World::trace_at`] here: not with moving instances or ray-marched
+    /// shapes, which the candidate search does not handle.
+    pub fn bundles_rays(&self) -> bool {
         !self.any_marched && self.all_static
     }
 
@@ -350,7 +351,7 @@ impl World {
     /// `skip` blocks. Returns false when the
     /// hull is too flat to cull with; then test the rays with
     /// [`World::occluded`].
-    pub fn bundle_begin(&self, apex: Vec3, base: &[Vec3], skip: u32, b: &mut ShadowBundle) -> bool {
+    pub fn bundle_begin(&self, apex: Vec3, base: &[Vec3], skip: u32, b: &mut RayBundle) -> bool {
         b.nearest = false;
         self.bundle_prepare(apex, base, skip, MAX_CANDIDATES, b)
     }
@@ -362,7 +363,7 @@ impl World {
         base: &[Vec3],
         skip: u32,
         limit: usize,
-        b: &mut ShadowBundle,
+        b: &mut RayBundle,
     ) -> bool {
         let Some(t) = Pyramid::new(apex, base) else {
             return false;
@@ -372,7 +373,7 @@ impl World {
         b.whole.clear();
         b.whole
             .extend(self.unbounded.iter().copied().filter(|&i| i != skip));
-        let take = |i: u32, b: &mut ShadowBundle| {
+        let take = |i: u32, b: &mut RayBundle| {
             if i != skip {
                 self.bundle_instance(i, &t, limit, b);
             }
@@ -394,7 +395,7 @@ impl World {
     }
 
     /// Add instance `i`, whose bounds meet the hull, to the bundle.
-    fn bundle_instance(&self, i: u32, t: &Pyramid, limit: usize, b: &mut ShadowBundle) {
+    fn bundle_instance(&self, i: u32, t: &Pyramid, limit: usize, b: &mut RayBundle) {
         let inst = &self.instances[i as usize];
         let Shape::Mesh(m) = &self.shapes[inst.shape as usize] else {
             b.whole.push(i);
@@ -468,7 +469,7 @@ impl World {
     /// Prepare `b` for camera rays from `apex` through the convex polygon
     /// `base`, which lies beyond every bounded instance (see
     /// [`World::bundle_trace`]). False when the hull is too flat.
-    pub fn bundle_begin_primary(&self, apex: Vec3, base: &[Vec3], b: &mut ShadowBundle) -> bool {
+    pub fn bundle_begin_primary(&self, apex: Vec3, base: &[Vec3], b: &mut RayBundle) -> bool {
         b.nearest = true;
         // Instances tested whole are tested by every ray of the bundle,
         // not only those crossing their bounds: keep that list short.
@@ -493,7 +494,7 @@ impl World {
     /// was prepared for and stays inside it up to the far side of the
     /// bounded instances: the nearest of its candidate triangles and of the
     /// instances tested whole.
-    pub fn bundle_trace(&self, ray: &Ray, b: &ShadowBundle, time: f32) -> Hit {
+    pub fn bundle_trace(&self, ray: &Ray, b: &RayBundle, time: f32) -> Hit {
         let (o, d) = (
             Vec3A::from(ray.o),
             super::positive_zeros(Vec3A::from(ray.d)),
@@ -533,7 +534,7 @@ impl World {
     }
 
     /// Whether anything blocks `ray`, one of the rays `b` was prepared for.
-    pub fn bundle_occluded(&self, ray: &Ray, b: &ShadowBundle, time: f32) -> bool {
+    pub fn bundle_occluded(&self, ray: &Ray, b: &RayBundle, time: f32) -> bool {
         let (o, d) = (
             Vec3A::from(ray.o),
             super::positive_zeros(Vec3A::from(ray.d)),
@@ -673,7 +674,7 @@ mod tests {
     }
 
     fn check_bundles(w: &World, base: &[Vec3], n: usize) {
-        let mut b = ShadowBundle::default();
+        let mut b = RayBundle::default();
         let (mut blocked, mut total) = (0, 0);
         let nb = base.len();
         for a in 0..60 {
@@ -723,7 +724,7 @@ mod tests {
             let w = world(n);
             let bounds = w.bounds().unwrap();
             assert!(bounds.max.z > 0.4 && bounds.min.z < 0.5);
-            let mut b = ShadowBundle::default();
+            let mut b = RayBundle::default();
             let (mut hits, mut other_prim, mut total) = (0, 0, 0);
             for tile in 0..16 {
                 let apex = Vec3::new(0.2, 0.1, 9.0);

@@ -15,7 +15,7 @@ pub mod particles;
 pub mod sphereflake;
 
 pub use batch::MarchScratch;
-pub use bundle::ShadowBundle;
+pub use bundle::RayBundle;
 
 use crate::render::math::{Onb, Ray, Xform};
 use crate::scene::Transform;
@@ -273,7 +273,7 @@ pub struct World {
     /// a top-level traversal; then these replace `tlas`.
     few: Vec<u32>,
     few_boxes: Vec<Box4>,
-    /// World bounds of `few`, one by one (shadow bundles test them).
+    /// World bounds of `few`, one by one (ray bundles test them).
     few_bounds: Vec<Aabb>,
     /// Per instance: world centre and squared radius when it is a sphere
     /// under a similarity transform (shadow rays then skip the transform).

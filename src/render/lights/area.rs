@@ -20,7 +20,7 @@ pub struct TriangleLight {
     pub skip_instance: u32,
     /// For a planar light: the convex outline of its points (in order),
     /// which bounds the shadow rays of all its triangles at once (see
-    /// `ShadowBundle`), when it has at most `bundle::MAX_BASE` corners.
+    /// `RayBundle`), when it has at most `bundle::MAX_BASE` corners.
     outline: Option<Vec<Vec3>>,
 }
 
