@@ -232,6 +232,10 @@ impl Farm {
                     Err(e) => tracing::error!(job = %id, error = %e, "recording failure failed"),
                 }
             }
+            RenderOutcome::Transient(message) => {
+                tracing::warn!(job = %id, bucket = claim.idx, error = %message, "bucket interrupted by a transient fault; back to the queue");
+                let _ = shared.store.release_bucket(id, claim.idx, me).await;
+            }
             RenderOutcome::Skipped => {
                 let _ = shared.store.release_bucket(id, claim.idx, me).await;
             }

@@ -56,7 +56,13 @@ pub(crate) enum RenderOutcome {
         rays: u64,
         millis: u64,
     },
+    /// Counts toward the bucket's retries: the render panicked, the render
+    /// process crashed, or the bucket ran past its time limit.
     Failed(String),
+    /// Not the scene's fault (disk full, too many open files, database busy
+    /// or full): the bucket goes back to the queue after a backoff and the
+    /// failure is never counted against the job.
+    Transient(String),
     /// Not rendered: the job was canceled or deleted meanwhile.
     Skipped,
 }

@@ -15,7 +15,7 @@ use super::shaders::{Shader, Tex};
 use super::state::ShadingState;
 use super::textures::{self, Texture, TextureCache, TextureMode};
 use super::trace::Ctx;
-use super::{BucketRect, BuildOptions, BuiltScene, RenderError};
+use super::{BucketRect, BuildOptions, BuiltScene, RenderControl, RenderError};
 use crate::scene::{self, GeometryKind, LightKind, MeshAttr, PlaneDesc, Scene, ShaderKind};
 use glam::{Mat3, Mat4, Vec3};
 use std::sync::Arc;
@@ -595,7 +595,18 @@ fn filter_of(f: scene::Filter) -> Filter {
 
 /// Build a scene for rendering.
 pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderError> {
+    build_with(scene, opts, &RenderControl::none())
+}
+
+/// [`build`] that stops with [`RenderError::Interrupted`] once `control`
+/// is canceled or past its deadline.
+pub fn build_with(
+    scene: &Scene,
+    opts: &BuildOptions,
+    control: &RenderControl,
+) -> Result<BuiltScene, RenderError> {
     let t0 = Instant::now();
+    control.check()?;
     let cam_desc = scene.camera.as_ref().ok_or(RenderError::NoCamera)?;
     let (width, height) = opts
         .resolution
@@ -744,11 +755,13 @@ pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderErr
         has_transparency,
         gi: Default::default(),
     };
+    control.check()?;
     // gi hook: photon maps and GI engine need the finished scene to trace.
     let mut warnings = std::mem::take(&mut data.warnings);
     data.gi = super::gi::build(&data, scene, &mut warnings);
     data.warnings = warnings;
     super::gi::finish(&mut data);
+    control.check()?;
     let size = scene.bucket.size.clamp(16, 512);
     let (nbw, nbh) = (width.div_ceil(size), height.div_ceil(size));
     let buckets = bucket_sequence(scene.bucket.order, scene.bucket.reverse, nbw, nbh)

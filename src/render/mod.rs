@@ -26,6 +26,7 @@
 mod bucket;
 mod build;
 mod camera;
+pub mod control;
 mod film;
 pub mod filter;
 mod geometry;
@@ -39,7 +40,8 @@ pub mod textures;
 mod trace;
 
 pub use bucket::order::bucket_sequence;
-pub use build::build;
+pub use build::{build, build_with};
+pub use control::{Interrupted, RenderControl};
 pub use film::Film;
 
 use crate::scene::Scene;
@@ -65,6 +67,9 @@ pub enum RenderError {
     Asset { path: String, message: String },
     #[error("invalid scene: {0}")]
     Invalid(String),
+    /// The build was canceled or ran out of time ([`RenderControl`]).
+    #[error("build stopped: {0}")]
+    Interrupted(#[from] Interrupted),
 }
 
 /// A bucket: pixels `x0..x0+width`, `y0..y0+height`, row 0 at the top.
@@ -132,7 +137,17 @@ impl BuiltScene {
     /// Render bucket `index` of [`buckets`](Self::buckets). Pure and
     /// deterministic; safe to call from many threads at once.
     pub fn render_bucket(&self, index: usize) -> Tile {
-        bucket::render_bucket(&self.data, self.buckets[index])
+        self.render_bucket_with(index, &RenderControl::none())
+            .expect("a never-stopping control does not interrupt")
+    }
+    /// [`render_bucket`](Self::render_bucket) that gives up (within one
+    /// tile of work) once `control` is canceled or past its deadline.
+    pub fn render_bucket_with(
+        &self,
+        index: usize,
+        control: &RenderControl,
+    ) -> Result<Tile, Interrupted> {
+        bucket::render_bucket(&self.data, self.buckets[index], control)
     }
     /// Render every bucket with rayon on the current thread pool.
     pub fn render_all(&self) -> (Film, BucketStats) {

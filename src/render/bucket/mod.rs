@@ -9,7 +9,7 @@ use super::build::RenderData;
 use super::math::{has_contrast, Rgb};
 use super::sampler;
 use super::trace::{Ctx, EyeSample, NO_ID, PRIMARY_TILE};
-use super::{BucketRect, Tile};
+use super::{BucketRect, Interrupted, RenderControl, Tile};
 use glam::Vec3;
 
 /// The anti-aliasing plan derived from `aa min max`, `samples`, `contrast`,
@@ -200,12 +200,17 @@ impl Grid<'_, '_> {
 }
 
 /// Render one bucket: pure function of the scene and the rectangle.
-pub fn render_bucket(rd: &RenderData, rect: BucketRect) -> Tile {
+pub fn render_bucket(
+    rd: &RenderData,
+    rect: BucketRect,
+    control: &RenderControl,
+) -> Result<Tile, Interrupted> {
     use crate::scene::Sampler;
+    control.check()?;
     match rd.aa.sampler {
         Sampler::Bucket => {}
-        Sampler::Fast | Sampler::Ipr => return simple::render_corner(rd, rect),
-        Sampler::Multipass => return simple::render_multipass(rd, rect),
+        Sampler::Fast | Sampler::Ipr => return Ok(simple::render_corner(rd, rect)),
+        Sampler::Multipass => return Ok(simple::render_multipass(rd, rect)),
     }
     let plan = &rd.aa;
     let mut ctx = Ctx::new(rd);
@@ -260,6 +265,7 @@ pub fn render_bucket(rd: &RenderData, rect: BucketRect) -> Tile {
     let (gw, gh) = (sbw as usize, sbh as usize);
     for ty in (0..gh).step_by(tile) {
         for tx in (0..gw).step_by(tile) {
+            control.check()?;
             // The tile's samples (corners included, jitter up to one
             // sub-pixel) lie in this raster rectangle.
             let (tx1, ty1) = ((tx + tile + 1) as i32, (ty + tile + 1) as i32);
@@ -289,9 +295,9 @@ pub fn render_bucket(rd: &RenderData, rect: BucketRect) -> Tile {
         w: grid.w,
     };
     let pixels = reconstruct::pixels(&grid.s, plan, &layout);
-    Tile {
+    Ok(Tile {
         rect,
         pixels,
         stats: ctx.stats,
-    }
+    })
 }
