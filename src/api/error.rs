@@ -40,6 +40,9 @@ pub enum AppError {
     /// 422: the scene is valid but over this server's limits.
     #[error("{0}")]
     OverLimits(String),
+    /// 422: the scene is over the scene budget; names the block's position.
+    #[error("{0}")]
+    OverBudget(SceneError),
     /// 422: a well-formed value out of range.
     #[error("{0}")]
     Invalid(String),
@@ -61,7 +64,9 @@ impl AppError {
             AppError::Conflict(_) => StatusCode::CONFLICT,
             AppError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             AppError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            AppError::OverLimits(_) | AppError::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            AppError::OverLimits(_) | AppError::OverBudget(_) | AppError::Invalid(_) => {
+                StatusCode::UNPROCESSABLE_ENTITY
+            }
             AppError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
@@ -79,7 +84,7 @@ impl AppError {
             AppError::Conflict(_) => "conflict",
             AppError::PayloadTooLarge(_) => "payload_too_large",
             AppError::UnsupportedMediaType(_) => "unsupported_media_type",
-            AppError::OverLimits(_) => "over_limits",
+            AppError::OverLimits(_) | AppError::OverBudget(_) => "over_limits",
             AppError::Invalid(_) => "invalid",
             AppError::Unavailable(_) => "unavailable",
             AppError::Internal(_) => "internal",
@@ -112,7 +117,7 @@ impl IntoResponse for AppError {
             tracing::error!(code = self.code(), error = %self, "request failed");
         }
         let (file, line, column, message) = match &self {
-            AppError::BadScene(e) => (
+            AppError::BadScene(e) | AppError::OverBudget(e) => (
                 Some(e.file.as_str()),
                 Some(e.line),
                 Some(e.column),
@@ -157,6 +162,13 @@ impl From<SubmitError> for AppError {
             SubmitError::BadScene(e) => AppError::BadScene(e),
             SubmitError::BadRequest(m) => AppError::BadRequest(m),
             SubmitError::OverLimits(m) => AppError::OverLimits(m),
+            SubmitError::OverBudget(b) => AppError::OverBudget(SceneError {
+                file: b.file,
+                line: b.line,
+                column: b.column,
+                message: b.message,
+            }),
+            SubmitError::Busy(m) => AppError::Unavailable(m),
             SubmitError::ShuttingDown => AppError::Unavailable(e.to_string()),
             SubmitError::Internal(m) => AppError::Internal(m),
         }

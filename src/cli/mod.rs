@@ -5,12 +5,14 @@ use std::process::ExitCode;
 
 mod check;
 mod render;
+mod render_process;
 mod serve;
 mod submit;
 mod worker;
 
 pub use check::CheckArgs;
 pub use render::RenderArgs;
+pub use render_process::RenderProcessArgs;
 pub use serve::ServeArgs;
 pub use submit::SubmitArgs;
 pub use worker::WorkerArgs;
@@ -39,6 +41,43 @@ pub enum Command {
     /// Upload a scene and the files it references to a server; print the job
     /// id; with --wait, follow it and download the image.
     Submit(SubmitArgs),
+    /// Internal: the render process that `serve` and `worker` start.
+    #[command(hide = true)]
+    RenderProcess(RenderProcessArgs),
+}
+
+/// The scene budget's limits (`serve`, `worker`): scenes over them are
+/// refused before anything is built.
+#[derive(clap::Args, Debug, Clone)]
+pub struct BudgetArgs {
+    /// Largest estimated memory of one scene (geometry, BVHs, textures,
+    /// photon maps, caches, film), in MiB [default: sized for this machine].
+    #[arg(long, env = "SUNFARM_MAX_SCENE_MEMORY_MB")]
+    pub max_scene_memory_mb: Option<u64>,
+    /// Largest estimated rays per pixel (AA, samples, GI, depths).
+    #[arg(long, env = "SUNFARM_MAX_RAYS_PER_PIXEL")]
+    pub max_rays_per_pixel: Option<u64>,
+    /// Largest estimated rays traced while building (photons, IGI paths,
+    /// irradiance-cache prepass).
+    #[arg(long, env = "SUNFARM_MAX_BUILD_RAYS")]
+    pub max_build_rays: Option<u64>,
+}
+
+impl BudgetArgs {
+    /// The limits, with this machine's defaults where a flag is not given.
+    pub fn limits(&self) -> crate::render::budget::Limits {
+        let mut limits = crate::render::budget::Limits::for_this_machine();
+        if let Some(mb) = self.max_scene_memory_mb {
+            limits.max_memory_bytes = mb.saturating_mul(1 << 20);
+        }
+        if let Some(n) = self.max_rays_per_pixel {
+            limits.max_rays_per_pixel = n;
+        }
+        if let Some(n) = self.max_build_rays {
+            limits.max_build_rays = n;
+        }
+        limits
+    }
 }
 
 pub fn main() -> ExitCode {
@@ -49,5 +88,6 @@ pub fn main() -> ExitCode {
         Command::Check(args) => check::run(args),
         Command::Worker(args) => worker::run(args),
         Command::Submit(args) => submit::run(args),
+        Command::RenderProcess(args) => render_process::run(args),
     }
 }

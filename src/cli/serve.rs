@@ -52,6 +52,12 @@ pub struct ServeArgs {
     /// releasing their leases.
     #[arg(long, env = "SUNFARM_SHUTDOWN_GRACE", default_value_t = 20)]
     pub shutdown_grace: u64,
+    /// Seconds one bucket may render (and one scene may build) before it
+    /// fails; it counts toward the bucket's retries.
+    #[arg(long, env = "SUNFARM_MAX_BUCKET_SECONDS", default_value_t = 3600, value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_bucket_seconds: u64,
+    #[command(flatten)]
+    pub budget: super::BudgetArgs,
     /// Log format.
     #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
@@ -94,6 +100,8 @@ pub fn run(args: ServeArgs) -> ExitCode {
     farm.max_pixels = args.max_pixels;
     farm.max_samples_per_pixel = args.max_samples;
     farm.shutdown_grace = Duration::from_secs(args.shutdown_grace);
+    farm.max_bucket_time = Duration::from_secs(args.max_bucket_seconds);
+    farm.budget = args.budget.limits();
     let api = ApiConfig {
         token: args.token.filter(|t| !t.is_empty()),
         max_upload_bytes: args.max_upload_mb.saturating_mul(1 << 20),

@@ -32,6 +32,12 @@ pub struct WorkerArgs {
     /// releasing their leases.
     #[arg(long, env = "SUNFARM_SHUTDOWN_GRACE", default_value_t = 20)]
     pub shutdown_grace: u64,
+    /// Seconds one bucket may render (and one scene may build) before it
+    /// fails; it counts toward the bucket's retries.
+    #[arg(long, env = "SUNFARM_MAX_BUCKET_SECONDS", default_value_t = 3600, value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_bucket_seconds: u64,
+    #[command(flatten)]
+    pub budget: super::BudgetArgs,
     /// Log format.
     #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
@@ -58,6 +64,8 @@ pub fn run(args: WorkerArgs) -> ExitCode {
     }
     config.lease = Duration::from_secs(args.lease_seconds);
     config.shutdown_grace = Duration::from_secs(args.shutdown_grace);
+    config.max_bucket_time = Duration::from_secs(args.max_bucket_seconds);
+    config.budget = args.budget.limits();
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .worker_threads(2)

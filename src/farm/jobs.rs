@@ -1,14 +1,14 @@
 //! Submitting jobs: the upload is written straight into the job's folder
-//! (`DATA/jobs/ID/scene/`, the scene's sandbox root), then parsed, checked
-//! against the limits and built on the render pool; only a scene that builds
-//! becomes a job row with its buckets.
+//! (`DATA/jobs/ID/scene/`, the scene's sandbox root), then parsed and
+//! checked against the limits and the scene budget on the submit pool (never
+//! behind renders); only a scene that passes becomes a job row with its
+//! buckets. Building happens in the render process, at the first bucket.
 use super::{Farm, JobPaths};
 use crate::render::RenderError;
 use crate::scene::SceneError;
 use crate::store::{now_ms, JobRecord, JobStatus, NewBucket, NewJob};
 use std::collections::HashSet;
 use std::path::PathBuf;
-use std::sync::Arc;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SubmitError {
@@ -18,8 +18,14 @@ pub enum SubmitError {
     BadRequest(String),
     #[error("{0}")]
     OverLimits(String),
+    /// Over the scene budget: names the block and its position.
+    #[error("{0}")]
+    OverBudget(crate::render::budget::BudgetError),
     #[error("the server is shutting down")]
     ShuttingDown,
+    /// Too many submissions are being checked at once.
+    #[error("{0}")]
+    Busy(String),
     #[error("{0}")]
     Internal(String),
 }
@@ -132,15 +138,13 @@ impl Submission {
         let config = farm.config().clone();
         let scene_path = self.paths.scene_dir().join(&scene_file);
         let checked = farm
-            .on_render_pool(move || check_and_build(&scene_path, &config))
-            .await
-            .map_err(SubmitError::Internal)??;
-        let (scene_warnings, built) = checked;
+            .on_submit_pool(move || check_scene(&scene_path, &config))
+            .await??;
         let name = name
             .filter(|n| !n.trim().is_empty())
             .unwrap_or_else(|| scene_file.clone());
-        let buckets = built
-            .buckets()
+        let buckets = checked
+            .buckets
             .iter()
             .map(|b| NewBucket {
                 x: b.x0 as i64,
@@ -154,9 +158,9 @@ impl Submission {
             name,
             priority,
             scene_file,
-            width: built.width() as i64,
-            height: built.height() as i64,
-            warnings: scene_warnings,
+            width: checked.width as i64,
+            height: checked.height as i64,
+            warnings: checked.warnings,
             created_at: now_ms(),
             buckets,
             files: farm.files_to_store(&self.id)?,
@@ -167,7 +171,6 @@ impl Submission {
             .await
             .map_err(|e| SubmitError::Internal(e.to_string()))?;
         self.done = true;
-        farm.keep_built(&job.id, Arc::new(built));
         farm.job_changed(&job.id, None, JobStatus::Queued);
         farm.shared.wake.notify_one();
         Ok(job)
@@ -182,11 +185,20 @@ impl Drop for Submission {
     }
 }
 
-/// Parses the scene, applies the limits and builds it. Runs on the render pool.
-fn check_and_build(
+/// What a submission's check found: the job's size, buckets and warnings.
+struct CheckedScene {
+    warnings: serde_json::Value,
+    width: u32,
+    height: u32,
+    buckets: Vec<crate::render::BucketRect>,
+}
+
+/// Parses the scene and applies the limits and the scene budget, without
+/// building anything. Runs on the submit pool.
+fn check_scene(
     scene_path: &std::path::Path,
     config: &super::FarmConfig,
-) -> Result<(serde_json::Value, crate::render::BuiltScene), SubmitError> {
+) -> Result<CheckedScene, SubmitError> {
     let scene = crate::scene::parse_file(scene_path).map_err(SubmitError::BadScene)?;
     let img = &scene.image;
     let pixels = img.width as u64 * img.height as u64;
@@ -198,7 +210,10 @@ fn check_and_build(
     }
     // Adaptive sampling takes up to 4^aa_max samples per pixel, each tracing
     // `samples` secondary rays.
-    let spp = 4u64.pow(img.aa_max.max(0) as u32) * img.samples.max(1) as u64;
+    let spp = 4u64
+        .checked_pow(img.aa_max.max(0) as u32)
+        .and_then(|a| a.checked_mul(img.samples.max(1) as u64))
+        .unwrap_or(u64::MAX);
     if spp > config.max_samples_per_pixel {
         return Err(SubmitError::OverLimits(format!(
             "aa {} {} with samples {} is up to {spp} samples per pixel; this server allows {}",
@@ -217,20 +232,18 @@ fn check_and_build(
             }));
         }
     }
-    let built = crate::render::build(&scene, &crate::render::BuildOptions::default())
-        .map_err(|e| SubmitError::BadScene(render_error(&scene.file, e)))?;
-    // Parser warnings carry their position; the renderer's (features it
-    // skips) are about the scene as a whole.
-    let mut warnings =
+    crate::render::budget::check(&scene, &config.budget).map_err(SubmitError::OverBudget)?;
+    let (width, height, buckets) =
+        crate::render::bucket_layout(&scene, &crate::render::BuildOptions::default())
+            .map_err(|e| SubmitError::BadScene(render_error(&scene.file, e)))?;
+    let warnings =
         serde_json::to_value(&scene.warnings).map_err(|e| SubmitError::Internal(e.to_string()))?;
-    if let Some(list) = warnings.as_array_mut() {
-        for message in built.warnings() {
-            list.push(serde_json::json!({
-                "file": scene.file, "line": 0, "column": 0, "message": message,
-            }));
-        }
-    }
-    Ok((warnings, built))
+    Ok(CheckedScene {
+        warnings,
+        width,
+        height,
+        buckets,
+    })
 }
 
 fn render_error(scene_file: &str, e: RenderError) -> SceneError {
@@ -271,6 +284,42 @@ mod tests {
             "a/\u{0}b",
         ] {
             assert!(sanitize_asset_path(bad).is_err(), "{bad:?} accepted");
+        }
+    }
+}
+
+impl Farm {
+    /// Runs a submission check on the submit pool. At most
+    /// `4 × submit_threads` wait; more get [`SubmitError::Busy`] (503).
+    pub(crate) async fn on_submit_pool<T: Send + 'static>(
+        &self,
+        work: impl FnOnce() -> T + Send + 'static,
+    ) -> Result<T, SubmitError> {
+        // The permit goes with the work: a client that hangs up does not
+        // free its place before the check really ends.
+        let permit = self
+            .shared
+            .submit_gate
+            .clone()
+            .try_acquire_owned()
+            .map_err(|_| {
+                SubmitError::Busy(
+                    "too many submissions are being checked; try again shortly".into(),
+                )
+            })?;
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        self.shared.submit_pool.spawn(move || {
+            let _permit = permit;
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(work))
+                .map_err(|p| super::worker::panic_text(&*p));
+            let _ = tx.send(result);
+        });
+        match rx.await {
+            Ok(Ok(value)) => Ok(value),
+            Ok(Err(panic)) => Err(SubmitError::Internal(format!(
+                "checking the scene panicked: {panic}"
+            ))),
+            Err(_) => Err(SubmitError::Internal("submit pool stopped".into())),
         }
     }
 }

@@ -14,7 +14,6 @@
 //! everything with files under `DATA/`; with PostgreSQL any number of API
 //! replicas (`serve --threads 0`) and `worker` processes share the database,
 //! which then also holds the files and carries the events.
-use crate::render::BuiltScene;
 use crate::store::{JobStatus, Store};
 use serde::Serialize;
 use std::collections::{HashMap, HashSet};
@@ -22,12 +21,15 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use tokio::sync::{broadcast, mpsc, Notify, OnceCell};
+use tokio::sync::{broadcast, mpsc, Notify, OnceCell, Semaphore};
 use tokio_util::sync::CancellationToken;
 
 mod events;
 pub mod jobs;
 pub mod metrics;
+mod render_host;
+pub mod render_process;
+mod render_protocol;
 mod scheduler;
 pub mod storage;
 pub mod tiles;
@@ -88,9 +90,24 @@ pub struct FarmConfig {
     pub shutdown_grace: Duration,
     /// Renders of one bucket that may fail before the job fails (1 try + 3 retries).
     pub max_bucket_failures: i64,
+    /// Time limit of one bucket's render (and of one scene build); past it
+    /// the bucket fails (and counts toward the retries).
+    pub max_bucket_time: Duration,
+    /// The scene budget: scenes over it are refused at submit.
+    pub budget: crate::render::budget::Limits,
+    /// The `sunfarm` executable started as the render process; default:
+    /// this process's own executable (tests point it at the built binary).
+    pub render_exe: Option<PathBuf>,
+    /// Submissions parsed at once (their own threads, never the render
+    /// process); more wait, and past four times as many waiting the server
+    /// answers 503.
+    pub submit_threads: usize,
     /// Test hook, not reachable from the command line: make renders of some
     /// buckets panic, to exercise retries and job failure.
     pub inject_panics: Vec<PanicInjection>,
+    /// Test hook: abort the render process (as a failed allocation does)
+    /// when it gets these buckets.
+    pub inject_aborts: Vec<PanicInjection>,
 }
 
 /// Panics the render of bucket `bucket` of every job named `job_name`, for
@@ -116,7 +133,12 @@ impl FarmConfig {
             lease: Duration::from_secs(30),
             shutdown_grace: Duration::from_secs(20),
             max_bucket_failures: 4,
+            max_bucket_time: Duration::from_secs(3600),
+            budget: crate::render::budget::Limits::for_this_machine(),
+            render_exe: None,
+            submit_threads: 2,
             inject_panics: Vec::new(),
+            inject_aborts: Vec::new(),
         }
     }
 }
@@ -180,9 +202,8 @@ impl JobPaths {
 
 /// What the farm keeps in memory for a job while it renders.
 pub(crate) struct JobSlot {
-    /// The built scene, built once per job (per process) and shared by all
-    /// of its buckets.
-    pub built: OnceCell<Result<Arc<BuiltScene>, String>>,
+    /// The job's local scene path and bucket count, looked up once.
+    pub scene: OnceCell<(PathBuf, i64)>,
     /// Set by cancel/delete: renders not yet started are skipped.
     pub canceled: AtomicBool,
     /// `queued → rendering` already recorded by this process.
@@ -192,7 +213,7 @@ pub(crate) struct JobSlot {
 impl JobSlot {
     fn new() -> JobSlot {
         JobSlot {
-            built: OnceCell::new(),
+            scene: OnceCell::new(),
             canceled: AtomicBool::new(false),
             started: AtomicBool::new(false),
         }
@@ -207,7 +228,14 @@ pub(crate) struct FarmShared {
     pub storage: Storage,
     /// Events for other processes (PostgreSQL), sent by [`events::run_notifier`].
     pub outbox: Option<mpsc::UnboundedSender<FarmEvent>>,
+    /// Image assembly off the async threads (renders run in the render process).
     pub pool: rayon::ThreadPool,
+    /// Parsing and checking submissions, never behind renders.
+    pub submit_pool: rayon::ThreadPool,
+    /// Submissions waiting for or on `submit_pool`.
+    pub submit_gate: Arc<Semaphore>,
+    /// The render process; `None` in an API-only server.
+    pub host: Option<render_host::RenderHost>,
     pub events: broadcast::Sender<FarmEvent>,
     pub metrics: Metrics,
     pub slots: Mutex<HashMap<String, Arc<JobSlot>>>,
@@ -250,14 +278,35 @@ impl Farm {
             crate::store::Backend::Postgres => Storage::Database,
         };
         let threads = config.threads;
-        // Even an API-only server needs a thread: submissions are parsed and
-        // built, and images assembled, off the async threads.
+        // Images are assembled off the async threads, at a lower priority.
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads.max(1))
-            .thread_name(|i| format!("sunfarm-render-{i}"))
+            .num_threads(threads.clamp(1, 2))
+            .thread_name(|i| format!("sunfarm-assemble-{i}"))
             .start_handler(|_| lower_thread_priority())
             .build()
             .map_err(|e| FarmError::Pool(e.to_string()))?;
+        let submit_threads = config.submit_threads.max(1);
+        let submit_pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(submit_threads)
+            .thread_name(|i| format!("sunfarm-submit-{i}"))
+            .build()
+            .map_err(|e| FarmError::Pool(e.to_string()))?;
+        let host = if threads > 0 {
+            let exe = match &config.render_exe {
+                Some(exe) => exe.clone(),
+                None => std::env::current_exe()?,
+            };
+            Some(render_host::RenderHost::new(render_host::HostConfig {
+                exe,
+                threads,
+                build_limit: config.max_bucket_time,
+                max_memory_bytes: config.budget.max_memory_bytes,
+                max_rays_per_pixel: config.budget.max_rays_per_pixel,
+                max_build_rays: config.budget.max_build_rays,
+            }))
+        } else {
+            None
+        };
         let name = config.name.clone().unwrap_or_else(|| match storage {
             Storage::Files => hostname(),
             Storage::Database => format!("{}-{}", hostname(), std::process::id()),
@@ -281,6 +330,9 @@ impl Farm {
             storage,
             outbox,
             pool,
+            submit_pool,
+            submit_gate: Arc::new(Semaphore::new(submit_threads * 4)),
+            host,
             events,
             metrics: Metrics::new(),
             slots: Mutex::new(HashMap::new()),
@@ -356,6 +408,9 @@ impl Farm {
         let slot = self.shared.slots.lock().unwrap().remove(id);
         if let Some(slot) = slot {
             slot.canceled.store(true, Ordering::SeqCst);
+            if let Some(host) = &self.shared.host {
+                host.forget(id);
+            }
         }
         self.forget_local_files(id);
     }
@@ -391,6 +446,10 @@ impl Farm {
         let slot = self.shared.slots.lock().unwrap().get(id).cloned();
         if let Some(slot) = &slot {
             slot.canceled.store(true, Ordering::SeqCst);
+        }
+        // Buckets of it rendering now stop at their next check.
+        if let Some(host) = &self.shared.host {
+            host.cancel(id);
         }
         let result = match self.store().cancel_job(id, crate::store::now_ms()).await {
             Ok(result) => result,
@@ -459,6 +518,9 @@ impl Farm {
         if let Some(handle) = handle {
             let _ = handle.await;
         }
+        if let Some(host) = &self.shared.host {
+            host.stop();
+        }
         let _ = self
             .store()
             .worker_stopped(&self.shared.worker_id, crate::store::now_ms())
@@ -523,7 +585,7 @@ fn remove_dir_if_exists(dir: &Path) -> std::io::Result<()> {
 /// Render threads run at a lower CPU priority (nice +10) than the HTTP
 /// threads, so the API answers promptly while every core renders. Lowering
 /// one's own priority needs no privilege; failure just leaves it unchanged.
-fn lower_thread_priority() {
+pub(crate) fn lower_thread_priority() {
     // SAFETY: plain syscalls on the calling thread's own id.
     unsafe {
         let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;

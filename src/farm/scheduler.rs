@@ -7,12 +7,13 @@
 //! once), render on the pool (tile written and fsynced there), then commit
 //! the tile and the database row together. Jobs with fewer buckets left than
 //! threads leave room for the next job's buckets, so several render at once.
+use super::render_host::{HostOutcome, RenderOrder};
+use super::storage::{StagedTile, Storage};
 use super::worker::{self, RenderOutcome};
 use super::{Farm, FarmEvent};
 use crate::store::{now_ms, BucketClaim, CompleteOutcome, FailOutcome, JobStatus};
 use std::collections::HashSet;
 use std::sync::atomic::Ordering;
-use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::mpsc;
 use tokio::time::Instant;
@@ -112,60 +113,111 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
         match farm.store().mark_rendering(&id, now_ms()).await {
             Ok(true) => farm.job_changed(&id, Some(JobStatus::Queued), JobStatus::Rendering),
             Ok(false) => {}
-            Err(e) => return RenderOutcome::Failed(format!("database: {e}")),
+            Err(e) => return RenderOutcome::Transient(format!("database: {e}")),
         }
     }
-    let built = slot
-        .built
-        .get_or_init(|| async {
+    let Some(host) = &farm.shared.host else {
+        return RenderOutcome::Skipped;
+    };
+    // A failed lookup is not kept: the next bucket tries again.
+    let scene = slot
+        .scene
+        .get_or_try_init(|| async {
             let job = match farm.store().job(&id).await {
                 Ok(Some(job)) => job,
-                Ok(None) => return Err("job deleted".to_string()),
-                Err(e) => return Err(format!("database: {e}")),
+                // Deleted meanwhile: nothing to render.
+                Ok(None) => return Err(None),
+                Err(e) => return Err(Some(format!("database: {e}"))),
             };
-            let scene = farm.local_scene(&id, &job.scene_file).await?;
-            farm.build_stored_job(scene, job.buckets_total).await
+            let scene = farm.local_scene(&id, &job.scene_file).await.map_err(Some)?;
+            Ok((scene, job.buckets_total))
         })
         .await
-        .clone();
-    let built = match built {
-        Ok(built) => built,
-        Err(message) => {
+        .cloned();
+    let (scene, buckets_total) = match scene {
+        Ok(found) => found,
+        Err(Some(message)) => return RenderOutcome::Transient(message),
+        Err(None) => return RenderOutcome::Skipped,
+    };
+    let hooked = |hooks: &[super::PanicInjection]| {
+        hooks
+            .iter()
+            .any(|h| h.bucket as i64 == claim.idx && claim.attempts <= h.times)
+    };
+    let config = farm.config();
+    let (mut inject_panic, mut inject_abort) =
+        (hooked(&config.inject_panics), hooked(&config.inject_aborts));
+    if inject_panic || inject_abort {
+        // Looked up only when a test hook matches the bucket.
+        let name = match farm.store().job(&id).await {
+            Ok(Some(job)) => job.name,
+            _ => String::new(),
+        };
+        let named = |hooks: &[super::PanicInjection]| {
+            hooks.iter().any(|h| {
+                h.job_name == name && h.bucket as i64 == claim.idx && claim.attempts <= h.times
+            })
+        };
+        inject_panic = named(&config.inject_panics);
+        inject_abort = named(&config.inject_aborts);
+    }
+    if slot.canceled.load(Ordering::SeqCst) {
+        return RenderOutcome::Skipped;
+    }
+    let paths = farm.job_paths(&id);
+    let final_path = paths.tile(claim.idx);
+    let temp = super::tiles::temp_path(&final_path);
+    if farm.storage() == Storage::Database {
+        // The local cache folder; with files storage the job's folder is
+        // never re-created here (a deleted job stays deleted).
+        if let Err(e) = tokio::fs::create_dir_all(paths.tiles_dir()).await {
+            return RenderOutcome::Transient(format!("tile folder: {e}"));
+        }
+    }
+    let outcome = host
+        .render(RenderOrder {
+            job: id.clone(),
+            scene,
+            buckets_total: buckets_total as u64,
+            bucket: claim.idx as u64,
+            tile: temp.clone(),
+            limit: config.max_bucket_time,
+            inject_panic,
+            inject_abort,
+        })
+        .await;
+    match outcome {
+        HostOutcome::Done { rays, millis } => {
+            let tile = match farm.storage() {
+                Storage::Files => StagedTile::File {
+                    temp,
+                    path: final_path,
+                },
+                Storage::Database => {
+                    let bytes = tokio::fs::read(&temp).await;
+                    let _ = tokio::fs::remove_file(&temp).await;
+                    match bytes {
+                        Ok(bytes) => StagedTile::Bytes(bytes),
+                        Err(e) => {
+                            return RenderOutcome::Transient(format!("reading the tile: {e}"))
+                        }
+                    }
+                }
+            };
+            RenderOutcome::Rendered { tile, rays, millis }
+        }
+        HostOutcome::Failed(message) => RenderOutcome::Failed(message),
+        HostOutcome::Io(message) => RenderOutcome::Transient(message),
+        HostOutcome::Canceled => RenderOutcome::Skipped,
+        HostOutcome::BuildFailed(message) => {
             // Building is deterministic: retrying cannot help.
             if let Ok(true) = farm.store().fail_job(&id, &message, now_ms()).await {
                 tracing::error!(job = %id, error = %message, "scene build failed");
                 farm.job_changed(&id, Some(JobStatus::Rendering), JobStatus::Failed);
             }
-            return RenderOutcome::Skipped;
-        }
-    };
-    let mut inject = false;
-    let hooks = &farm.config().inject_panics;
-    if hooks
-        .iter()
-        .any(|h| h.bucket as i64 == claim.idx && claim.attempts <= h.times)
-    {
-        // Looked up only when a test hook matches the bucket.
-        if let Ok(Some(job)) = farm.store().job(&id).await {
-            inject = hooks.iter().any(|h| {
-                h.job_name == job.name && h.bucket as i64 == claim.idx && claim.attempts <= h.times
-            });
+            RenderOutcome::Skipped
         }
     }
-    let final_path = farm.job_paths(&id).tile(claim.idx);
-    let idx = claim.idx as usize;
-    let slot_for_pool = slot.clone();
-    let storage = farm.storage();
-    let result = farm
-        .on_render_pool(move || {
-            // Cancel takes effect within one bucket: queued renders are skipped.
-            if slot_for_pool.canceled.load(Ordering::SeqCst) {
-                return RenderOutcome::Skipped;
-            }
-            worker::render_bucket(&built, idx, storage, final_path, inject)
-        })
-        .await;
-    result.unwrap_or_else(RenderOutcome::Failed)
 }
 
 impl Farm {
@@ -343,22 +395,6 @@ impl Farm {
                     self.job_changed(id, Some(JobStatus::Rendering), JobStatus::Failed);
                 }
             }
-        }
-    }
-
-    /// Keeps a built scene from submission for the job's first bucket,
-    /// unless many jobs already hold one (memory bound).
-    pub(crate) fn keep_built(&self, id: &str, built: Arc<crate::render::BuiltScene>) {
-        let held = self
-            .shared
-            .slots
-            .lock()
-            .unwrap()
-            .values()
-            .filter(|s| s.built.initialized())
-            .count();
-        if self.shared.threads > 0 && held < self.shared.threads.max(2) {
-            let _ = self.slot(id).built.set(Ok(built));
         }
     }
 }

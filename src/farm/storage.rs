@@ -12,7 +12,7 @@
 //!   before they are stored.
 use super::tiles;
 use super::{Farm, FarmError, JobPaths};
-use crate::render::{Film, Tile};
+use crate::render::Film;
 use crate::store::blobs::{RESULT_PREFIX, SCENE_PREFIX};
 use crate::store::{
     BucketClaim, BucketDone, BucketRecord, CompleteOutcome, JobRecord, StoreResult,
@@ -30,29 +30,14 @@ pub enum Storage {
 
 /// A rendered tile, ready to be recorded with its bucket.
 pub(crate) enum StagedTile {
-    /// Written and fsynced under a temporary name, renamed into place when
-    /// the bucket is recorded.
+    /// Written and fsynced under a temporary name (by the render process),
+    /// renamed into place when the bucket is recorded.
     File { temp: PathBuf, path: PathBuf },
     /// Encoded, stored by the recording transaction.
     Bytes(Vec<u8>),
 }
 
 impl StagedTile {
-    /// Prepares `tile` for recording. Blocking file I/O: runs on the render pool.
-    pub(crate) fn stage(storage: Storage, path: PathBuf, tile: &Tile) -> std::io::Result<Self> {
-        match storage {
-            Storage::Files => {
-                let temp = tiles::temp_path(&path);
-                if let Err(e) = tiles::write(&temp, tile) {
-                    let _ = std::fs::remove_file(&temp);
-                    return Err(e);
-                }
-                Ok(StagedTile::File { temp, path })
-            }
-            Storage::Database => Ok(StagedTile::Bytes(tiles::encode(tile)?)),
-        }
-    }
-
     /// Drops a tile that is not recorded.
     pub(crate) fn discard(&self) {
         if let StagedTile::File { temp, .. } = self {

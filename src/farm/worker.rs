@@ -1,13 +1,11 @@
-//! CPU work on the rayon render pool: building scenes, rendering buckets,
-//! assembling images. Each entry point hands its closure to the pool and
-//! awaits the answer, so tokio threads never render.
-use super::storage::{StagedTile, Storage};
+//! CPU work of the farm process: assembling images on its small pool (so
+//! tokio threads never encode), and what a bucket task reports. Scenes are
+//! built and rendered in the render process ([`super::render_process`]).
+use super::storage::StagedTile;
 use super::{tiles, Farm, JobPaths};
-use crate::render::{BuiltScene, Film, Tile};
+use crate::render::{Film, Tile};
 use crate::store::BucketRecord;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::Arc;
-use std::time::Instant;
 use tokio::sync::oneshot;
 
 impl Farm {
@@ -22,29 +20,6 @@ impl Farm {
             let _ = tx.send(result);
         });
         rx.await.map_err(|_| "render pool stopped".to_string())?
-    }
-
-    /// Parses and builds a stored job's scene (after a restart, in another
-    /// process, or when the build from submission was not kept).
-    pub(crate) async fn build_stored_job(
-        &self,
-        path: std::path::PathBuf,
-        buckets_total: i64,
-    ) -> Result<Arc<BuiltScene>, String> {
-        let built = self
-            .on_render_pool(move || -> Result<BuiltScene, String> {
-                let scene = crate::scene::parse_file(&path).map_err(|e| e.to_string())?;
-                crate::render::build(&scene, &crate::render::BuildOptions::default())
-                    .map_err(|e| e.to_string())
-            })
-            .await??;
-        if built.buckets().len() as i64 != buckets_total {
-            return Err(format!(
-                "scene now has {} buckets, the job was created with {buckets_total}",
-                built.buckets().len()
-            ));
-        }
-        Ok(Arc::new(built))
     }
 }
 
@@ -65,44 +40,6 @@ pub(crate) enum RenderOutcome {
     Transient(String),
     /// Not rendered: the job was canceled or deleted meanwhile.
     Skipped,
-}
-
-/// Renders bucket `idx` and stages its tile (written next to `final_path`,
-/// or encoded). Runs on the render pool. A panic in the renderer becomes `Failed`.
-pub(crate) fn render_bucket(
-    built: &BuiltScene,
-    idx: usize,
-    storage: Storage,
-    final_path: std::path::PathBuf,
-    inject_panic: bool,
-) -> RenderOutcome {
-    let start = Instant::now();
-    let rendered = catch_unwind(AssertUnwindSafe(|| {
-        if inject_panic {
-            panic!("injected render failure (test hook)");
-        }
-        built.render_bucket(idx)
-    }));
-    let millis = start.elapsed().as_millis() as u64;
-    let tile = match rendered {
-        Ok(tile) => tile,
-        Err(p) => return RenderOutcome::Failed(panic_message(&*p)),
-    };
-    let expect = built.buckets()[idx];
-    if tile.rect != expect {
-        return RenderOutcome::Failed(format!(
-            "renderer returned rect {:?} for bucket {idx} {:?}",
-            tile.rect, expect
-        ));
-    }
-    match StagedTile::stage(storage, final_path, &tile) {
-        Ok(staged) => RenderOutcome::Rendered {
-            tile: staged,
-            rays: tile.stats.rays,
-            millis,
-        },
-        Err(e) => RenderOutcome::Failed(format!("storing tile: {e}")),
-    }
 }
 
 /// A film made of every finished tile of a job; unfinished buckets stay
@@ -160,11 +97,16 @@ pub fn encode_png(film: &Film) -> Result<Vec<u8>, String> {
 }
 
 pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    format!("render panicked: {}", panic_text(payload))
+}
+
+/// The message a panic was raised with.
+pub(crate) fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
     if let Some(s) = payload.downcast_ref::<&str>() {
-        format!("render panicked: {s}")
+        s.to_string()
     } else if let Some(s) = payload.downcast_ref::<String>() {
-        format!("render panicked: {s}")
+        s.clone()
     } else {
-        "render panicked".to_string()
+        "(no message)".to_string()
     }
 }

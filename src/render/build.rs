@@ -762,9 +762,36 @@ pub fn build_with(
     data.warnings = warnings;
     super::gi::finish(&mut data);
     control.check()?;
+    let buckets = bucket_rects(scene, width, height);
+    Ok(BuiltScene {
+        data,
+        buckets,
+        build_time: t0.elapsed(),
+    })
+}
+
+/// The image size and buckets (in the scene's order) that [`build`] will
+/// produce, without building anything: what the farm records at submit.
+pub fn bucket_layout(
+    scene: &Scene,
+    opts: &BuildOptions,
+) -> Result<(u32, u32, Vec<BucketRect>), RenderError> {
+    scene.camera.as_ref().ok_or(RenderError::NoCamera)?;
+    let (width, height) = opts
+        .resolution
+        .unwrap_or((scene.image.width, scene.image.height));
+    if width == 0 || height == 0 {
+        return Err(RenderError::Invalid(
+            "resolution must be at least 1x1".into(),
+        ));
+    }
+    Ok((width, height, bucket_rects(scene, width, height)))
+}
+
+fn bucket_rects(scene: &Scene, width: u32, height: u32) -> Vec<BucketRect> {
     let size = scene.bucket.size.clamp(16, 512);
     let (nbw, nbh) = (width.div_ceil(size), height.div_ceil(size));
-    let buckets = bucket_sequence(scene.bucket.order, scene.bucket.reverse, nbw, nbh)
+    bucket_sequence(scene.bucket.order, scene.bucket.reverse, nbw, nbh)
         .into_iter()
         .map(|(bx, by)| {
             let (x0, y0) = (bx * size, by * size);
@@ -775,10 +802,5 @@ pub fn build_with(
                 height: size.min(height - y0),
             }
         })
-        .collect();
-    Ok(BuiltScene {
-        data,
-        buckets,
-        build_time: t0.elapsed(),
-    })
+        .collect()
 }

@@ -24,6 +24,7 @@
 //! ```
 
 mod bucket;
+pub mod budget;
 mod build;
 mod camera;
 pub mod control;
@@ -40,7 +41,7 @@ pub mod textures;
 mod trace;
 
 pub use bucket::order::bucket_sequence;
-pub use build::{build, build_with};
+pub use build::{bucket_layout, build, build_with};
 pub use control::{Interrupted, RenderControl};
 pub use film::Film;
 

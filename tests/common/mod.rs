@@ -118,6 +118,8 @@ impl TestServer {
     pub async fn start_with(configure: impl FnOnce(&mut FarmConfig), api: ApiConfig) -> TestServer {
         let dir = tempfile::tempdir().unwrap();
         let mut farm = FarmConfig::new(dir.path().join("data"));
+        // Renders run in a child `sunfarm render-process`: this test binary is not it.
+        farm.render_exe = Some(sunfarm_bin());
         farm.threads = 2;
         farm.shutdown_grace = Duration::from_secs(5);
         configure(&mut farm);
