@@ -9,11 +9,13 @@
 //! gets an answer, and the next bucket starts a fresh child.
 //!
 //! Who is blamed for a crash: when the child was building scenes, the
-//! buckets of those jobs (building is where a scene allocates); otherwise
-//! every bucket in flight. Blamed buckets count toward the job's retries;
-//! the others go back to the queue uncounted. A child that does not stop a
-//! bucket within a grace period after its time limit is killed; that bucket
-//! is blamed alone.
+//! buckets of those jobs (building is where a scene allocates); when it held
+//! one bucket, that bucket. Blamed buckets count toward the job's retries.
+//! When it held several, nobody can tell which one did it: they all go back
+//! to the queue uncounted, as suspects, and each suspect is rendered again
+//! alone (no other bucket in flight), so that a crash then is its own. A
+//! child that does not stop a bucket within a grace period after its time
+//! limit is killed; that bucket is blamed alone.
 use super::render_protocol::{Reply, Request};
 use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
@@ -66,6 +68,9 @@ struct Book {
 struct Pending {
     job: String,
     bucket: u64,
+    limit: Duration,
+    /// Rendered alone (a suspect of an earlier crash).
+    solo: bool,
     /// When the watchdog kills the process for this bucket.
     kill_at: Instant,
     reply: oneshot::Sender<HostOutcome>,
@@ -98,6 +103,10 @@ pub(crate) struct RenderHost {
     crashes_in_a_row: Arc<std::sync::atomic::AtomicU32>,
     /// Set by [`RenderHost::stop`]: buckets lost with the process are not blamed.
     stopped: Arc<std::sync::atomic::AtomicBool>,
+    /// Buckets in flight at a crash that could not be pinned on one of them.
+    suspects: Arc<Mutex<HashSet<(String, u64)>>>,
+    /// Held shared by every render, exclusively by a suspect's.
+    solo: tokio::sync::RwLock<()>,
 }
 
 impl RenderHost {
@@ -108,6 +117,8 @@ impl RenderHost {
             next_id: Default::default(),
             crashes_in_a_row: Default::default(),
             stopped: Default::default(),
+            suspects: Default::default(),
+            solo: tokio::sync::RwLock::new(()),
         }
     }
 
@@ -128,7 +139,15 @@ impl RenderHost {
                 tokio::time::sleep(Duration::from_millis(ms)).await;
             }
         }
-        if let Err(outcome) = self.dispatch(id, order, tx) {
+        let key = (order.job.clone(), order.bucket);
+        let solo = self.suspects.lock().unwrap().contains(&key);
+        // A suspect renders with nothing else in flight; the others wait.
+        let (_shared, _alone) = if solo {
+            (None, Some(self.solo.write().await))
+        } else {
+            (Some(self.solo.read().await), None)
+        };
+        if let Err(outcome) = self.dispatch(id, order, solo, tx) {
             return outcome;
         }
         rx.await.unwrap_or(HostOutcome::Canceled)
@@ -139,6 +158,7 @@ impl RenderHost {
         &self,
         id: u64,
         order: RenderOrder,
+        solo: bool,
         tx: oneshot::Sender<HostOutcome>,
     ) -> Result<(), HostOutcome> {
         use std::sync::atomic::Ordering;
@@ -159,6 +179,8 @@ impl RenderHost {
         let pending = Pending {
             job: order.job.clone(),
             bucket: order.bucket,
+            limit: order.limit,
+            solo,
             kill_at: Instant::now() + order.limit + KILL_GRACE,
             reply: tx,
         };
@@ -196,6 +218,7 @@ impl RenderHost {
 
     /// Frees the job's built scene in the render process.
     pub(crate) fn forget(&self, job: &str) {
+        self.suspects.lock().unwrap().retain(|(j, _)| j != job);
         self.send(Request::Forget {
             job: job.to_string(),
         });
@@ -297,6 +320,7 @@ impl RenderHost {
             );
             let crashes = self.crashes_in_a_row.clone();
             let stopped = self.stopped.clone();
+            let suspects = self.suspects.clone();
             tokio::spawn(async move {
                 let mut lines = BufReader::new(stdout).lines();
                 while let Ok(Some(line)) = lines.next_line().await {
@@ -329,6 +353,10 @@ impl RenderHost {
                     };
                     let answered = pending.lock().unwrap().map.remove(&id);
                     if let Some(p) = answered {
+                        if p.solo {
+                            // It ran alone and did not crash: not the culprit.
+                            suspects.lock().unwrap().remove(&(p.job.clone(), p.bucket));
+                        }
                         let _ = p.reply.send(outcome);
                     }
                 }
@@ -358,28 +386,33 @@ impl RenderHost {
                 let killed = *killed_for.lock().unwrap();
                 let building = building.lock().unwrap().clone();
                 tracing::error!(%status, in_flight = left.len(), "render process died");
+                let several = left.len() > 1;
                 for (id, p) in left {
                     let outcome = if let Some(k) = killed {
                         if k == id {
                             HostOutcome::Failed(format!(
-                                "bucket {} did not stop at its time limit; the render process was killed",
-                                p.bucket
+                                "bucket {} did not stop at its time limit of {} s; the render process was killed",
+                                p.bucket,
+                                p.limit.as_secs()
                             ))
                         } else {
                             HostOutcome::Canceled
                         }
-                    } else if building.is_empty() || building.contains(&p.job) {
-                        let phase = if building.contains(&p.job) {
-                            "building the scene for"
-                        } else {
-                            "rendering"
-                        };
+                    } else if building.contains(&p.job) {
                         HostOutcome::Failed(format!(
-                            "render process crashed {phase} bucket {} ({status}; out of memory?)",
+                            "render process crashed building the scene for bucket {} ({status}; out of memory?)",
                             p.bucket
                         ))
-                    } else {
+                    } else if !building.is_empty() {
                         HostOutcome::Canceled
+                    } else if several && !p.solo {
+                        suspects.lock().unwrap().insert((p.job.clone(), p.bucket));
+                        HostOutcome::Canceled
+                    } else {
+                        HostOutcome::Failed(format!(
+                            "render process crashed rendering bucket {} ({status}; out of memory?)",
+                            p.bucket
+                        ))
                     };
                     let _ = p.reply.send(outcome);
                 }
