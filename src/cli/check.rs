@@ -1,4 +1,6 @@
-//! `sunfarm check SCENE [--json]`: parse and validate a scene.
+//! `sunfarm check SCENE [--json]`: parse and validate a scene, and compare
+//! its resource estimate with the limits a farm would apply.
+use crate::render::budget::{self, human_bytes, human_count, BudgetError, Estimate, Limits};
 use crate::scene::{self, GeometryKind, Lens, Scene};
 use clap::Args;
 use std::path::PathBuf;
@@ -14,6 +16,26 @@ pub struct CheckArgs {
     /// Treat missing texture, mesh and particle files as warnings.
     #[arg(long)]
     pub allow_missing_files: bool,
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+}
+
+/// The resource limits of `check` and `render` (the same as `serve`'s).
+#[derive(Args, Debug, Clone, Default)]
+pub struct BudgetArgs {
+    /// Memory a scene may need, in MiB (default: half the machine's
+    /// memory, at most 8192).
+    #[arg(long, value_name = "MB")]
+    pub max_scene_memory_mb: Option<u64>,
+    /// Rays a pixel may need, worst case of adaptive sampling (default 1000000).
+    #[arg(long, value_name = "N")]
+    pub max_rays_per_pixel: Option<u64>,
+}
+
+impl BudgetArgs {
+    pub fn limits(&self) -> Limits {
+        Limits::with_overrides(self.max_scene_memory_mb, self.max_rays_per_pixel)
+    }
 }
 
 pub fn run(args: CheckArgs) -> ExitCode {
@@ -30,8 +52,25 @@ pub fn run(args: CheckArgs) -> ExitCode {
     for w in &parsed.warnings {
         eprintln!("{w}");
     }
+    let limits = args.budget.limits();
+    let checked = budget::check(&parsed, &limits);
+    let est = match &checked {
+        Ok(e) => e.clone(),
+        Err(_) => budget::estimate(&parsed),
+    };
     if args.json {
-        match serde_json::to_string_pretty(&parsed) {
+        let doc = serde_json::to_value(&parsed).and_then(|mut v| {
+            let b = serde_json::json!({
+                "estimate": &est,
+                "limits": &limits,
+                "error": checked.as_ref().err(),
+            });
+            if let Some(o) = v.as_object_mut() {
+                o.insert("budget".into(), b);
+            }
+            serde_json::to_string_pretty(&v)
+        });
+        match doc {
             Ok(s) => println!("{s}"),
             Err(e) => {
                 eprintln!("cannot serialise the scene: {e}");
@@ -40,8 +79,56 @@ pub fn run(args: CheckArgs) -> ExitCode {
         }
     } else {
         print!("{}", summary(&parsed));
+        print!("{}", budget_summary(&est, &limits));
     }
-    ExitCode::SUCCESS
+    match checked {
+        Ok(_) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// The estimate lines of the summary: totals against the limits, then the
+/// biggest contributors.
+pub fn budget_summary(e: &Estimate, l: &Limits) -> String {
+    let mut out = String::new();
+    out.push_str(&format!(
+        "memory:      about {} (limit {})\n",
+        human_bytes(e.memory_bytes),
+        human_bytes(l.max_memory_bytes)
+    ));
+    out.push_str(&format!(
+        "rays/pixel:  about {} (limit {})\n",
+        human_count(e.rays_per_pixel),
+        human_count(l.max_rays_per_pixel)
+    ));
+    out.push_str(&format!(
+        "build rays:  about {} (limit {})\n",
+        human_count(e.build_rays),
+        human_count(l.max_build_rays)
+    ));
+    out.push_str(&format!("tessellated: {} triangles\n", e.triangles));
+    for i in e.items.iter().filter(|i| i.memory_bytes > 0).take(3) {
+        out.push_str(&format!(
+            "  {}:{}: {}: {}\n",
+            i.pos.file,
+            i.pos.line,
+            i.what,
+            human_bytes(i.memory_bytes)
+        ));
+    }
+    out
+}
+
+/// Print `e` as `sunfarm render` does: a warning, or with `strict` an error.
+pub fn report_budget(e: &BudgetError, strict: bool) {
+    if strict {
+        eprintln!("{e}");
+    } else {
+        eprintln!("warning: over the scene budget: {e}");
+    }
 }
 
 /// The short human summary printed by `sunfarm check`.

@@ -6,8 +6,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use super::check::{report_budget, BudgetArgs};
 use crate::image_io;
-use crate::render::{build, BucketStats, BuildOptions, Film, Tile};
+use crate::render::{budget, build, BucketStats, BuildOptions, Film, Tile};
 use crate::scene;
 
 #[derive(Args, Debug)]
@@ -26,6 +27,11 @@ pub struct RenderArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Refuse (exit 1) a scene over the resource limits instead of warning.
+    #[arg(long)]
+    pub strict: bool,
+    #[command(flatten)]
+    pub budget: BudgetArgs,
 }
 
 fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
@@ -64,6 +70,12 @@ pub fn run(args: RenderArgs) -> ExitCode {
     let opts = BuildOptions {
         resolution: args.resolution,
     };
+    if let Err(e) = budget::check_with(&scene, &opts, &args.budget.limits()) {
+        report_budget(&e, args.strict);
+        if args.strict {
+            return ExitCode::from(1);
+        }
+    }
     let built = match build(&scene, &opts) {
         Ok(b) => b,
         Err(e) => {

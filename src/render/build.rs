@@ -289,10 +289,10 @@ impl Builder<'_> {
             GeometryKind::Box { min, max } => Shape::Box { lo: *min, hi: *max },
             GeometryKind::Plane(p) => Shape::Plane(plane(p)),
             GeometryKind::Teapot { subdivs, smooth } => {
-                patch_mesh(&bezier::teapot_patches(), *subdivs, *smooth)
+                patch_mesh(&bezier::teapot_patches(), *subdivs, *smooth)?
             }
             GeometryKind::Gumbo { subdivs, smooth } => {
-                patch_mesh(&bezier::gumbo_patches(), *subdivs, *smooth)
+                patch_mesh(&bezier::gumbo_patches(), *subdivs, *smooth)?
             }
             GeometryKind::BezierMesh {
                 nu,
@@ -311,7 +311,7 @@ impl Builder<'_> {
                     ));
                     return Ok(None);
                 }
-                patch_mesh(&patches, *subdivs, *smooth)
+                patch_mesh(&patches, *subdivs, *smooth)?
             }
             GeometryKind::FileMesh {
                 path,
@@ -568,15 +568,15 @@ fn plane(p: &PlaneDesc) -> PlaneShape {
     }
 }
 
-fn patch_mesh(patches: &[bezier::Patch], subdivs: u32, smooth: bool) -> Shape {
-    let t = bezier::tessellate(patches, subdivs, smooth);
-    Shape::Mesh(Mesh::from_parts(
+fn patch_mesh(patches: &[bezier::Patch], subdivs: u32, smooth: bool) -> Result<Shape, RenderError> {
+    let t = bezier::tessellate(patches, subdivs, smooth)?;
+    Ok(Shape::Mesh(Mesh::from_parts(
         t.points,
         t.triangles,
         t.normals,
         t.uvs,
         None,
-    ))
+    )))
 }
 
 fn filter_of(f: scene::Filter) -> Filter {
@@ -607,6 +607,8 @@ pub fn build_with(
 ) -> Result<BuiltScene, RenderError> {
     let t0 = Instant::now();
     control.check()?;
+    // Before anything is allocated: refuse what cannot fit at all.
+    super::budget::guard(scene, opts)?;
     let cam_desc = scene.camera.as_ref().ok_or(RenderError::NoCamera)?;
     let (width, height) = opts
         .resolution

@@ -24,6 +24,7 @@
 //! ```
 
 mod bucket;
+pub mod budget;
 mod build;
 mod camera;
 pub mod control;
@@ -67,6 +68,10 @@ pub enum RenderError {
     Asset { path: String, message: String },
     #[error("invalid scene: {0}")]
     Invalid(String),
+    /// Over the resource budget ([`budget`]): more memory or rays than
+    /// the limits allow.
+    #[error("{0}")]
+    Budget(#[from] budget::BudgetError),
     /// The build was canceled or ran out of time ([`RenderControl`]).
     #[error("build stopped: {0}")]
     Interrupted(#[from] Interrupted),

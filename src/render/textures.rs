@@ -13,6 +13,7 @@
 //!   `u·(w−1)`, `v·(h−1)` and blends the 4 neighbours with smoothstep weights.
 
 use glam::{Mat3, Vec2, Vec3};
+use image::ImageDecoder;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
@@ -33,6 +34,30 @@ pub enum TextureError {
     Io { path: PathBuf, message: String },
     #[error("cannot decode texture {path}: {message}")]
     Decode { path: PathBuf, message: String },
+    /// Refused from the header, before decoding.
+    #[error("texture {path} is {width} x {height}: decoding it needs about {}, limit {}",
+        crate::render::budget::human_bytes(*.bytes), crate::render::budget::human_bytes(*.limit))]
+    TooLarge {
+        path: PathBuf,
+        width: u32,
+        height: u32,
+        bytes: u64,
+        limit: u64,
+    },
+}
+
+/// Texel storage. 8-bit images keep their bytes (3 per texel) and decode
+/// through a 256-entry table on lookup, which gives exactly the values a
+/// float copy would hold; 16-bit and float images keep linear f32.
+#[derive(Clone, Debug, PartialEq)]
+enum Texels {
+    /// RGB bytes, `data[3 * (y * width + x)..]`, and the decode table.
+    Rgb8 {
+        data: Vec<u8>,
+        lut: &'static [f32; 256],
+    },
+    /// Linear RGB, `data[3 * (y * width + x)..]`.
+    Float(Vec<f32>),
 }
 
 /// A decoded RGB texture in linear values, rows stored bottom-up.
@@ -40,8 +65,8 @@ pub enum TextureError {
 pub struct Texture {
     width: usize,
     height: usize,
-    /// `texels[y * width + x]`, y = 0 is the bottom row of the image file.
-    texels: Vec<Vec3>,
+    /// y = 0 is the bottom row of the image file.
+    texels: Texels,
 }
 
 /// Sunflow's luminance weights (`Color.getLuminance`).
@@ -66,6 +91,12 @@ pub fn srgb8_lut() -> &'static [f32; 256] {
     LUT.get_or_init(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)))
 }
 
+/// 8-bit values as stored (`v / 255`), for bump and normal maps.
+fn linear8_lut() -> &'static [f32; 256] {
+    static LUT: OnceLock<[f32; 256]> = OnceLock::new();
+    LUT.get_or_init(|| std::array::from_fn(|i| i as f32 / 255.0))
+}
+
 /// Sunflow's `MathUtils.frac`: `x − trunc(x)`, plus 1 for negative `x` (so −1 → 1).
 #[inline]
 fn frac(x: f32) -> f32 {
@@ -76,13 +107,98 @@ fn frac(x: f32) -> f32 {
     }
 }
 
+/// The image format a texture file is read as: by its lower-cased
+/// extension, as Sunflow does; `None` for formats it does not read.
+fn format_of(path: &Path) -> Option<image::ImageFormat> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    Some(match ext.as_str() {
+        "png" => image::ImageFormat::Png,
+        "jpg" | "jpeg" => image::ImageFormat::Jpeg,
+        "tga" => image::ImageFormat::Tga,
+        "bmp" => image::ImageFormat::Bmp,
+        "hdr" => image::ImageFormat::Hdr,
+        "exr" => image::ImageFormat::OpenExr,
+        _ => return None,
+    })
+}
+
+/// What a texture file's header says, read without decoding the pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TextureHeader {
+    pub width: u32,
+    pub height: u32,
+    /// Bytes per pixel of the decoder's output.
+    pub decoded_bytes_per_pixel: u64,
+    /// 8 bits per channel (stored compactly).
+    pub eight_bit: bool,
+}
+
+impl TextureHeader {
+    pub fn texels(&self) -> u64 {
+        u64::from(self.width) * u64::from(self.height)
+    }
+    /// Memory the loaded texture keeps: 3 bytes per texel for 8-bit images,
+    /// 12 (linear f32 RGB) for the others.
+    pub fn stored_bytes(&self) -> u64 {
+        let per = if self.eight_bit { 3 } else { 12 };
+        self.texels().saturating_mul(per)
+    }
+    /// The decoder's output buffer (freed once the texture is stored).
+    pub fn decoder_bytes(&self) -> u64 {
+        self.texels().saturating_mul(self.decoded_bytes_per_pixel)
+    }
+    /// Peak while loading: the decoder's buffer and the stored copy.
+    pub fn decode_bytes(&self) -> u64 {
+        self.decoder_bytes().saturating_add(self.stored_bytes())
+    }
+}
+
+/// The header of the texture at `path`; `None` when its format is not one
+/// textures read, or the file cannot be opened or its header parsed.
+pub fn header(path: &Path) -> Option<TextureHeader> {
+    let format = format_of(path)?;
+    let file = std::fs::File::open(path).ok()?;
+    let mut reader = image::ImageReader::with_format(std::io::BufReader::new(file), format);
+    // Only the header is read: no limit needed to learn the size.
+    reader.no_limits();
+    header_of(&reader.into_decoder().ok()?)
+}
+
+fn header_of(d: &impl ImageDecoder) -> Option<TextureHeader> {
+    let (width, height) = d.dimensions();
+    let c = d.color_type();
+    let eight_bit = matches!(
+        c,
+        image::ColorType::L8
+            | image::ColorType::La8
+            | image::ColorType::Rgb8
+            | image::ColorType::Rgba8
+    );
+    Some(TextureHeader {
+        width,
+        height,
+        decoded_bytes_per_pixel: u64::from(c.bytes_per_pixel()),
+        eight_bit,
+    })
+}
+
+/// The default decode limit of [`Texture::load`] and [`TextureCache::new`]:
+/// what the machine can hold at all (the scene budget checks the real one).
+fn default_limit() -> u64 {
+    crate::render::budget::Limits::impossible().max_memory_bytes
+}
+
 impl Texture {
     /// A 1×1 black texture (what Sunflow substitutes for unusable images).
     pub fn black() -> Texture {
         Texture {
             width: 1,
             height: 1,
-            texels: vec![Vec3::ZERO],
+            texels: Texels::Float(vec![0.0; 3]),
         }
     }
 
@@ -92,39 +208,57 @@ impl Texture {
         Texture {
             width,
             height,
-            texels,
+            texels: Texels::Float(texels.iter().flat_map(|c| c.to_array()).collect()),
         }
     }
 
     /// Load an image file, decoding as `mode` says.
     pub fn load(path: &Path, mode: TextureMode) -> Result<Texture, TextureError> {
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(|e| e.to_ascii_lowercase())
-            .unwrap_or_default();
-        let format = match ext.as_str() {
-            "png" => image::ImageFormat::Png,
-            "jpg" | "jpeg" => image::ImageFormat::Jpeg,
-            "tga" => image::ImageFormat::Tga,
-            "bmp" => image::ImageFormat::Bmp,
-            "hdr" => image::ImageFormat::Hdr,
-            "exr" => image::ImageFormat::OpenExr,
-            _ => {
-                tracing::warn!(path = %path.display(), "unsupported texture format, using black");
-                return Ok(Texture::black());
-            }
+        Texture::load_limited(path, mode, default_limit())
+    }
+
+    /// [`load`](Self::load) that refuses, from the header and before any
+    /// pixel is decoded, an image whose decoding needs more than `max_bytes`.
+    pub fn load_limited(
+        path: &Path,
+        mode: TextureMode,
+        max_bytes: u64,
+    ) -> Result<Texture, TextureError> {
+        let Some(format) = format_of(path) else {
+            tracing::warn!(path = %path.display(), "unsupported texture format, using black");
+            return Ok(Texture::black());
         };
         let file = std::fs::File::open(path).map_err(|e| TextureError::Io {
             path: path.to_owned(),
             message: e.to_string(),
         })?;
-        let reader = image::ImageReader::with_format(std::io::BufReader::new(file), format);
-        let img = reader.decode().map_err(|e| TextureError::Decode {
+        let decode_err = |e: image::ImageError| TextureError::Decode {
             path: path.to_owned(),
             message: e.to_string(),
-        })?;
-        let mut tex = Texture::from_image(&img, mode);
+        };
+        let mut reader = image::ImageReader::with_format(std::io::BufReader::new(file), format);
+        reader.no_limits();
+        let mut decoder = reader.into_decoder().map_err(decode_err)?;
+        let Some(h) = header_of(&decoder) else {
+            return Ok(Texture::black());
+        };
+        if h.decode_bytes() > max_bytes {
+            return Err(TextureError::TooLarge {
+                path: path.to_owned(),
+                width: h.width,
+                height: h.height,
+                bytes: h.decode_bytes(),
+                limit: max_bytes,
+            });
+        }
+        // Second guard: the decoder itself may not allocate beyond it.
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(h.width);
+        limits.max_image_height = Some(h.height);
+        limits.max_alloc = Some(max_bytes);
+        decoder.set_limits(limits).map_err(decode_err)?;
+        let img = image::DynamicImage::from_decoder(decoder).map_err(decode_err)?;
+        let mut tex = Texture::from_owned(img, mode);
         if format == image::ImageFormat::Hdr {
             tex.rgbe_half_step();
         }
@@ -137,62 +271,62 @@ impl Texture {
     /// out 0.13% darker than Sunflow. The step is recovered from the largest
     /// channel, whose mantissa an RGBE encoder keeps in 128..=255.
     fn rgbe_half_step(&mut self) {
-        for c in &mut self.texels {
-            let m = c.max_element();
+        let Texels::Float(data) = &mut self.texels else {
+            return;
+        };
+        for c in data.chunks_exact_mut(3) {
+            let m = c[0].max(c[1]).max(c[2]);
             if m > 0.0 && m.is_finite() {
                 // 2^(floor(log2 m) − 7), built from m's exponent bits.
                 let step = f32::from_bits(m.to_bits() & 0x7f80_0000) / 128.0;
-                *c += Vec3::splat(0.5 * step);
+                for v in c.iter_mut() {
+                    *v += 0.5 * step;
+                }
             }
         }
     }
 
     /// Convert a decoded image (top row first) to a texture.
     pub fn from_image(img: &image::DynamicImage, mode: TextureMode) -> Texture {
+        Texture::from_owned(img.clone(), mode)
+    }
+
+    /// [`from_image`](Self::from_image) that reuses the decoder's buffer
+    /// where it already has the stored layout (RGB8, RGB32F).
+    fn from_owned(img: image::DynamicImage, mode: TextureMode) -> Texture {
         use image::DynamicImage as D;
         let (w, h) = (img.width() as usize, img.height() as usize);
         if w == 0 || h == 0 {
             tracing::warn!("empty texture image, using black");
             return Texture::black();
         }
-        let mut texels = vec![Vec3::ZERO; w * h];
-        let decode8 = mode == TextureMode::Color;
-        match img {
+        let texels = match img {
             D::ImageLuma8(_) | D::ImageLumaA8(_) | D::ImageRgb8(_) | D::ImageRgba8(_) => {
-                let rgb = img.to_rgb8();
-                let lut = srgb8_lut();
-                for (x, y, p) in rgb.enumerate_pixels() {
-                    let c = if decode8 {
-                        Vec3::new(lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize])
-                    } else {
-                        Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) / 255.0
-                    };
-                    texels[(h - 1 - y as usize) * w + x as usize] = c;
-                }
+                let mut data = img.into_rgb8().into_raw();
+                flip_rows(&mut data, 3 * w);
+                let lut = match mode {
+                    TextureMode::Color => srgb8_lut(),
+                    TextureMode::Linear => linear8_lut(),
+                };
+                Texels::Rgb8 { data, lut }
             }
             D::ImageRgb32F(_) | D::ImageRgba32F(_) => {
-                let rgb = img.to_rgb32f();
-                for (x, y, p) in rgb.enumerate_pixels() {
-                    texels[(h - 1 - y as usize) * w + x as usize] = Vec3::new(p[0], p[1], p[2]);
-                }
+                let mut data = img.into_rgb32f().into_raw();
+                flip_rows(&mut data, 3 * w);
+                Texels::Float(data)
             }
             _ => {
                 // 16-bit integer images: decode with the exact curve instead of the 8-bit LUT.
-                let rgb = img.to_rgb32f();
-                for (x, y, p) in rgb.enumerate_pixels() {
-                    let c = Vec3::new(p[0], p[1], p[2]);
-                    texels[(h - 1 - y as usize) * w + x as usize] = if decode8 {
-                        Vec3::new(
-                            srgb_to_linear(c.x),
-                            srgb_to_linear(c.y),
-                            srgb_to_linear(c.z),
-                        )
-                    } else {
-                        c
-                    };
+                let mut data = img.into_rgb32f().into_raw();
+                if mode == TextureMode::Color {
+                    for v in &mut data {
+                        *v = srgb_to_linear(*v);
+                    }
                 }
+                flip_rows(&mut data, 3 * w);
+                Texels::Float(data)
             }
-        }
+        };
         Texture {
             width: w,
             height: h,
@@ -208,10 +342,25 @@ impl Texture {
         self.height
     }
 
+    /// Bytes the texels take (3 per texel for 8-bit images, 12 otherwise).
+    pub fn memory_bytes(&self) -> usize {
+        match &self.texels {
+            Texels::Rgb8 { data, .. } => data.len(),
+            Texels::Float(d) => d.len() * 4,
+        }
+    }
+
     /// Texel (x, y), y counted from the bottom row.
     #[inline]
     pub fn texel(&self, x: usize, y: usize) -> Vec3 {
-        self.texels[y * self.width + x]
+        let i = 3 * (y * self.width + x);
+        match &self.texels {
+            Texels::Rgb8 { data, lut } => {
+                let p = &data[i..i + 3];
+                Vec3::new(lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize])
+            }
+            Texels::Float(d) => Vec3::new(d[i], d[i + 1], d[i + 2]),
+        }
     }
 
     /// Filtered colour at (u, v): wrap, then smoothstep-weighted bilinear blend of
@@ -236,6 +385,16 @@ impl Texture {
     #[inline]
     pub fn luminance(&self, u: f32, v: f32) -> f32 {
         luminance(self.lookup(u, v))
+    }
+}
+
+/// Reverse the order of the rows (`row` values each) in place: files store
+/// the top row first, textures the bottom row.
+fn flip_rows<T>(data: &mut [T], row: usize) {
+    let rows = data.len() / row;
+    for y in 0..rows / 2 {
+        let (top, bottom) = data.split_at_mut((rows - 1 - y) * row);
+        top[y * row..(y + 1) * row].swap_with_slice(&mut bottom[..row]);
     }
 }
 
@@ -272,14 +431,30 @@ type CacheCell = Arc<OnceLock<Result<Arc<Texture>, TextureError>>>;
 /// once per cache (one cache per scene build). Sunflow keys by path alone, so a file
 /// used both as a colour texture and as a bump map would get whichever decoding came
 /// first; keying by mode as well avoids that.
-#[derive(Default)]
 pub struct TextureCache {
     entries: Mutex<HashMap<(PathBuf, TextureMode), CacheCell>>,
+    /// Decode limit per texture ([`Texture::load_limited`]).
+    max_bytes: u64,
+}
+
+impl Default for TextureCache {
+    fn default() -> TextureCache {
+        TextureCache::with_limit(default_limit())
+    }
 }
 
 impl TextureCache {
     pub fn new() -> TextureCache {
         TextureCache::default()
+    }
+
+    /// A cache that refuses any texture whose decoding needs more than
+    /// `max_bytes` (checked from the header).
+    pub fn with_limit(max_bytes: u64) -> TextureCache {
+        TextureCache {
+            entries: Mutex::default(),
+            max_bytes,
+        }
     }
 
     /// The texture at `path` (canonicalised when possible), loading it on first use.
@@ -290,7 +465,7 @@ impl TextureCache {
             let mut map = self.entries.lock().unwrap_or_else(|e| e.into_inner());
             map.entry((key.clone(), mode)).or_default().clone()
         };
-        cell.get_or_init(|| Texture::load(&key, mode).map(Arc::new))
+        cell.get_or_init(|| Texture::load_limited(&key, mode, self.max_bytes).map(Arc::new))
             .clone()
     }
 

@@ -592,6 +592,9 @@ pub struct Scene {
     pub photons: PhotonSettings,
     pub trace_depths: TraceDepths,
     pub override_shader: Option<OverrideShader>,
+    /// Where the settings blocks start, for resource-budget messages.
+    #[serde(skip)]
+    pub settings_pos: SettingsPos,
     pub warnings: Vec<Warning>,
     /// Every file the scene referenced besides the top-level file (includes,
     /// textures, meshes, particle data), each once, in first-use order.
@@ -617,6 +620,7 @@ impl Scene {
             photons: PhotonSettings::default(),
             trace_depths: TraceDepths::default(),
             override_shader: None,
+            settings_pos: SettingsPos::default(),
             warnings: Vec::new(),
             files: Vec::new(),
         }

@@ -1,6 +1,6 @@
 //! Render settings of the scene description (`image`, `bucket`, `gi`,
 //! `photons`, `trace-depths`, `override`), re-exported by [`super::desc`].
-use super::desc::Color;
+use super::desc::{Color, SourcePos};
 use glam::Vec3;
 use serde::Serialize;
 
@@ -235,4 +235,16 @@ pub struct OverrideShader {
     pub shader: usize,
     /// Photon scattering uses it too.
     pub photons: bool,
+}
+
+/// Where the settings blocks that the resource budget names start (the last
+/// `image`, `gi`, `photons`, `trace-depths` and `bucket` of a `.sc` scene);
+/// `None` when the scene has none (or is `.sca`).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SettingsPos {
+    pub image: Option<SourcePos>,
+    pub gi: Option<SourcePos>,
+    pub photons: Option<SourcePos>,
+    pub trace_depths: Option<SourcePos>,
+    pub bucket: Option<SourcePos>,
 }

@@ -544,18 +544,33 @@ impl<'a, 'c> FileParser<'a, 'c> {
     pub fn parse_sc(&mut self) -> PResult<()> {
         while let Some(t) = self.lex.next() {
             match t.text {
-                b"image" => self.image_block()?,
+                b"image" => {
+                    self.ctx.scene.settings_pos.image = Some(self.pos_of(&t));
+                    self.image_block()?
+                }
                 b"background" => self.background_block(&t)?,
                 b"accel" => {
                     self.token("an accelerator name after `accel`")?;
                     self.warn_tok(&t, "setting the accelerator type is not supported; ignored");
                 }
                 b"filter" => self.filter_statement(&t)?,
-                b"bucket" => self.bucket_statement()?,
-                b"photons" => self.photons_block()?,
-                b"gi" => self.gi_block()?,
+                b"bucket" => {
+                    self.ctx.scene.settings_pos.bucket = Some(self.pos_of(&t));
+                    self.bucket_statement()?
+                }
+                b"photons" => {
+                    self.ctx.scene.settings_pos.photons = Some(self.pos_of(&t));
+                    self.photons_block()?
+                }
+                b"gi" => {
+                    self.ctx.scene.settings_pos.gi = Some(self.pos_of(&t));
+                    self.gi_block()?
+                }
                 b"lightserver" => self.lightserver_block(&t)?,
-                b"trace-depths" => self.trace_depths_block()?,
+                b"trace-depths" => {
+                    self.ctx.scene.settings_pos.trace_depths = Some(self.pos_of(&t));
+                    self.trace_depths_block()?
+                }
                 b"camera" => self.camera_block(&t)?,
                 b"shader" => self.shader_block(&t)?,
                 b"modifier" => self.modifier_block(&t)?,

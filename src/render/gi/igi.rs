@@ -37,7 +37,9 @@ impl Igi {
         warnings: &mut Vec<String>,
     ) -> Igi {
         let sets = sets.max(1);
-        let mut out = Vec::with_capacity(sets as usize);
+        // Grown as sets are made: a huge `sets` must not become one
+        // up-front allocation (the build's budget guard bounds the total).
+        let mut out = Vec::with_capacity((sets as usize).min(1024));
         for k in 0..sets {
             let vpls = if samples == 0 {
                 Vec::new()
