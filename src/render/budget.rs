@@ -178,8 +178,8 @@ pub enum Resource {
 
 /// A scene over its budget. `file`, `line`, `column` locate the block that
 /// contributes most (line 0 when it is not tied to a block); `message`
-/// names the block and the numbers, e.g. `teapot subdivs 100000: about 540
-/// GB of triangles, limit 4.3 GB`.
+/// names the block and the numbers, e.g. `teapot subdivs 100000: about 202
+/// TB of triangles, limit 8.6 GB`.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error, Serialize)]
 #[error("{file}:{line}:{column}: {message}")]
 pub struct BudgetError {
