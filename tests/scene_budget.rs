@@ -362,3 +362,32 @@ fn estimated_triangles_match_the_build() {
         );
     }
 }
+
+#[test]
+fn eight_bit_textures_keep_three_bytes_per_texel() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (64u32, 32u32);
+    let img =
+        image::RgbImage::from_fn(w, h, |x, y| image::Rgb([(x * 4) as u8, (y * 8) as u8, 200]));
+    let p = dir.path().join("t.png");
+    img.save(&p).unwrap();
+    for mode in [textures::TextureMode::Color, textures::TextureMode::Linear] {
+        let t = textures::Texture::load(&p, mode).unwrap();
+        // Was 12 bytes per texel (f32 RGB) before.
+        assert_eq!(t.memory_bytes(), 3 * (w * h) as usize);
+        // Same values as a float copy: the table entry of each byte,
+        // bottom row first.
+        let want = |v: u8| match mode {
+            textures::TextureMode::Color => textures::srgb8_lut()[v as usize],
+            textures::TextureMode::Linear => v as f32 / 255.0,
+        };
+        let c = t.texel(5, 0);
+        assert_eq!(c.to_array(), [want(20), want(248), want(200)]);
+    }
+    // Float images stay float.
+    let hdr = image::Rgb32FImage::from_pixel(4, 2, image::Rgb([0.5, 2.0, 8.0]));
+    let hp = dir.path().join("t.exr");
+    image::DynamicImage::ImageRgb32F(hdr).save(&hp).unwrap();
+    let t = textures::Texture::load(&hp, textures::TextureMode::Color).unwrap();
+    assert_eq!(t.memory_bytes(), 12 * 8);
+}
