@@ -281,7 +281,13 @@ paths:
     get:
       tags: [operations]
       operationId: readyz
-      summary: Readiness (database reachable, not shutting down)
+      summary: Readiness (database reachable, data folder and database writable, not shutting down)
+      description: |
+        503 with the reason while the farm is degraded: the periodic probe
+        cannot write under the data folder or to the database, or storing
+        buckets keeps failing with a transient fault (disk full, too many open
+        files, database busy or full). Rendering waits meanwhile; no job fails
+        for it.
       security: []
       responses:
         "200":

@@ -13,10 +13,16 @@ pub async fn healthz() -> Json<serde_json::Value> {
     Json(serde_json::json!({ "status": "ok" }))
 }
 
-/// `GET /readyz`: the database answers and the server is not shutting down.
+/// `GET /readyz`: the database answers, the data folder and database can be
+/// written (the farm is not degraded by a full disk, an fd shortage or a
+/// full or locked database) and the server is not shutting down. 503 with
+/// the reason otherwise.
 pub async fn readyz(State(state): State<AppState>) -> Result<Json<serde_json::Value>, AppError> {
     if state.farm.is_shutting_down() {
         return Err(AppError::Unavailable("shutting down".into()));
+    }
+    if let Some(why) = state.farm.degraded() {
+        return Err(AppError::Unavailable(format!("degraded: {why}")));
     }
     state
         .farm

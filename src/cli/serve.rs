@@ -1,7 +1,7 @@
 //! `sunfarm serve`: flags (each also an environment variable), logging,
 //! signals. The service itself is [`crate::api::serve`].
 use crate::api::ApiConfig;
-use crate::farm::FarmConfig;
+use crate::farm::{FarmConfig, OrphanPolicy};
 use clap::{Args, ValueEnum};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -55,6 +55,20 @@ pub struct ServeArgs {
     /// Log format.
     #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
+    // --- start-up recovery of job folders the database does not list ---
+    /// Start even though the database lists no jobs while DATA/jobs/ holds
+    /// rendered job folders (a replaced or restored database): move those
+    /// folders to DATA/orphans/.
+    #[arg(
+        long,
+        env = "SUNFARM_ADOPT_ORPHANS",
+        conflicts_with = "discard_orphans"
+    )]
+    pub adopt_orphans: bool,
+    /// Delete job folders the database does not list, instead of moving them
+    /// to DATA/orphans/ (and start even if the database looks replaced).
+    #[arg(long, env = "SUNFARM_DISCARD_ORPHANS")]
+    pub discard_orphans: bool,
 }
 
 pub(super) fn init_logging(format: LogFormat) {
@@ -94,6 +108,11 @@ pub fn run(args: ServeArgs) -> ExitCode {
     farm.max_pixels = args.max_pixels;
     farm.max_samples_per_pixel = args.max_samples;
     farm.shutdown_grace = Duration::from_secs(args.shutdown_grace);
+    farm.orphans = match (args.adopt_orphans, args.discard_orphans) {
+        (true, _) => OrphanPolicy::Adopt,
+        (_, true) => OrphanPolicy::Discard,
+        _ => OrphanPolicy::Keep,
+    };
     let api = ApiConfig {
         token: args.token.filter(|t| !t.is_empty()),
         max_upload_bytes: args.max_upload_mb.saturating_mul(1 << 20),

@@ -26,13 +26,18 @@ use tokio::sync::{broadcast, mpsc, Notify, OnceCell};
 use tokio_util::sync::CancellationToken;
 
 mod events;
+pub mod faults;
+pub mod health;
 pub mod jobs;
 pub mod metrics;
+mod recovery;
 mod scheduler;
 pub mod storage;
 pub mod tiles;
 mod worker;
 
+pub use faults::{is_transient_io, FaultPoint, IoFaults};
+pub use health::Health;
 pub use jobs::{sanitize_asset_path, Submission, SubmitError};
 pub use metrics::Metrics;
 pub use storage::{ResultImage, Storage};
@@ -91,6 +96,30 @@ pub struct FarmConfig {
     /// Test hook, not reachable from the command line: make renders of some
     /// buckets panic, to exercise retries and job failure.
     pub inject_panics: Vec<PanicInjection>,
+    /// Test hook, not reachable from the command line: injected I/O errors
+    /// (disk full, too many open files) in tile commits, final images and
+    /// the readiness probe.
+    pub io_faults: Option<Arc<IoFaults>>,
+    /// How often the data folder and database are probed for writability.
+    pub health_probe_interval: Duration,
+    /// What start-up does with job folders the database does not list.
+    pub orphans: OrphanPolicy,
+}
+
+/// What start-up recovery does with job folders under `DATA/jobs/` that the
+/// database does not list (file storage; with PostgreSQL the folders are a
+/// cache and are always cleared).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum OrphanPolicy {
+    /// Move them to `DATA/orphans/`; refuse to start when the database
+    /// looks replaced (it lists no job while folders hold rendered output).
+    #[default]
+    Keep,
+    /// `--adopt-orphans`: move them to `DATA/orphans/` and start, even when
+    /// the database looks replaced.
+    Adopt,
+    /// `--discard-orphans`: delete them.
+    Discard,
 }
 
 /// Panics the render of bucket `bucket` of every job named `job_name`, for
@@ -117,6 +146,9 @@ impl FarmConfig {
             shutdown_grace: Duration::from_secs(20),
             max_bucket_failures: 4,
             inject_panics: Vec::new(),
+            io_faults: None,
+            health_probe_interval: Duration::from_secs(5),
+            orphans: OrphanPolicy::Keep,
         }
     }
 }
@@ -217,6 +249,8 @@ pub(crate) struct FarmShared {
     /// Cancelled when shutdown starts: no more claims; SSE streams end.
     pub shutdown: CancellationToken,
     pub dispatcher_done: Mutex<Option<tokio::task::JoinHandle<()>>>,
+    /// Degraded state, shared by the scheduler's backoff and `/readyz`.
+    pub health: Health,
 }
 
 /// Handle to the running farm; cheap to clone.
@@ -233,6 +267,23 @@ pub enum FarmError {
     Io(#[from] std::io::Error),
     #[error("render pool: {0}")]
     Pool(String),
+    #[error(transparent)]
+    Recovery(#[from] recovery::RecoveryError),
+    #[error(transparent)]
+    Image(#[from] worker::WriteImageError),
+}
+
+impl FarmError {
+    /// Whether this is a fault worth waiting out (see [`is_transient_io`]
+    /// and [`crate::store::StoreError::is_transient`]).
+    pub fn is_transient(&self) -> bool {
+        match self {
+            FarmError::Store(e) => e.is_transient(),
+            FarmError::Io(e) => is_transient_io(e),
+            FarmError::Image(e) => is_transient_io(&e.source),
+            FarmError::Pool(_) | FarmError::Recovery(_) => false,
+        }
+    }
 }
 
 impl Farm {
@@ -288,6 +339,7 @@ impl Farm {
             wake: Notify::new(),
             shutdown: CancellationToken::new(),
             dispatcher_done: Mutex::new(None),
+            health: Health::default(),
             config,
         });
         let farm = Farm { shared };
@@ -296,6 +348,9 @@ impl Farm {
             tokio::spawn(events::run_notifier(farm.clone(), rx));
             tokio::spawn(events::run_listener(farm.clone()));
         }
+        // The first probe runs before the scheduler: /readyz is right from the start.
+        farm.probe_storage().await;
+        tokio::spawn(farm.clone().run_probe());
         let handle = tokio::spawn(scheduler::run(farm.clone()));
         *farm.shared.dispatcher_done.lock().unwrap() = Some(handle);
         Ok(farm)
@@ -471,49 +526,9 @@ impl Farm {
         self.store().close().await;
         tracing::info!("database closed");
     }
-
-    /// Startup recovery after a clean stop or a crash.
-    async fn recover(&self, name: &str) -> Result<(), FarmError> {
-        let store = self.store();
-        let now = crate::store::now_ms();
-        let me = &self.shared.worker_id;
-        let kind = self.shared.config.kind.as_str();
-        store
-            .register_worker(me, name, kind, self.shared.threads as i64, now)
-            .await?;
-        let mine = store.release_leases_of(me).await?;
-        let expired = store.reclaim_expired_leases(now).await?;
-        if mine + expired > 0 {
-            tracing::info!(
-                own = mine,
-                expired,
-                "returned bucket leases of an earlier run to the queue"
-            );
-        }
-        // Folders without a job row: a crash during submit or delete. With
-        // database storage the folders are this process's cache (each process
-        // has its own data folder), so cached files of ended jobs go too.
-        let known: HashSet<String> = store.job_ids().await?.into_iter().collect();
-        let jobs_dir = self.shared.config.data_dir.join("jobs");
-        for entry in std::fs::read_dir(&jobs_dir)? {
-            let entry = entry?;
-            let name = entry.file_name().to_string_lossy().into_owned();
-            let stale = !known.contains(&name)
-                || (self.storage() == Storage::Database
-                    && store
-                        .job(&name)
-                        .await?
-                        .is_none_or(|j| j.status.is_terminal()));
-            if stale {
-                tracing::info!(folder = %name, "removing job folder without an active job");
-                remove_dir_if_exists(&entry.path())?;
-            }
-        }
-        Ok(())
-    }
 }
 
-fn remove_dir_if_exists(dir: &Path) -> std::io::Result<()> {
+pub(crate) fn remove_dir_if_exists(dir: &Path) -> std::io::Result<()> {
     match std::fs::remove_dir_all(dir) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
         _ => Ok(()),

@@ -7,13 +7,21 @@
 //! once), render on the pool (tile written and fsynced there), then commit
 //! the tile and the database row together. Jobs with fewer buckets left than
 //! threads leave room for the next job's buckets, so several render at once.
+//!
+//! Transient faults (a full disk, no free descriptors, a busy or full
+//! database) while claiming, storing or assembling never count against a
+//! job: the bucket goes back to the queue and claims pause with an
+//! exponential [`Backoff`]; then a single bucket probes whether storing
+//! works again before all threads are filled. Only render errors count
+//! toward a bucket's retries.
+use super::faults::Backoff;
+use super::health::Concern;
 use super::worker::{self, RenderOutcome};
-use super::{Farm, FarmEvent};
+use super::{Farm, FarmError, FarmEvent};
 use crate::store::{now_ms, BucketClaim, CompleteOutcome, FailOutcome, JobStatus};
 use std::collections::HashSet;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
-use std::time::Duration;
 use tokio::sync::mpsc;
 use tokio::time::Instant;
 
@@ -31,6 +39,69 @@ struct Finished {
     outcome: RenderOutcome,
 }
 
+/// What recording a finished bucket showed about the farm's storage.
+enum Stored {
+    /// A tile was stored: storage works.
+    Ok,
+    /// Storing or recording failed with a fault that is not the scene's.
+    Fault(String),
+    /// Neither (a render failure, a lost lease, a skipped bucket).
+    Nothing,
+}
+
+/// The dispatcher's pacing after transient faults.
+struct Pacing {
+    backoff: Backoff,
+    /// No claims before this.
+    paused_until: Option<Instant>,
+    /// [`super::Health::recoveries`] last seen: when the probe sees storage
+    /// writable again, the pause ends early.
+    recoveries_seen: u64,
+}
+
+impl Pacing {
+    /// Whether claims may go on now; ends a pause that is over.
+    fn may_claim(&mut self, farm: &Farm) -> bool {
+        let health = farm.health();
+        let recoveries = health.recoveries();
+        if recoveries != self.recoveries_seen {
+            self.recoveries_seen = recoveries;
+            self.paused_until = None;
+        }
+        if self.paused_until.is_some_and(|t| Instant::now() >= t) {
+            self.paused_until = None;
+        }
+        self.paused_until.is_none() && !health.storage_down()
+    }
+
+    /// A transient fault: pause claims. Faults reported while already
+    /// paused (other in-flight buckets meeting the same full disk) do not
+    /// lengthen the pause.
+    fn fault(&mut self, farm: &Farm, what: &str) {
+        farm.health().fault(Concern::Work, what.to_string());
+        if self.paused_until.is_some_and(|t| t > Instant::now()) {
+            return;
+        }
+        let wait = self.backoff.fail();
+        tracing::warn!(
+            error = %what,
+            retry_in_ms = wait.as_millis() as u64,
+            faults_in_a_row = self.backoff.failures(),
+            "transient fault; claims paused"
+        );
+        self.paused_until = Some(Instant::now() + wait);
+    }
+
+    /// Storing works (again).
+    fn success(&mut self, farm: &Farm) {
+        if self.backoff.failures() > 0 {
+            tracing::info!("storing buckets works again; claims resume");
+        }
+        self.backoff.succeed();
+        farm.health().clear(Concern::Work);
+    }
+}
+
 pub(super) async fn run(farm: Farm) {
     let shared = farm.shared.clone();
     let target = in_flight_target(shared.threads);
@@ -43,27 +114,46 @@ pub(super) async fn run(farm: Farm) {
     // Lease upkeep well within the lease time.
     let mut upkeep = tokio::time::interval(shared.config.lease / 3);
     upkeep.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut pacing = Pacing {
+        backoff: Backoff::standard(),
+        paused_until: None,
+        recoveries_seen: shared.health.recoveries(),
+    };
     farm.resume_assemblies().await;
 
     loop {
         if stopping_at.is_none() {
-            while in_flight < target {
-                match shared
-                    .store
-                    .claim_bucket(&shared.worker_id, now_ms(), lease_ms)
-                    .await
-                {
-                    Ok(Some(claim)) => {
-                        in_flight += 1;
-                        leased.insert((claim.job_id.clone(), claim.idx));
-                        shared.metrics.in_flight.set(in_flight as i64);
-                        tokio::spawn(start_bucket(farm.clone(), claim, tx.clone()));
-                    }
-                    Ok(None) => break,
-                    Err(e) => {
-                        tracing::error!(error = %e, "claiming a bucket failed");
-                        tokio::time::sleep(Duration::from_millis(500)).await;
-                        break;
+            if pacing.may_claim(&farm) {
+                // After a fault, one bucket at a time until one is stored.
+                let limit = if pacing.backoff.failures() > 0 {
+                    1
+                } else {
+                    target
+                };
+                while in_flight < limit {
+                    match shared
+                        .store
+                        .claim_bucket(&shared.worker_id, now_ms(), lease_ms)
+                        .await
+                    {
+                        Ok(Some(claim)) => {
+                            in_flight += 1;
+                            leased.insert((claim.job_id.clone(), claim.idx));
+                            shared.metrics.in_flight.set(in_flight as i64);
+                            tokio::spawn(start_bucket(farm.clone(), claim, tx.clone()));
+                        }
+                        Ok(None) => {
+                            // Nothing left to try storing with: the fault is
+                            // no longer ours to wait out.
+                            if in_flight == 0 {
+                                pacing.success(&farm);
+                            }
+                            break;
+                        }
+                        Err(e) => {
+                            pacing.fault(&farm, &format!("claiming a bucket: {e}"));
+                            break;
+                        }
                     }
                 }
             }
@@ -71,13 +161,19 @@ pub(super) async fn run(farm: Farm) {
             break;
         }
         let grace_end = stopping_at.unwrap_or_else(Instant::now);
+        let pause_end = pacing.paused_until.unwrap_or_else(Instant::now);
         tokio::select! {
             Some(done) = rx.recv() => {
                 in_flight -= 1;
                 leased.remove(&(done.claim.job_id.clone(), done.claim.idx));
                 shared.metrics.in_flight.set(in_flight as i64);
-                farm.record(done).await;
+                match farm.record(done).await {
+                    Stored::Ok => pacing.success(&farm),
+                    Stored::Fault(what) => pacing.fault(&farm, &what),
+                    Stored::Nothing => {}
+                }
             }
+            _ = tokio::time::sleep_until(pause_end), if pacing.paused_until.is_some() && stopping_at.is_none() => {}
             _ = shared.wake.notified(), if stopping_at.is_none() => {}
             _ = upkeep.tick() => farm.upkeep(&leased).await,
             _ = shared.shutdown.cancelled(), if stopping_at.is_none() => {
@@ -170,7 +266,7 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
 
 impl Farm {
     /// Records one finished bucket.
-    async fn record(&self, done: Finished) {
+    async fn record(&self, done: Finished) -> Stored {
         let Finished { claim, outcome } = done;
         let shared = &self.shared;
         let me = shared.worker_id.as_str();
@@ -201,15 +297,20 @@ impl Farm {
                         if done == total && status == JobStatus::Rendering {
                             self.spawn_assembly(id.to_string());
                         }
+                        Stored::Ok
                     }
                     Ok(CompleteOutcome::LeaseLost) => {
                         tile.discard();
                         tracing::warn!(job = %id, bucket = claim.idx, "lease lost; result dropped");
+                        Stored::Nothing
                     }
                     Err(e) => {
+                        // Whatever went wrong storing it, it was not the
+                        // render: the bucket is queued again, unpenalised.
                         tile.discard();
-                        tracing::error!(job = %id, bucket = claim.idx, error = %e, "recording bucket failed");
-                        let _ = shared.store.release_bucket(id, claim.idx, me).await;
+                        tracing::warn!(job = %id, bucket = claim.idx, error = %e, transient = e.is_transient(), "storing bucket failed; back to the queue");
+                        self.release_after_fault(&claim).await;
+                        Stored::Fault(format!("storing bucket {} of job {id}: {e}", claim.idx))
                     }
                 }
             }
@@ -223,23 +324,57 @@ impl Farm {
                 {
                     Ok(FailOutcome::Retry { failures }) => {
                         tracing::warn!(job = %id, bucket = claim.idx, failures, error = %message, "bucket failed; will retry");
+                        Stored::Nothing
                     }
                     Ok(FailOutcome::JobFailed { message }) => {
                         tracing::error!(job = %id, error = %message, "job failed");
                         self.job_changed(id, Some(JobStatus::Rendering), JobStatus::Failed);
+                        Stored::Nothing
                     }
-                    Ok(FailOutcome::LeaseLost) => {}
-                    Err(e) => tracing::error!(job = %id, error = %e, "recording failure failed"),
+                    Ok(FailOutcome::JobEnded | FailOutcome::LeaseLost) => Stored::Nothing,
+                    Err(e) => {
+                        // Not recorded: the lease runs out and the bucket is
+                        // tried again; the failure goes uncounted.
+                        tracing::warn!(job = %id, bucket = claim.idx, error = %e, "recording a bucket failure failed");
+                        Stored::Fault(format!("recording a failure of job {id}: {e}"))
+                    }
                 }
             }
             RenderOutcome::Transient(message) => {
+                if self.job_ended_here(id) {
+                    // Its folder went with a cancel or delete: not a fault.
+                    let _ = shared.store.release_bucket(id, claim.idx, me).await;
+                    return Stored::Nothing;
+                }
                 tracing::warn!(job = %id, bucket = claim.idx, error = %message, "bucket interrupted by a transient fault; back to the queue");
-                let _ = shared.store.release_bucket(id, claim.idx, me).await;
+                self.release_after_fault(&claim).await;
+                Stored::Fault(format!("bucket {} of job {id}: {message}", claim.idx))
             }
             RenderOutcome::Skipped => {
                 let _ = shared.store.release_bucket(id, claim.idx, me).await;
+                Stored::Nothing
             }
         }
+    }
+
+    /// Gives a bucket's lease back after a fault. If the database cannot
+    /// take even that, the lease simply expires and the bucket is reclaimed.
+    async fn release_after_fault(&self, claim: &BucketClaim) {
+        let store = &self.shared.store;
+        if let Err(e) = store
+            .release_bucket(&claim.job_id, claim.idx, &self.shared.worker_id)
+            .await
+        {
+            tracing::warn!(job = %claim.job_id, bucket = claim.idx, error = %e, "releasing the lease failed; it will expire");
+        }
+    }
+
+    /// Whether this process saw the job canceled or deleted.
+    fn job_ended_here(&self, id: &str) -> bool {
+        let slots = self.shared.slots.lock().unwrap();
+        slots
+            .get(id)
+            .is_none_or(|slot| slot.canceled.load(Ordering::SeqCst))
     }
 
     /// Renewal of the leases of the buckets in flight, reclaiming leases of
@@ -264,7 +399,7 @@ impl Farm {
             Ok(_) => {}
             Err(e) => tracing::error!(error = %e, "reclaiming leases failed"),
         }
-        let _ = shared.store.worker_heartbeat(&shared.worker_id, now).await;
+        // The heartbeat is written by the storage probe (see `health`).
         self.resume_assemblies().await;
         // Forget in-memory state of jobs that ended by a path that raced with
         // a bucket start.
@@ -297,51 +432,86 @@ impl Farm {
         }
         let farm = self.clone();
         tokio::spawn(async move {
-            farm.assemble(&id).await;
+            let mut backoff = Backoff::standard();
+            let shutdown = farm.shared.shutdown.clone();
+            loop {
+                match farm.assemble(&id).await {
+                    Ok(()) => break,
+                    Err(e) => {
+                        // The tiles are safe; only the image is missing.
+                        let wait = backoff.fail();
+                        tracing::warn!(job = %id, error = %e, retry_in_ms = wait.as_millis() as u64, "assembling the image met a transient fault; will retry");
+                        farm.health()
+                            .fault(Concern::Work, format!("assembling job {id}: {e}"));
+                        tokio::select! {
+                            _ = tokio::time::sleep(wait) => {}
+                            // A later start resumes it (`resume_assemblies`).
+                            _ = shutdown.cancelled() => break,
+                        }
+                    }
+                }
+            }
             farm.shared.assembling.lock().unwrap().remove(&id);
         });
     }
 
     /// Builds `image.exr`/`image.png` from the tiles and completes the job.
-    async fn assemble(&self, id: &str) {
+    /// `Err`: a transient fault; the caller retries later. Anything else
+    /// that goes wrong fails the job (a missing or damaged tile).
+    async fn assemble(&self, id: &str) -> Result<(), FarmError> {
         let store = self.store();
         let me = self.shared.worker_id.clone();
         let now = now_ms();
         let lease_ms = self.shared.config.lease.as_millis() as i64;
-        match store.claim_assembly(id, &me, now, now + lease_ms).await {
+        let claimed = store.claim_assembly(id, &me, now, now + lease_ms).await;
+        match claimed {
             Ok(true) => {}
-            Ok(false) => return,
+            Ok(false) => return Ok(()),
+            Err(e) if e.is_transient() => return Err(e.into()),
             Err(e) => {
                 tracing::error!(job = %id, error = %e, "claiming assembly failed");
-                return;
+                return Ok(());
             }
         }
-        let result: Result<(), String> = async {
-            let job = store
-                .job(id)
-                .await
-                .map_err(|e| e.to_string())?
-                .ok_or("job deleted")?;
-            let buckets = store.buckets_of(id).await.map_err(|e| e.to_string())?;
-            let film = self.film_of(&job, &buckets).await?;
+        let written: Result<(), FarmError> = async {
+            let Some(job) = store.job(id).await? else {
+                return Ok(());
+            };
+            let buckets = store.buckets_of(id).await?;
+            let film = self.film_from_storage(&job, &buckets).await?;
             let paths = self.job_paths(id);
-            std::fs::create_dir_all(&paths.dir).map_err(|e| e.to_string())?;
-            self.on_render_pool(move || worker::write_final_images(&paths, &film))
-                .await?
+            std::fs::create_dir_all(&paths.dir)?;
+            let faults = self.shared.config.io_faults.clone();
+            self.on_render_pool(move || {
+                worker::write_final_images(&paths, &film, faults.as_deref())
+            })
+            .await
+            .map_err(FarmError::Pool)??;
+            Ok(())
         }
         .await;
-        match result {
+        match written {
             Ok(()) => match self.store_results(id, &me).await {
-                Ok(true) => self.job_changed(id, Some(JobStatus::Rendering), JobStatus::Completed),
-                Ok(false) => {}
-                Err(e) => tracing::error!(job = %id, error = %e, "completing job failed"),
+                Ok(true) => {
+                    self.health().clear(Concern::Work);
+                    self.job_changed(id, Some(JobStatus::Rendering), JobStatus::Completed);
+                    Ok(())
+                }
+                Ok(false) => Ok(()),
+                Err(e) if e.is_transient() => Err(e.into()),
+                Err(e) => {
+                    tracing::error!(job = %id, error = %e, "completing job failed");
+                    Ok(())
+                }
             },
-            Err(message) => {
-                let message = format!("assembling the image failed: {message}");
+            Err(e) if e.is_transient() => Err(e),
+            Err(e) => {
+                let message = format!("assembling the image failed: {e}");
                 if let Ok(true) = store.fail_job(id, &message, now_ms()).await {
                     tracing::error!(job = %id, error = %message, "job failed");
                     self.job_changed(id, Some(JobStatus::Rendering), JobStatus::Failed);
                 }
+                Ok(())
             }
         }
     }

@@ -10,6 +10,7 @@
 //!   `DATA/jobs/ID/` is then a per-process cache: the scene is fetched there
 //!   once per job (the parser reads files), final images are written there
 //!   before they are stored.
+use super::faults::FaultPoint;
 use super::tiles;
 use super::{Farm, FarmError, JobPaths};
 use crate::render::{Film, Tile};
@@ -105,13 +106,18 @@ impl Farm {
             now: crate::store::now_ms(),
             tile: None,
         };
+        let faults = self.shared.config.io_faults.as_deref();
         match tile {
             StagedTile::File { temp, path } => {
                 self.store()
-                    .complete_bucket(&done, || tiles::commit(temp, path))
+                    .complete_bucket(&done, || {
+                        super::faults::check(faults, FaultPoint::TileCommit)?;
+                        tiles::commit(temp, path)
+                    })
                     .await
             }
             StagedTile::Bytes(bytes) => {
+                super::faults::check(faults, FaultPoint::TileCommit)?;
                 done.tile = Some(bytes);
                 self.store().complete_bucket(&done, || Ok(())).await
             }
@@ -120,22 +126,33 @@ impl Farm {
 
     /// A film of every finished tile of a job (the rest transparent black).
     pub async fn film_of(&self, job: &JobRecord, buckets: &[BucketRecord]) -> Result<Film, String> {
+        self.film_from_storage(job, buckets)
+            .await
+            .map_err(|e| format!("reading tiles: {e}"))
+    }
+
+    /// [`Farm::film_of`] with the error kept (assembly tells transient
+    /// faults from damaged tiles).
+    pub(crate) async fn film_from_storage(
+        &self,
+        job: &JobRecord,
+        buckets: &[BucketRecord],
+    ) -> Result<Film, FarmError> {
         let (w, h) = (job.width as u32, job.height as u32);
+        let pool_gone = |e: tokio::task::JoinError| FarmError::Pool(e.to_string());
         match self.storage() {
             Storage::Files => {
                 let paths = self.job_paths(&job.id);
                 let buckets = buckets.to_vec();
-                tokio::task::spawn_blocking(move || super::film_from_tiles(&paths, w, h, &buckets))
-                    .await
-                    .map_err(|e| e.to_string())?
-                    .map_err(|e| format!("reading tiles: {e}"))
+                let film = tokio::task::spawn_blocking(move || {
+                    super::film_from_tiles(&paths, w, h, &buckets)
+                })
+                .await
+                .map_err(pool_gone)??;
+                Ok(film)
             }
             Storage::Database => {
-                let stored = self
-                    .store()
-                    .tiles_of(&job.id)
-                    .await
-                    .map_err(|e| format!("reading tiles: {e}"))?;
+                let stored = self.store().tiles_of(&job.id).await?;
                 let done: std::collections::HashSet<i64> = buckets
                     .iter()
                     .filter(|b| b.is_done())
@@ -144,14 +161,18 @@ impl Farm {
                 tokio::task::spawn_blocking(move || {
                     let mut film = Film::new(w, h);
                     for (idx, bytes) in stored.iter().filter(|(i, _)| done.contains(i)) {
-                        let tile = tiles::decode(bytes)
-                            .map_err(|e| format!("tile {idx} of the job: {e}"))?;
+                        let tile = tiles::decode(bytes).map_err(|e| {
+                            std::io::Error::new(
+                                std::io::ErrorKind::InvalidData,
+                                format!("tile {idx} of the job: {e}"),
+                            )
+                        })?;
                         film.put(&tile);
                     }
                     Ok(film)
                 })
                 .await
-                .map_err(|e| e.to_string())?
+                .map_err(pool_gone)?
             }
         }
     }

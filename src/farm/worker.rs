@@ -1,6 +1,7 @@
 //! CPU work on the rayon render pool: building scenes, rendering buckets,
 //! assembling images. Each entry point hands its closure to the pool and
 //! awaits the answer, so tokio threads never render.
+use super::faults::{FaultPoint, IoFaults};
 use super::storage::{StagedTile, Storage};
 use super::{tiles, Farm, JobPaths};
 use crate::render::{BuiltScene, Film, Tile};
@@ -101,7 +102,10 @@ pub(crate) fn render_bucket(
             rays: tile.stats.rays,
             millis,
         },
-        Err(e) => RenderOutcome::Failed(format!("storing tile: {e}")),
+        // Writing the tile is not the scene's fault (a full disk, no free
+        // descriptors, the job's folder deleted meanwhile): never counted
+        // against the job.
+        Err(e) => RenderOutcome::Transient(format!("storing tile: {e}")),
     }
 }
 
@@ -121,22 +125,54 @@ pub fn film_from_tiles(
     Ok(film)
 }
 
-/// Writes the final `image.exr` and `image.png` (each via a temporary name).
-pub(crate) fn write_final_images(paths: &JobPaths, film: &Film) -> Result<(), String> {
-    for final_path in [paths.image_exr(), paths.image_png()] {
-        let ext = final_path
-            .extension()
-            .unwrap()
-            .to_string_lossy()
-            .into_owned();
+/// A final image that could not be written; `source` keeps the OS error,
+/// so a full disk is told apart from a broken film.
+#[derive(Debug, thiserror::Error)]
+#[error("writing {file}: {source}")]
+pub struct WriteImageError {
+    pub file: &'static str,
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// Writes the final `image.exr` and `image.png`, each under a temporary
+/// name, fsynced, then renamed into place; the folder is fsynced after the
+/// renames so the images survive a power cut once the job is completed.
+pub(crate) fn write_final_images(
+    paths: &JobPaths,
+    film: &Film,
+    faults: Option<&IoFaults>,
+) -> Result<(), WriteImageError> {
+    for (file, final_path) in [
+        ("image.exr", paths.image_exr()),
+        ("image.png", paths.image_png()),
+    ] {
+        let ext = if file.ends_with("exr") { "exr" } else { "png" };
         let temp = paths.dir.join(format!("image.part.{ext}"));
-        crate::image_io::write(film, &temp).map_err(|e| format!("writing {ext}: {e}"))?;
-        std::fs::File::open(&temp)
-            .and_then(|f| f.sync_all())
-            .and_then(|_| std::fs::rename(&temp, &final_path))
-            .map_err(|e| format!("storing {ext}: {e}"))?;
+        let written = super::faults::check(faults, FaultPoint::FinalImage)
+            .and_then(|()| crate::image_io::write(film, &temp).map_err(image_io_to_io))
+            .and_then(|()| std::fs::File::open(&temp)?.sync_all())
+            .and_then(|()| std::fs::rename(&temp, &final_path));
+        if let Err(source) = written {
+            let _ = std::fs::remove_file(&temp);
+            return Err(WriteImageError { file, source });
+        }
     }
-    Ok(())
+    std::fs::File::open(&paths.dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|source| WriteImageError {
+            file: "the job folder",
+            source,
+        })
+}
+
+/// The I/O error inside an image writer's error (so it can be classified),
+/// anything else (an encoder's complaint) as an opaque one.
+fn image_io_to_io(e: crate::image_io::ImageIoError) -> std::io::Error {
+    match e {
+        crate::image_io::ImageIoError::Image(image::ImageError::IoError(io)) => io,
+        other => std::io::Error::other(other),
+    }
 }
 
 /// Encodes a film as PNG bytes the way `image.png` is written.

@@ -88,10 +88,14 @@ pub enum FailOutcome {
     Retry {
         failures: i64,
     },
-    /// Out of tries: the job is now failed.
+    /// Out of tries: the job is now failed (by this call: of several
+    /// buckets running out of tries at once, only one gets this).
     JobFailed {
         message: String,
     },
+    /// Out of tries, but the job had already ended (failed by another
+    /// bucket, or canceled): nothing changed.
+    JobEnded,
     LeaseLost,
 }
 
@@ -282,7 +286,11 @@ impl Store {
         .execute(&mut *tx)
         .await?;
         if let Err(e) = persist() {
-            tx.rollback().await?;
+            // The file step's error is the one to report; a failed rollback
+            // only costs the connection (see `Store::pool_options`).
+            if let Err(rollback) = tx.rollback().await {
+                tracing::warn!(error = %rollback, "rolling back a bucket completion failed");
+            }
             return Err(e.into());
         }
         tx.commit().await?;
@@ -366,7 +374,7 @@ impl Store {
         let failures: i64 = row.try_get("failures")?;
         let outcome = if failures >= max_failures {
             let message = format!("bucket {idx} failed {failures} times: {message}");
-            sqlx::query(
+            let changed = sqlx::query(
                 "UPDATE jobs SET status = 'failed', error = $2, finished_at = $3
                  WHERE id = $1 AND status IN ('queued', 'rendering')",
             )
@@ -374,8 +382,16 @@ impl Store {
             .bind(&message)
             .bind(now)
             .execute(&mut *tx)
-            .await?;
-            FailOutcome::JobFailed { message }
+            .await?
+            .rows_affected()
+                > 0;
+            // Only the call that changed the job reports it failed: one state
+            // change, one event, one log line.
+            if changed {
+                FailOutcome::JobFailed { message }
+            } else {
+                FailOutcome::JobEnded
+            }
         } else {
             FailOutcome::Retry { failures }
         };

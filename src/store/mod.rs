@@ -26,12 +26,14 @@ mod buckets;
 mod jobs;
 mod notify;
 pub mod temp_db;
+mod transient;
 
 pub use buckets::{
     BucketClaim, BucketDone, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome,
 };
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
 pub use notify::Listener;
+pub use transient::is_transient_io;
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -215,6 +217,34 @@ impl Store {
                             .await?;
                     }
                     Ok(())
+                })
+            })
+            .after_release(move |conn, _meta| {
+                Box::pin(async move {
+                    use sqlx::Connection;
+                    // When SQLite ends a transaction by itself (it may on
+                    // SQLITE_FULL or an I/O error), the ROLLBACK sqlx sends
+                    // after the failed statement or COMMIT fails too, and
+                    // sqlx still counts the connection as inside a
+                    // transaction. Reused, its next transaction would be a
+                    // SAVEPOINT whose rollback leaves a real transaction
+                    // open: the connection would hold the write lock for
+                    // good and every other writer get "database is locked".
+                    // Such a connection is closed instead (which also rolls
+                    // back anything SQLite still has open on it).
+                    if backend != Backend::Sqlite || !conn.is_in_transaction() {
+                        return Ok(true);
+                    }
+                    // A rollback queued by a dropped transaction runs first.
+                    conn.ping().await?;
+                    if conn.is_in_transaction() {
+                        tracing::warn!(
+                            "closing a database connection left inside a transaction \
+                             (its COMMIT or ROLLBACK failed)"
+                        );
+                        return Ok(false);
+                    }
+                    Ok(true)
                 })
             })
     }

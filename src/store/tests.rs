@@ -267,6 +267,35 @@ async fn failures_retry_then_fail_the_job(db: Db) {
     assert!(store.claim_bucket("w", 0, 10).await.unwrap().is_none());
 }
 
+/// Several buckets running out of tries together fail their job once:
+/// only the first call reports it (one state change, one event).
+async fn a_job_is_failed_once_by_several_buckets(db: Db) {
+    let (_dir, store) = temp_store(db).await;
+    store.insert_job(&new_job("a", 50, 1, 3)).await.unwrap();
+    let claims: Vec<BucketClaim> =
+        futures_util::future::join_all((0..3).map(|_| store.claim_bucket("w", 0, 10_000)))
+            .await
+            .into_iter()
+            .map(|c| c.unwrap().unwrap())
+            .collect();
+    let mut failed = 0;
+    for c in &claims {
+        match store
+            .fail_bucket("a", c.idx, "w", "boom", 1, 1)
+            .await
+            .unwrap()
+        {
+            FailOutcome::JobFailed { .. } => failed += 1,
+            FailOutcome::JobEnded => {}
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+    assert_eq!(failed, 1);
+    let job = store.job("a").await.unwrap().unwrap();
+    assert_eq!(job.status, JobStatus::Failed);
+    assert!(job.error.unwrap().contains("failed 1 times: boom"));
+}
+
 async fn release_and_renew_leases(db: Db) {
     let (_dir, store) = temp_store(db).await;
     store.insert_job(&new_job("a", 50, 1, 3)).await.unwrap();
@@ -579,4 +608,99 @@ on_both_backends!(
     files_tiles_and_results_round_trip,
     progress_sums_over_owners,
     notifications_reach_every_listener,
+    a_job_is_failed_once_by_several_buckets,
 );
+
+/// Sets `PRAGMA max_page_count` on every connection of the (SQLite) pool:
+/// the pragma is per connection, so hold all of them at once.
+async fn cap_pages(store: &Store, pages: i64) {
+    let mut held = Vec::new();
+    for _ in 0..8 {
+        held.push(store.pool().acquire().await.unwrap());
+    }
+    for conn in &mut held {
+        sqlx::query(&format!("PRAGMA max_page_count = {pages}"))
+            .execute(&mut **conn)
+            .await
+            .unwrap();
+    }
+}
+
+/// SQLITE_FULL inside a transaction (the database file may not grow), then
+/// room again: later writes work without a restart, from this store and
+/// from another connection to the same file (no pooled connection is left
+/// holding the write lock inside a transaction).
+#[tokio::test]
+async fn sqlite_full_in_a_transaction_then_room_again() {
+    let (dir, store) = temp_store(Db::Sqlite).await;
+    store.insert_job(&new_job("a", 50, 1, 4)).await.unwrap();
+    let row = sqlx::query("PRAGMA page_count")
+        .fetch_one(store.pool())
+        .await
+        .unwrap();
+    let pages: i64 = sqlx::Row::try_get(&row, 0).unwrap();
+    cap_pages(&store, pages).await;
+
+    // Too big for the capped file: each fails inside its transaction.
+    for i in 0..3 {
+        let err = store
+            .insert_job(&new_job(&format!("big{i}"), 50, 2, 3000))
+            .await
+            .unwrap_err();
+        assert!(err.is_transient(), "{err}");
+        assert!(err.to_string().contains("full"), "{err}");
+    }
+    let c = store.claim_bucket("w", 0, 10_000).await.unwrap().unwrap();
+    let mut tile = done("a", c.idx, "w", 1, 1, 3);
+    let big_tile = vec![7u8; 4 << 20];
+    tile.tile = Some(&big_tile);
+    let err = store.complete_bucket(&tile, || Ok(())).await.unwrap_err();
+    assert!(err.is_transient(), "{err}");
+
+    cap_pages(&store, 1_073_741_823).await;
+    // Transactions that roll back, spread over the pooled connections: on a
+    // connection whose transaction count went stale, each would leave a real
+    // transaction (and the write lock) open.
+    let rollbacks = (0..16).map(|_| {
+        let store = store.clone();
+        async move { store.fail_bucket("a", 3, "nobody", "x", 4, 5).await }
+    });
+    for r in futures_util::future::join_all(rollbacks).await {
+        assert_eq!(r.unwrap(), FailOutcome::LeaseLost);
+    }
+    // Writes work again, on every pooled connection...
+    let writes = (0..16).map(|i| {
+        let store = store.clone();
+        async move {
+            store
+                .insert_job(&new_job(&format!("after{i}"), 50, 3, 300))
+                .await
+        }
+    });
+    let written = tokio::time::timeout(
+        std::time::Duration::from_secs(5),
+        futures_util::future::join_all(writes),
+    )
+    .await
+    .expect("writes waited on a stuck lock");
+    for r in written {
+        r.unwrap();
+    }
+    assert!(store.complete_bucket(&tile, || Ok(())).await.is_ok());
+    // ...and for another process's connections: no write lock is stuck.
+    let other = Store::connect_with(
+        &format!("sqlite://{}", dir.path().join("sunfarm.db").display()),
+        1,
+    )
+    .await
+    .unwrap();
+    let quick = tokio::time::timeout(
+        std::time::Duration::from_secs(5),
+        other.insert_job(&new_job("other", 50, 4, 3)),
+    )
+    .await
+    .expect("a write from another connection waited on a stuck lock");
+    quick.unwrap();
+    assert!(store.job("big0").await.unwrap().is_none());
+    assert_eq!(store.job("a").await.unwrap().unwrap().buckets_done, 1);
+}
