@@ -7,8 +7,20 @@ info:
     (polling or Server-Sent Events), download the EXR/PNG result.
 
     With `--token` (env `SUNFARM_TOKEN`), every `/v1` route and `/metrics`
-    need `Authorization: Bearer <token>`; `/healthz`, `/readyz` and
-    `/openapi.yaml` stay open.
+    need `Authorization: Bearer <token>` (the scheme name in any case);
+    `/healthz`, `/readyz` and `/openapi.yaml` stay open.
+
+    Browser requests that change state (POST, PATCH, DELETE) whose `Origin`
+    is neither this server's own (as named by `Host`) nor listed in
+    `--allowed-origins` get 403; requests without `Origin` (curl, scripts,
+    `sunfarm submit`) are not affected.
+
+    Connections: request headers must arrive within `--header-timeout-seconds`
+    (default 10; idle keep-alive connections close after it too), a request
+    body that sends nothing for `--body-idle-timeout-seconds` (default 30)
+    is aborted with 408, and at most `--max-connections` (default 512) are
+    served at once (more wait). Error messages name files by their path in
+    the upload, never by a path on the server.
 
     Every error has the same body: `{"error":{"code","message","file","line","column"}}`
     (`file`/`line`/`column` are set for scene errors, null otherwise).
@@ -36,10 +48,18 @@ paths:
         scene (textures, includes, meshes, `.hdr` maps), and optional `name`
         and `priority` parts. The scene is parsed, checked and built before
         the job is created.
+
+        Limits (a refused upload leaves nothing on the server): at most
+        `--max-upload-mb` in all (413), `--max-upload-parts` parts (default
+        4096; 413), asset paths of at most 16 components (400) creating at
+        most `--max-upload-folders` folders (default 256; 413); a path that
+        is both a file and a folder of another part (`a` and `a/b`) is a 400
+        naming both. `name` is at most 256 characters without control
+        characters, `priority` an integer 0–100 (422 otherwise).
       parameters:
         - name: name
           in: query
-          schema: { type: string }
+          schema: { type: string, maxLength: 256 }
         - name: priority
           in: query
           description: 0–100, higher renders first.
@@ -64,7 +84,7 @@ paths:
                   type: array
                   items: { type: string, format: binary }
                   description: Files the scene references; filename = path relative to the scene.
-                name: { type: string }
+                name: { type: string, maxLength: 256 }
                 priority: { type: integer, minimum: 0, maximum: 100 }
       responses:
         "201":
@@ -78,6 +98,8 @@ paths:
               schema: { $ref: "#/components/schemas/Job" }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/Error" }
         "413": { $ref: "#/components/responses/PayloadTooLarge" }
         "415": { $ref: "#/components/responses/Error" }
         "422": { $ref: "#/components/responses/Unprocessable" }
@@ -218,15 +240,19 @@ paths:
       tags: [results]
       operationId: jobImageExr
       summary: The final image as OpenEXR (32-bit float RGBA, linear, premultiplied)
+      parameters:
+        - $ref: "#/components/parameters/Range"
       responses:
         "200":
-          description: The image.
+          description: The image (`Accept-Ranges: bytes`; HEAD gives the headers only).
           content:
             image/x-exr:
               schema: { type: string, format: binary }
+        "206": { $ref: "#/components/responses/PartialContent" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
+        "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
 
   /v1/jobs/{id}/image.png:
     parameters:
@@ -235,15 +261,19 @@ paths:
       tags: [results]
       operationId: jobImagePng
       summary: The final image as 8-bit sRGB PNG with alpha
+      parameters:
+        - $ref: "#/components/parameters/Range"
       responses:
         "200":
-          description: The image.
+          description: The image (`Accept-Ranges: bytes`; HEAD gives the headers only).
           content:
             image/png:
               schema: { type: string, format: binary }
+        "206": { $ref: "#/components/responses/PartialContent" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
+        "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
 
   /v1/jobs/{id}/preview.png:
     parameters:
@@ -252,9 +282,24 @@ paths:
       tags: [results]
       operationId: jobPreviewPng
       summary: The image so far (unrendered buckets transparent), in any state
+      description: |
+        Made from the finished buckets, downscaled by a whole factor (box
+        filter) to at most 1024 pixels on the long side unless `full=true`.
+        Made at most once per newly finished bucket (cached per job;
+        concurrent requests share one computation). HEAD answers the headers
+        (with `X-Preview-Size`) without making the image.
+      parameters:
+        - name: full
+          in: query
+          description: Full size instead of at most 1024 pixels on the long side.
+          schema: { type: boolean, default: false }
       responses:
         "200":
           description: The partial image.
+          headers:
+            X-Preview-Size:
+              schema: { type: string }
+              description: "`WIDTHxHEIGHT` of the preview."
           content:
             image/png:
               schema: { type: string, format: binary }
@@ -379,6 +424,11 @@ components:
       in: path
       required: true
       schema: { type: string }
+    Range:
+      name: Range
+      in: header
+      description: "One byte range (`bytes=0-99`, `bytes=100-`, `bytes=-100`); several ranges get the whole file."
+      schema: { type: string }
 
   responses:
     Error:
@@ -401,13 +451,31 @@ components:
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
+    Forbidden:
+      description: A browser request from an origin that is neither this server nor in `--allowed-origins`.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
+    PartialContent:
+      description: The requested range (`Content-Range` says which).
+      headers:
+        Content-Range:
+          schema: { type: string }
+      content:
+        application/octet-stream:
+          schema: { type: string, format: binary }
+    RangeNotSatisfiable:
+      description: The range lies outside the file (`Content-Range: bytes */LENGTH`).
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
     Conflict:
       description: The job is not in a state that allows this (e.g. image of an unfinished job).
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
     PayloadTooLarge:
-      description: Upload larger than `--max-upload-mb`.
+      description: Upload larger than `--max-upload-mb`, or with more parts or folders than allowed.
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
@@ -432,8 +500,9 @@ components:
           properties:
             code:
               type: string
-              enum: [bad_scene, bad_request, unauthorized, not_found, no_route, method_not_allowed,
-                     conflict, payload_too_large, unsupported_media_type, over_limits, invalid,
+              enum: [bad_scene, bad_request, unauthorized, forbidden, not_found, no_route,
+                     method_not_allowed, request_timeout, conflict, payload_too_large,
+                     unsupported_media_type, range_not_satisfiable, over_limits, invalid,
                      unavailable, internal]
             message: { type: string }
             file: { type: [string, "null"], description: Scene file (relative to the scene) of a scene error. }

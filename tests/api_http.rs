@@ -221,8 +221,8 @@ async fn every_error_status_has_the_error_shape() {
             c.max_samples_per_pixel = 64;
         },
         ApiConfig {
-            token: None,
             max_upload_bytes: 64 * 1024,
+            ..ApiConfig::default()
         },
     )
     .await;

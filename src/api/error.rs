@@ -19,6 +19,9 @@ pub enum AppError {
     /// 401: missing or wrong bearer token.
     #[error("missing or invalid bearer token")]
     Unauthorized,
+    /// 403: a browser request from another site's page.
+    #[error("{0}")]
+    Forbidden(String),
     /// 404: no such job.
     #[error("{0}")]
     NotFound(String),
@@ -37,6 +40,12 @@ pub enum AppError {
     /// 415
     #[error("{0}")]
     UnsupportedMediaType(String),
+    /// 416: a `Range` outside the file.
+    #[error("range not satisfiable: the file has {0} bytes")]
+    RangeNotSatisfiable(u64),
+    /// 408: the request body stopped arriving.
+    #[error("{0}")]
+    RequestTimeout(String),
     /// 422: the scene is valid but over this server's limits.
     #[error("{0}")]
     OverLimits(String),
@@ -56,6 +65,9 @@ impl AppError {
         match self {
             AppError::BadScene(_) | AppError::BadRequest(_) => StatusCode::BAD_REQUEST,
             AppError::Unauthorized => StatusCode::UNAUTHORIZED,
+            AppError::Forbidden(_) => StatusCode::FORBIDDEN,
+            AppError::RangeNotSatisfiable(_) => StatusCode::RANGE_NOT_SATISFIABLE,
+            AppError::RequestTimeout(_) => StatusCode::REQUEST_TIMEOUT,
             AppError::NotFound(_) | AppError::NoRoute(_) => StatusCode::NOT_FOUND,
             AppError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             AppError::Conflict(_) => StatusCode::CONFLICT,
@@ -73,6 +85,9 @@ impl AppError {
             AppError::BadScene(_) => "bad_scene",
             AppError::BadRequest(_) => "bad_request",
             AppError::Unauthorized => "unauthorized",
+            AppError::Forbidden(_) => "forbidden",
+            AppError::RangeNotSatisfiable(_) => "range_not_satisfiable",
+            AppError::RequestTimeout(_) => "request_timeout",
             AppError::NotFound(_) => "not_found",
             AppError::NoRoute(_) => "no_route",
             AppError::MethodNotAllowed => "method_not_allowed",
@@ -113,13 +128,17 @@ impl IntoResponse for AppError {
         }
         let (file, line, column, message) = match &self {
             AppError::BadScene(e) => (
-                Some(e.file.as_str()),
+                Some(scrub_job_paths(&e.file)),
                 Some(e.line),
                 Some(e.column),
-                e.message.clone(),
+                scrub_job_paths(&e.message),
             ),
-            other => (None, None, None, other.to_string()),
+            AppError::Internal(_) | AppError::Unavailable(_) => {
+                (None, None, None, scrub_all_paths(&self.to_string()))
+            }
+            other => (None, None, None, scrub_job_paths(&other.to_string())),
         };
+        let file = file.as_deref();
         let body = ErrorBody {
             error: ErrorFields {
                 code: self.code(),
@@ -130,10 +149,18 @@ impl IntoResponse for AppError {
             },
         };
         let mut response = (status, axum::Json(body)).into_response();
-        if matches!(self, AppError::Unauthorized) {
-            response
-                .headers_mut()
-                .insert(header::WWW_AUTHENTICATE, "Bearer".parse().unwrap());
+        match self {
+            AppError::Unauthorized => {
+                response
+                    .headers_mut()
+                    .insert(header::WWW_AUTHENTICATE, "Bearer".parse().unwrap());
+            }
+            AppError::RangeNotSatisfiable(len) => {
+                if let Ok(v) = format!("bytes */{len}").parse() {
+                    response.headers_mut().insert(header::CONTENT_RANGE, v);
+                }
+            }
+            _ => {}
         }
         response
     }
@@ -160,5 +187,109 @@ impl From<SubmitError> for AppError {
             SubmitError::ShuttingDown => AppError::Unavailable(e.to_string()),
             SubmitError::Internal(m) => AppError::Internal(m),
         }
+    }
+}
+
+/// Characters that end a path inside a message.
+fn ends_path(c: char) -> bool {
+    c.is_whitespace()
+        || matches!(
+            c,
+            '"' | '\'' | '`' | '(' | ')' | ',' | ';' | '=' | '<' | '>'
+        )
+}
+
+/// Rewrites every path into a job folder (`…/jobs/<uuid>/scene/tex/t.png`)
+/// to what the client knows: the path inside its upload (`tex/t.png`), or
+/// the file's name inside the job folder (`image.exr`).
+pub(crate) fn scrub_job_paths(message: &str) -> String {
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message;
+    while let Some(at) = rest.find("/jobs/") {
+        let after = &rest[at + "/jobs/".len()..];
+        let is_uuid = after.len() >= 36
+            && after.as_bytes()[..36]
+                .iter()
+                .all(|b| b.is_ascii_hexdigit() || *b == b'-');
+        if !is_uuid {
+            out.push_str(&rest[..at + 1]);
+            rest = &rest[at + 1..];
+            continue;
+        }
+        // Back to where the path starts.
+        let start = rest[..at]
+            .char_indices()
+            .rev()
+            .find(|&(_, c)| ends_path(c))
+            .map_or(0, |(i, c)| i + c.len_utf8());
+        out.push_str(&rest[..start]);
+        let tail = &after[36..];
+        rest = match tail.strip_prefix('/') {
+            Some(inner) => inner.strip_prefix("scene/").unwrap_or(inner),
+            None => {
+                out.push_str("the job's folder");
+                tail
+            }
+        };
+    }
+    out.push_str(rest);
+    out
+}
+
+/// [`scrub_job_paths`], then any other absolute path (the data folder, the
+/// database file) replaced by a placeholder: server errors name no paths.
+pub(crate) fn scrub_all_paths(message: &str) -> String {
+    let message = scrub_job_paths(message);
+    let mut out = String::with_capacity(message.len());
+    let mut chars = message.char_indices().peekable();
+    let mut prev_ends = true;
+    while let Some((i, c)) = chars.next() {
+        if c == '/' && prev_ends {
+            let end = message[i..]
+                .char_indices()
+                .find(|&(_, c)| ends_path(c) || c == ':')
+                .map_or(message.len(), |(j, _)| i + j);
+            let token = &message[i..end];
+            if token.len() > 1 && token[1..].contains('/') {
+                out.push_str("<server path>");
+                while chars.peek().is_some_and(|&(j, _)| j < end) {
+                    chars.next();
+                }
+                prev_ends = false;
+                continue;
+            }
+        }
+        out.push(c);
+        prev_ends = ends_path(c);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn job_paths_become_scene_relative() {
+        let id = "01a28514-8c91-770d-9330-b81537a05356";
+        assert_eq!(
+            scrub_job_paths(&format!(
+                "cannot load /srv/d/jobs/{id}/scene/tex/t.png: bad"
+            )),
+            "cannot load tex/t.png: bad"
+        );
+        assert_eq!(
+            scrub_job_paths(&format!("opening \"/d/jobs/{id}/image.exr\": gone")),
+            "opening \"image.exr\": gone"
+        );
+        assert_eq!(
+            scrub_job_paths("/v1/jobs/abc not found"),
+            "/v1/jobs/abc not found"
+        );
+        assert_eq!(
+            scrub_all_paths("database /var/lib/sunfarm/sunfarm.db: locked"),
+            "database <server path>: locked"
+        );
+        assert_eq!(scrub_all_paths("a/b and / alone"), "a/b and / alone");
     }
 }

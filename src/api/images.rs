@@ -1,14 +1,19 @@
-//! Result images: `image.exr` (float RGBA), `image.png` (sRGB), and
-//! `preview.png` (the finished buckets so far, the rest transparent).
+//! Result images: `image.exr` (float RGBA) and `image.png` (sRGB), with
+//! single `Range` requests (206, or 416 outside the file) for both storages,
+//! and HEAD answered from the size alone. `preview.png` is in
+//! [`super::preview`].
 use super::{AppError, AppState};
-use crate::farm::ResultImage;
-use crate::store::{JobRecord, JobStatus};
+use crate::farm::{ResultImage, Storage};
+use crate::store::blobs::{PART_BYTES, RESULT_PREFIX};
+use crate::store::{JobRecord, JobStatus, Store};
 use axum::body::Body;
 use axum::extract::{Path, State};
-use axum::http::header;
+use axum::http::{header, HeaderMap, Method, StatusCode};
 use axum::response::{IntoResponse, Response};
+use futures_util::StreamExt;
+use tokio::io::{AsyncReadExt, AsyncSeekExt};
 
-async fn completed_job(state: &AppState, id: &str) -> Result<JobRecord, AppError> {
+pub(super) async fn completed_job(state: &AppState, id: &str) -> Result<JobRecord, AppError> {
     let job = state
         .farm
         .store()
@@ -24,34 +29,221 @@ async fn completed_job(state: &AppState, id: &str) -> Result<JobRecord, AppError
     Ok(job)
 }
 
-async fn send_result(
+/// What a `Range` header asks of a file of `len` bytes.
+#[derive(Debug, PartialEq, Eq)]
+pub(super) enum Wanted {
+    /// No range, or one this server ignores (several ranges, other units,
+    /// bad syntax: RFC 9110 lets a server answer those with the whole file).
+    Whole,
+    /// Bytes `start..=end`.
+    Part { start: u64, end: u64 },
+    /// A valid range that lies outside the file.
+    Unsatisfiable,
+}
+
+pub(super) fn wanted_range(headers: &HeaderMap, len: u64) -> Wanted {
+    let Some(spec) = headers
+        .get(header::RANGE)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().strip_prefix("bytes="))
+    else {
+        return Wanted::Whole;
+    };
+    if spec.contains(',') {
+        return Wanted::Whole;
+    }
+    let Some((first, last)) = spec.trim().split_once('-') else {
+        return Wanted::Whole;
+    };
+    let number = |s: &str| -> Option<u64> {
+        let s = s.trim();
+        (!s.is_empty() && s.bytes().all(|b| b.is_ascii_digit()))
+            .then(|| s.parse().ok())
+            .flatten()
+    };
+    match (first.trim().is_empty(), last.trim().is_empty()) {
+        // `bytes=-N`: the last N bytes.
+        (true, false) => match number(last) {
+            Some(0) => Wanted::Unsatisfiable,
+            Some(_) if len == 0 => Wanted::Unsatisfiable,
+            Some(n) => Wanted::Part {
+                start: len.saturating_sub(n),
+                end: len - 1,
+            },
+            None => Wanted::Whole,
+        },
+        // `bytes=A-` and `bytes=A-B`.
+        (false, open_end) => {
+            let Some(start) = number(first) else {
+                return Wanted::Whole;
+            };
+            let end = if open_end {
+                u64::MAX
+            } else {
+                match number(last) {
+                    Some(end) if end >= start => end,
+                    _ => return Wanted::Whole,
+                }
+            };
+            if start >= len {
+                Wanted::Unsatisfiable
+            } else {
+                Wanted::Part {
+                    start,
+                    end: end.min(len - 1),
+                }
+            }
+        }
+        (true, true) => Wanted::Whole,
+    }
+}
+
+/// A stored result image: its size and where its bytes are.
+enum Stored {
+    File(tokio::fs::File),
+    Parts {
+        store: Store,
+        id: String,
+        path: String,
+    },
+}
+
+async fn open_stored(
+    state: &AppState,
+    id: &str,
+    image: ResultImage,
+) -> Result<(Stored, u64), AppError> {
+    let name = file_name(image);
+    match state.farm.storage() {
+        Storage::Files => {
+            let path = state.farm.job_paths(id).dir.join(name);
+            let file = tokio::fs::File::open(&path)
+                .await
+                .map_err(|e| AppError::Internal(format!("opening the job's {name}: {e}")))?;
+            let len = file
+                .metadata()
+                .await
+                .map_err(|e| AppError::Internal(format!("reading the job's {name}: {e}")))?
+                .len();
+            Ok((Stored::File(file), len))
+        }
+        Storage::Database => {
+            let store = state.farm.store().clone();
+            let path = format!("{RESULT_PREFIX}{name}");
+            let len = store
+                .job_files(id, &path)
+                .await?
+                .iter()
+                .find(|(p, _)| *p == path)
+                .map(|(_, size)| u64::try_from(*size).unwrap_or(0))
+                .ok_or_else(|| AppError::Internal(format!("the job's {name} is not stored")))?;
+            let id = id.to_string();
+            Ok((Stored::Parts { store, id, path }, len))
+        }
+    }
+}
+
+fn file_name(image: ResultImage) -> &'static str {
+    match image {
+        ResultImage::Exr => "image.exr",
+        ResultImage::Png => "image.png",
+    }
+}
+
+/// The bytes `start..start + count` of a stored image as a body.
+async fn body_of(stored: Stored, start: u64, count: u64) -> Result<Body, AppError> {
+    match stored {
+        Stored::File(mut file) => {
+            file.seek(std::io::SeekFrom::Start(start))
+                .await
+                .map_err(|e| AppError::Internal(format!("reading the image: {e}")))?;
+            Ok(Body::from_stream(tokio_util::io::ReaderStream::new(
+                file.take(count),
+            )))
+        }
+        Stored::Parts { store, id, path } => {
+            // Parts are PART_BYTES long except the last: skip to the part
+            // holding `start`, then trim the first and last parts.
+            let part_len = PART_BYTES as u64;
+            let first = (start / part_len) as i64;
+            let skip = (start % part_len) as usize;
+            let state = (store, id, path, first, skip, count);
+            let parts = futures_util::stream::unfold(
+                state,
+                |(store, id, path, part, skip, left)| async move {
+                    if left == 0 {
+                        return None;
+                    }
+                    let bytes = match store.job_file_part(&id, &path, part).await {
+                        Ok(b) => b,
+                        Err(e) => {
+                            return Some((
+                                Err(std::io::Error::other(e)),
+                                (store, id, path, part, 0, 0),
+                            ))
+                        }
+                    };
+                    let from = skip.min(bytes.len());
+                    let take =
+                        (bytes.len() - from).min(usize::try_from(left).unwrap_or(usize::MAX));
+                    if take == 0 {
+                        return None;
+                    }
+                    let chunk = bytes[from..from + take].to_vec();
+                    let left = left - take as u64;
+                    Some((Ok(chunk), (store, id, path, part + 1, 0, left)))
+                },
+            );
+            Ok(Body::from_stream(parts.boxed()))
+        }
+    }
+}
+
+/// Sends a stored image: whole (200), one range (206) or 416; HEAD gets
+/// the headers only.
+pub(super) async fn send_stored(
     state: &AppState,
     job: &JobRecord,
     image: ResultImage,
-    content_type: &'static str,
+    method: &Method,
+    headers: &HeaderMap,
     download: String,
 ) -> Result<Response, AppError> {
-    let result = state
-        .farm
-        .open_result(&job.id, image)
-        .await
-        .map_err(|e| AppError::Internal(e.to_string()))?;
-    let body = Body::from_stream(result.chunks);
+    let (stored, len) = open_stored(state, &job.id, image).await?;
+    let content_type = match image {
+        ResultImage::Exr => "image/x-exr",
+        ResultImage::Png => "image/png",
+    };
+    let (status, start, count) = match wanted_range(headers, len) {
+        Wanted::Whole => (StatusCode::OK, 0, len),
+        Wanted::Part { start, end } => (StatusCode::PARTIAL_CONTENT, start, end - start + 1),
+        Wanted::Unsatisfiable => return Err(AppError::RangeNotSatisfiable(len)),
+    };
+    let body = if method == Method::HEAD {
+        Body::empty()
+    } else {
+        body_of(stored, start, count).await?
+    };
     let mut response = (
+        status,
         [
             (header::CONTENT_TYPE, content_type.to_string()),
             (
                 header::CONTENT_DISPOSITION,
                 format!("inline; filename=\"{download}\""),
             ),
+            (header::ACCEPT_RANGES, "bytes".to_string()),
         ],
         body,
     )
         .into_response();
-    if let Some(len) = result.len {
-        response
-            .headers_mut()
-            .insert(header::CONTENT_LENGTH, len.into());
+    let h = response.headers_mut();
+    h.insert(header::CONTENT_LENGTH, count.into());
+    if status == StatusCode::PARTIAL_CONTENT {
+        let range = format!("bytes {start}-{}/{len}", start + count - 1);
+        if let Ok(v) = range.parse() {
+            h.insert(header::CONTENT_RANGE, v);
+        }
     }
     Ok(response)
 }
@@ -60,53 +252,57 @@ async fn send_result(
 pub async fn exr(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    method: Method,
+    headers: HeaderMap,
 ) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
     let name = format!("{}.exr", job.id);
-    send_result(&state, &job, ResultImage::Exr, "image/x-exr", name).await
+    send_stored(&state, &job, ResultImage::Exr, &method, &headers, name).await
 }
 
 /// `GET /v1/jobs/{id}/image.png` — 409 until completed.
 pub async fn png(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    method: Method,
+    headers: HeaderMap,
 ) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
     let name = format!("{}.png", job.id);
-    send_result(&state, &job, ResultImage::Png, "image/png", name).await
+    send_stored(&state, &job, ResultImage::Png, &method, &headers, name).await
 }
 
-/// `GET /v1/jobs/{id}/preview.png` — the image so far, in any state.
-pub async fn preview(
-    State(state): State<AppState>,
-    Path(id): Path<String>,
-) -> Result<Response, AppError> {
-    let store = state.farm.store();
-    let job = store
-        .job(&id)
-        .await?
-        .ok_or_else(|| AppError::job_not_found(&id))?;
-    if job.status == JobStatus::Completed {
-        let name = format!("{}-preview.png", job.id);
-        return send_result(&state, &job, ResultImage::Png, "image/png", name).await;
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn range(v: &str, len: u64) -> Wanted {
+        let mut h = HeaderMap::new();
+        h.insert(header::RANGE, v.parse().unwrap());
+        wanted_range(&h, len)
     }
-    let buckets = store.buckets_of(&id).await?;
-    let film = state
-        .farm
-        .film_of(&job, &buckets)
-        .await
-        .map_err(AppError::Internal)?;
-    // PNG encoding: off the async threads, not render work.
-    let png = tokio::task::spawn_blocking(move || crate::farm::encode_png(&film))
-        .await
-        .map_err(|e| AppError::Internal(e.to_string()))?
-        .map_err(AppError::Internal)?;
-    Ok((
-        [
-            (header::CONTENT_TYPE, "image/png"),
-            (header::CACHE_CONTROL, "no-store"),
-        ],
-        png,
-    )
-        .into_response())
+
+    #[test]
+    fn single_byte_ranges() {
+        assert_eq!(range("bytes=0-9", 100), Wanted::Part { start: 0, end: 9 });
+        assert_eq!(range("bytes=90-", 100), Wanted::Part { start: 90, end: 99 });
+        assert_eq!(
+            range("bytes=90-500", 100),
+            Wanted::Part { start: 90, end: 99 }
+        );
+        assert_eq!(range("bytes=-10", 100), Wanted::Part { start: 90, end: 99 });
+        assert_eq!(
+            range("bytes=-1000", 100),
+            Wanted::Part { start: 0, end: 99 }
+        );
+        assert_eq!(range("bytes=100-", 100), Wanted::Unsatisfiable);
+        assert_eq!(range("bytes=-0", 100), Wanted::Unsatisfiable);
+        assert_eq!(range("bytes=0-", 0), Wanted::Unsatisfiable);
+        assert_eq!(range("bytes=5-1", 100), Wanted::Whole);
+        assert_eq!(range("bytes=0-1,5-6", 100), Wanted::Whole);
+        assert_eq!(range("items=0-1", 100), Wanted::Whole);
+        assert_eq!(range("bytes=a-b", 100), Wanted::Whole);
+        assert_eq!(range("bytes=+1-2", 100), Wanted::Whole);
+        assert_eq!(range("bytes=99999999999999999999999-", 100), Wanted::Whole);
+    }
 }

@@ -1,5 +1,6 @@
 //! `/v1/jobs`: submit, list, get, change priority, cancel, delete.
 use super::model::JobView;
+use super::upload::{self, multipart_error, too_large, UploadTracker};
 use super::{AppError, AppState};
 use crate::farm::{sanitize_asset_path, Submission};
 use crate::store::{JobStatus, ListFilter};
@@ -21,10 +22,10 @@ pub struct SubmitQuery {
 const DEFAULT_PRIORITY: i64 = 50;
 
 fn parse_priority(raw: &str) -> Result<i64, AppError> {
-    let p: i64 = raw
-        .trim()
-        .parse()
-        .map_err(|_| AppError::BadRequest(format!("priority {raw:?} is not an integer")))?;
+    let p: i64 = raw.trim().parse().map_err(|_| {
+        let shown: String = raw.chars().take(32).collect();
+        AppError::BadRequest(format!("priority {shown:?} is not an integer"))
+    })?;
     check_priority(p)
 }
 
@@ -36,10 +37,6 @@ fn check_priority(p: i64) -> Result<i64, AppError> {
             "priority {p} is outside 0..=100"
         )))
     }
-}
-
-fn too_large(limit: u64) -> AppError {
-    AppError::PayloadTooLarge(format!("upload exceeds the limit of {} MiB", limit >> 20))
 }
 
 fn media_type(headers: &HeaderMap) -> Option<String> {
@@ -56,14 +53,16 @@ fn media_type(headers: &HeaderMap) -> Option<String> {
 }
 
 /// `POST /v1/jobs`: a raw `.sc` body, or multipart with `scene`, `asset`,
-/// `name` and `priority` parts.
+/// `name` and `priority` parts. Limits: see [`super::upload`]. A refused
+/// upload leaves nothing behind (the [`Submission`] removes its folder).
 pub async fn submit(
     State(state): State<AppState>,
     query: Result<Query<SubmitQuery>, QueryRejection>,
     req: Request,
 ) -> Result<Response, AppError> {
     let Query(query) = query.map_err(|e| AppError::BadRequest(e.body_text()))?;
-    let limit = state.max_upload_bytes;
+    let limits = state.upload_limits;
+    let limit = limits.max_upload_bytes;
     let declared = req
         .headers()
         .get(header::CONTENT_LENGTH)
@@ -72,7 +71,7 @@ pub async fn submit(
     if declared.is_some_and(|n| n > limit) {
         return Err(too_large(limit));
     }
-    let mut name = query.name;
+    let mut name = query.name.map(upload::check_name).transpose()?;
     let mut priority = match &query.priority {
         Some(p) => parse_priority(p)?,
         None => DEFAULT_PRIORITY,
@@ -84,19 +83,16 @@ pub async fn submit(
             let mut multipart = Multipart::from_request(req, &state)
                 .await
                 .map_err(|e| AppError::BadRequest(e.body_text()))?;
-            let multipart_error = |e: axum::extract::multipart::MultipartError| {
-                if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-                    too_large(limit)
-                } else {
-                    AppError::BadRequest(format!("multipart: {}", e.body_text()))
-                }
-            };
-            while let Some(mut field) = multipart.next_field().await.map_err(multipart_error)? {
+            let mut tracker = UploadTracker::new(limits);
+            let next = |r| multipart_error(r, &limits);
+            while let Some(mut field) = multipart.next_field().await.map_err(next)? {
+                tracker.part()?;
                 let part = field.name().unwrap_or("").to_string();
                 match part.as_str() {
-                    "name" => name = Some(field.text().await.map_err(multipart_error)?),
+                    "name" => name = Some(upload::read_name(&mut field, &limits).await?),
                     "priority" => {
-                        priority = parse_priority(&field.text().await.map_err(multipart_error)?)?
+                        priority =
+                            parse_priority(&upload::read_priority(&mut field, &limits).await?)?
                     }
                     "scene" | "asset" => {
                         let is_scene = part == "scene";
@@ -107,21 +103,26 @@ pub async fn submit(
                             }
                             (None, true) => Ok("scene.sc".to_string()),
                             (Some(f), false) => sanitize_asset_path(f),
-                            (None, false) => {
-                                Err("an 'asset' part needs a filename: its path relative to the scene".into())
-                            }
+                            (None, false) => Err(
+                                "an 'asset' part needs a filename: its path relative to the scene"
+                                    .into(),
+                            ),
                         }
                         .map_err(AppError::BadRequest)?;
+                        tracker.file(&rel)?;
                         let mut file = submission.create_file(&rel, is_scene).await?;
-                        while let Some(chunk) = field.chunk().await.map_err(multipart_error)? {
+                        while let Some(chunk) = field.chunk().await.map_err(next)? {
                             file.write_all(&chunk).await.map_err(store_io)?;
                         }
-                        file.sync_all().await.map_err(store_io)?;
+                        // Buffered data reaches the file here; durability
+                        // comes from one sync of the whole upload below.
+                        file.flush().await.map_err(store_io)?;
                     }
                     other => {
+                        let shown: String = other.chars().take(64).collect();
                         return Err(AppError::BadRequest(format!(
-                            "unknown part {other:?} (expected scene, asset, name, priority)"
-                        )))
+                            "unknown part {shown:?} (expected scene, asset, name, priority)"
+                        )));
                     }
                 }
             }
@@ -131,21 +132,24 @@ pub async fn submit(
             let mut body = req.into_body().into_data_stream();
             let mut total = 0u64;
             while let Some(chunk) = body.next().await {
-                let chunk = chunk.map_err(|e| AppError::BadRequest(format!("reading body: {e}")))?;
-                total += chunk.len() as u64;
+                let chunk = chunk.map_err(|e| upload::body_error(e, &limits))?;
+                total = total.saturating_add(chunk.len() as u64);
                 if total > limit {
                     return Err(too_large(limit));
                 }
                 file.write_all(&chunk).await.map_err(store_io)?;
             }
-            file.sync_all().await.map_err(store_io)?;
+            file.flush().await.map_err(store_io)?;
         }
         Some(other) => {
+            let shown: String = other.chars().take(64).collect();
             return Err(AppError::UnsupportedMediaType(format!(
-                "content type {other:?}: send text/plain, application/octet-stream or multipart/form-data"
-            )))
+                "content type {shown:?}: send text/plain, application/octet-stream or multipart/form-data"
+            )));
         }
     }
+    // Every uploaded file on disk before the job can exist.
+    submission.sync_files().await?;
     let job = submission.finish(name, priority).await?;
     let location = format!("/v1/jobs/{}", job.id);
     Ok((

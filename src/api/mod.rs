@@ -3,29 +3,35 @@
 //! router, so [`route_table`] is the router's own list (checked against
 //! `openapi.yaml` by a test).
 //!
-//! Files: `jobs` (submit, list, get, patch, delete, cancel), `images`
-//! (EXR/PNG/preview), `events` (SSE), `health` (health, readiness, metrics,
-//! OpenAPI), `model` (the JSON job object), `error` (the one error type).
+//! Files: `jobs` (submit, list, get, patch, delete, cancel), `upload`
+//! (multipart limits), `images` (EXR/PNG downloads with ranges), `preview`
+//! (the cached, downscaled preview), `events` (SSE), `health` (health,
+//! readiness, metrics, OpenAPI), `model` (the JSON job object), `error` (the
+//! one error type), `guard` (bearer token and Origin checks), `server` (the
+//! accept loop with its timeouts and connection cap).
 use crate::farm::{Farm, FarmConfig, FarmError};
-use axum::extract::{DefaultBodyLimit, Request, State};
-use axum::http::header::AUTHORIZATION;
-use axum::middleware::{self, Next};
+use axum::extract::{DefaultBodyLimit, Request};
+use axum::middleware;
 use axum::response::Response;
 use axum::routing::{self, MethodRouter};
 use axum::Router;
 use std::future::Future;
 use std::sync::Arc;
 use std::time::Duration;
-use subtle::ConstantTimeEq;
+use tower_http::timeout::TimeoutBody;
 use tower_http::trace::TraceLayer;
 
 mod dashboard;
 mod error;
 mod events;
+mod guard;
 mod health;
 mod images;
 mod jobs;
 mod model;
+mod preview;
+mod server;
+mod upload;
 
 pub use error::AppError;
 pub use model::JobView;
@@ -37,6 +43,21 @@ pub struct ApiConfig {
     pub token: Option<String>,
     /// Largest request body accepted (uploads).
     pub max_upload_bytes: u64,
+    /// Most parts in one multipart upload (scene, assets and text fields).
+    pub max_upload_parts: usize,
+    /// Most distinct folders the asset paths of one upload may create.
+    pub max_upload_folders: usize,
+    /// A connection must send a request's headers within this time after it
+    /// opens or after its previous response (idle keep-alive connections
+    /// close after it too).
+    pub header_timeout: Duration,
+    /// A request body that sends nothing for this long is aborted.
+    pub body_idle_timeout: Duration,
+    /// Most connections served at once; more wait in the listen backlog.
+    pub max_connections: usize,
+    /// Origins (`scheme://host[:port]`) besides the server's own that may
+    /// send state-changing requests from a browser.
+    pub allowed_origins: Vec<String>,
 }
 
 impl Default for ApiConfig {
@@ -44,6 +65,12 @@ impl Default for ApiConfig {
         ApiConfig {
             token: None,
             max_upload_bytes: 256 << 20,
+            max_upload_parts: 4096,
+            max_upload_folders: 256,
+            header_timeout: Duration::from_secs(10),
+            body_idle_timeout: Duration::from_secs(30),
+            max_connections: 512,
+            allowed_origins: Vec::new(),
         }
     }
 }
@@ -53,6 +80,9 @@ pub struct AppState {
     pub farm: Farm,
     token: Option<Arc<str>>,
     max_upload_bytes: u64,
+    upload_limits: upload::UploadLimits,
+    allowed_origins: Arc<[String]>,
+    previews: Arc<preview::PreviewCache>,
 }
 
 /// One registered route.
@@ -109,7 +139,7 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
         "GET",
         "/v1/jobs/{id}/preview.png",
         true,
-        get(images::preview),
+        get(preview::preview),
     )
     .add("GET", "/metrics", true, get(health::metrics))
     .add("GET", "/healthz", false, get(health::healthz))
@@ -120,15 +150,25 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
     let Some(state) = state else {
         return (Router::new(), routes);
     };
-    let protected = table
-        .protected
-        .route_layer(middleware::from_fn_with_state(state.clone(), require_token));
+    let protected = table.protected.route_layer(middleware::from_fn_with_state(
+        state.clone(),
+        guard::require_token,
+    ));
     let max_body = usize::try_from(state.max_upload_bytes).unwrap_or(usize::MAX);
+    let body_idle = state.upload_limits.body_idle_timeout;
     let router = protected
         .merge(table.public)
         .fallback(|req: Request| async move { AppError::NoRoute(req.uri().path().to_string()) })
         .method_not_allowed_fallback(|| async { AppError::MethodNotAllowed })
         .layer(DefaultBodyLimit::max(max_body))
+        .layer(middleware::from_fn_with_state(
+            state.clone(),
+            guard::check_origin,
+        ))
+        .layer(tower::util::MapRequestLayer::new(move |req: Request| {
+            // A body that sends nothing for `body_idle` fails its reader.
+            req.map(|body| axum::body::Body::new(TimeoutBody::new(body_idle, body)))
+        }))
         .layer(
             TraceLayer::new_for_http()
                 .make_span_with(|req: &Request| {
@@ -156,6 +196,9 @@ pub fn router(farm: Farm, config: &ApiConfig) -> Router {
         farm,
         token: config.token.clone().map(Arc::from),
         max_upload_bytes: config.max_upload_bytes,
+        upload_limits: upload::UploadLimits::from_config(config),
+        allowed_origins: config.allowed_origins.clone().into(),
+        previews: Arc::new(preview::PreviewCache::default()),
     };
     build(Some(state)).0
 }
@@ -163,26 +206,6 @@ pub fn router(farm: Farm, config: &ApiConfig) -> Router {
 /// Every route of [`router`], in registration order.
 pub fn route_table() -> Vec<RouteInfo> {
     build(None).1
-}
-
-async fn require_token(
-    State(state): State<AppState>,
-    req: Request,
-    next: Next,
-) -> Result<Response, AppError> {
-    if let Some(token) = &state.token {
-        let given = req
-            .headers()
-            .get(AUTHORIZATION)
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "))
-            .map(str::trim);
-        let ok = given.is_some_and(|g| bool::from(g.as_bytes().ct_eq(token.as_bytes())));
-        if !ok {
-            return Err(AppError::Unauthorized);
-        }
-    }
-    Ok(next.run(req).await)
 }
 
 /// Starts the farm and serves HTTP on `listener` until `shutdown` resolves
@@ -209,11 +232,12 @@ pub async fn serve(
     );
     let stop = farm.shutdown_token();
     let app = router(farm.clone(), &api_config);
-    let server = tokio::spawn(
-        axum::serve(listener, app)
-            .with_graceful_shutdown(stop.clone().cancelled_owned())
-            .into_future(),
-    );
+    server::ensure_fd_headroom(api_config.max_connections);
+    let limits = server::ConnLimits {
+        header_timeout: api_config.header_timeout,
+        max_connections: api_config.max_connections,
+    };
+    let server = tokio::spawn(server::run(listener, app, limits, stop.clone()));
     tokio::select! {
         _ = shutdown => {}
         _ = stop.cancelled() => {}
@@ -221,7 +245,7 @@ pub async fn serve(
     tracing::info!("shutting down");
     let http = async {
         match tokio::time::timeout(grace + Duration::from_secs(2), server).await {
-            Ok(Ok(Err(e))) => tracing::error!(error = %e, "http server error"),
+            Ok(Err(e)) => tracing::error!(error = %e, "http server task failed"),
             Err(_) => tracing::warn!("open HTTP connections did not close in time"),
             _ => {}
         }
@@ -230,5 +254,3 @@ pub async fn serve(
     farm.close().await;
     Ok(())
 }
-
-use std::future::IntoFuture;

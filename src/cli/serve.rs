@@ -55,6 +55,33 @@ pub struct ServeArgs {
     /// Log format.
     #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
+    #[command(flatten)]
+    pub http: HttpLimitArgs,
+}
+
+/// HTTP hardening: timeouts, connection cap, upload shape, origins.
+#[derive(Args, Debug)]
+pub struct HttpLimitArgs {
+    /// Seconds a connection has to send a request's headers (also how long
+    /// an idle keep-alive connection stays open).
+    #[arg(long, env = "SUNFARM_HEADER_TIMEOUT_SECONDS", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=3600))]
+    pub header_timeout_seconds: u64,
+    /// Seconds a request body may send nothing before it is aborted (408).
+    #[arg(long, env = "SUNFARM_BODY_IDLE_TIMEOUT_SECONDS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=3600))]
+    pub body_idle_timeout_seconds: u64,
+    /// Most connections served at once; more wait until one closes.
+    #[arg(long, env = "SUNFARM_MAX_CONNECTIONS", default_value_t = 512, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub max_connections: u64,
+    /// Most multipart parts in one upload.
+    #[arg(long, env = "SUNFARM_MAX_UPLOAD_PARTS", default_value_t = 4096, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub max_upload_parts: u64,
+    /// Most folders the asset paths of one upload may create.
+    #[arg(long, env = "SUNFARM_MAX_UPLOAD_FOLDERS", default_value_t = 256, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
+    pub max_upload_folders: u64,
+    /// Origins (`scheme://host[:port]`, comma-separated) besides the
+    /// server's own whose browser pages may submit, change or delete jobs.
+    #[arg(long, env = "SUNFARM_ALLOWED_ORIGINS", value_delimiter = ',')]
+    pub allowed_origins: Vec<String>,
 }
 
 pub(super) fn init_logging(format: LogFormat) {
@@ -94,9 +121,22 @@ pub fn run(args: ServeArgs) -> ExitCode {
     farm.max_pixels = args.max_pixels;
     farm.max_samples_per_pixel = args.max_samples;
     farm.shutdown_grace = Duration::from_secs(args.shutdown_grace);
+    let http = &args.http;
+    let count = |n: u64| usize::try_from(n).unwrap_or(usize::MAX);
     let api = ApiConfig {
         token: args.token.filter(|t| !t.is_empty()),
         max_upload_bytes: args.max_upload_mb.saturating_mul(1 << 20),
+        max_upload_parts: count(http.max_upload_parts),
+        max_upload_folders: count(http.max_upload_folders),
+        header_timeout: Duration::from_secs(http.header_timeout_seconds),
+        body_idle_timeout: Duration::from_secs(http.body_idle_timeout_seconds),
+        max_connections: count(http.max_connections),
+        allowed_origins: http
+            .allowed_origins
+            .iter()
+            .map(|o| o.trim().to_string())
+            .filter(|o| !o.is_empty())
+            .collect(),
     };
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -6,7 +6,7 @@ use super::{Farm, JobPaths};
 use crate::render::RenderError;
 use crate::scene::SceneError;
 use crate::store::{now_ms, JobRecord, JobStatus, NewBucket, NewJob};
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -67,6 +67,9 @@ pub struct Submission {
     paths: JobPaths,
     scene_file: Option<String>,
     written: HashSet<String>,
+    /// Every folder the written files need, with the first file under it
+    /// (to name both paths of a file/folder clash).
+    folders: HashMap<String, String>,
     done: bool,
 }
 
@@ -85,6 +88,7 @@ impl Submission {
             paths,
             scene_file: None,
             written: HashSet::new(),
+            folders: HashMap::new(),
             done: false,
         })
     }
@@ -95,20 +99,49 @@ impl Submission {
 
     /// Creates the file for an uploaded part at `rel` (already sanitized)
     /// under the scene folder. `is_scene` marks the top-level scene file.
+    /// A path that is already a file, or a folder of an earlier file, or
+    /// that needs an earlier file as its folder, is a bad request naming
+    /// both paths. Not synced: [`Submission::sync_files`] makes the whole
+    /// upload durable at once.
     pub async fn create_file(
         &mut self,
         rel: &str,
         is_scene: bool,
     ) -> Result<tokio::fs::File, SubmitError> {
-        if !self.written.insert(rel.to_string()) {
+        if self.written.contains(rel) {
             return Err(SubmitError::BadRequest(format!(
                 "file {rel:?} uploaded twice"
             )));
         }
-        if is_scene {
-            if self.scene_file.is_some() {
-                return Err(SubmitError::BadRequest("more than one scene part".into()));
+        if let Some(under) = self.folders.get(rel) {
+            return Err(SubmitError::BadRequest(format!(
+                "file {rel:?} clashes with {under:?}: {rel:?} is already a folder"
+            )));
+        }
+        let mut end = 0;
+        while let Some(slash) = rel[end..].find('/') {
+            end += slash;
+            let folder = &rel[..end];
+            if self.written.contains(folder) {
+                return Err(SubmitError::BadRequest(format!(
+                    "file {rel:?} clashes with {folder:?}: {folder:?} is already a file"
+                )));
             }
+            end += 1;
+        }
+        if is_scene && self.scene_file.is_some() {
+            return Err(SubmitError::BadRequest("more than one scene part".into()));
+        }
+        let mut end = 0;
+        while let Some(slash) = rel[end..].find('/') {
+            end += slash;
+            self.folders
+                .entry(rel[..end].to_string())
+                .or_insert_with(|| rel.to_string());
+            end += 1;
+        }
+        self.written.insert(rel.to_string());
+        if is_scene {
             self.scene_file = Some(rel.to_string());
         }
         let path = self.paths.scene_dir().join(rel);
@@ -116,6 +149,20 @@ impl Submission {
             tokio::fs::create_dir_all(parent).await?;
         }
         Ok(tokio::fs::File::create(path).await?)
+    }
+
+    /// Makes every uploaded file and folder durable in one step, before the
+    /// job is recorded: one `syncfs` of the data folder's file system on
+    /// Linux instead of an fsync per part (4,000 fsyncs took seconds);
+    /// elsewhere each file and folder is synced in one pass.
+    pub async fn sync_files(&self) -> Result<(), SubmitError> {
+        let root = self.paths.scene_dir();
+        let written: Vec<String> = self.written.iter().cloned().collect();
+        let folders: Vec<String> = self.folders.keys().cloned().collect();
+        tokio::task::spawn_blocking(move || sync_tree(&root, &written, &folders))
+            .await
+            .map_err(|e| SubmitError::Internal(format!("syncing the upload: {e}")))??;
+        Ok(())
     }
 
     /// Parses, validates and builds the uploaded scene, then records the job.
@@ -180,6 +227,32 @@ impl Drop for Submission {
             let _ = std::fs::remove_dir_all(&self.paths.dir);
         }
     }
+}
+
+#[cfg(target_os = "linux")]
+fn sync_tree(
+    root: &std::path::Path,
+    _files: &[String],
+    _folders: &[String],
+) -> std::io::Result<()> {
+    use std::os::fd::AsRawFd;
+    let dir = std::fs::File::open(root)?;
+    // SAFETY: syncfs only reads the descriptor, which `dir` keeps open.
+    if unsafe { libc::syncfs(dir.as_raw_fd()) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+#[cfg(not(target_os = "linux"))]
+fn sync_tree(root: &std::path::Path, files: &[String], folders: &[String]) -> std::io::Result<()> {
+    for rel in files {
+        std::fs::File::open(root.join(rel))?.sync_all()?;
+    }
+    for rel in folders.iter().map(String::as_str).chain([""]) {
+        std::fs::File::open(root.join(rel))?.sync_all()?;
+    }
+    Ok(())
 }
 
 /// Parses the scene, applies the limits and builds it. Runs on the render pool.
