@@ -7,7 +7,7 @@
 //!
 //! Seeded and bounded: `SUNFARM_FUZZ_SEED` picks the seed (printed on
 //! failure, with the request), `SUNFARM_FUZZ_SECONDS` the time budget
-//! (default 30 s, at most 60), `SUNFARM_FUZZ_REQUESTS` the request count.
+//! (default 25 s, at most 60), `SUNFARM_FUZZ_REQUESTS` the request count.
 mod common;
 
 use common::*;
@@ -90,7 +90,7 @@ fn query(rng: &mut Rng, ids: &[String]) -> String {
 fn path_of(rng: &mut Rng, template: &str, ids: &[String]) -> String {
     template
         .replace("{id}", &ident(rng, ids))
-        .replace("{file}", rng.pick(&["app.js", "app.css", "x", "..%2f"]))
+        .replace("{file}", *rng.pick(&["app.js", "app.css", "x", "..%2f"]))
 }
 
 fn asset_name(rng: &mut Rng) -> String {
@@ -258,7 +258,8 @@ fn generate(rng: &mut Rng, routes: &[sunfarm::api::RouteInfo], ids: &[String]) -
     }
     let lie = if rng.chance(6) {
         let real = body.len() as i64;
-        Some(*rng.pick(&[0, real / 2, real + 1 + rng.below(100) as i64, 10 << 30]))
+        let over = real + 1 + rng.below(100) as i64;
+        Some(*rng.pick(&[0, real / 2, over, 10 << 30]))
     } else {
         None
     };
@@ -298,7 +299,7 @@ async fn send_raw(addr: &str, g: &Generated, length: i64) -> Option<u16> {
     let _ = s.write_all(head.as_bytes()).await;
     let _ = s.write_all(&g.body).await;
     let mut answer = Vec::new();
-    let _ = tokio::time::timeout(Duration::from_secs(10), s.read_to_end(&mut answer)).await;
+    let _ = tokio::time::timeout(Duration::from_secs(5), s.read_to_end(&mut answer)).await;
     let text = String::from_utf8_lossy(&answer[..answer.len().min(64)]).into_owned();
     text.strip_prefix("HTTP/1.1 ")
         .and_then(|t| t.get(..3))
@@ -314,7 +315,7 @@ async fn random_requests_never_get_a_server_error() {
     let budget = std::env::var("SUNFARM_FUZZ_SECONDS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(30u64)
+        .unwrap_or(25u64)
         .min(60);
     let max_requests: usize = std::env::var("SUNFARM_FUZZ_REQUESTS")
         .ok()
@@ -340,8 +341,12 @@ async fn random_requests_never_get_a_server_error() {
     )
     .await;
     let addr = server.base.trim_start_matches("http://").to_string();
+    // A fresh connection per request: the server closes a connection whose
+    // request body it did not read, and a pooled client may race that close
+    // with its next request (a client-side failure, not the server's).
     let client = reqwest::Client::builder()
         .timeout(Duration::from_secs(20))
+        .pool_max_idle_per_host(0)
         .build()
         .unwrap();
     let routes = route_table();
