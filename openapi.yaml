@@ -180,6 +180,7 @@ paths:
               schema: { $ref: "#/components/schemas/Job" }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "422": { $ref: "#/components/responses/Unprocessable" }
@@ -190,6 +191,7 @@ paths:
       responses:
         "204": { description: Deleted. }
         "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/NotFound" }
 
   /v1/jobs/{id}/cancel:
@@ -206,6 +208,7 @@ paths:
             application/json:
               schema: { $ref: "#/components/schemas/Job" }
         "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
 
@@ -244,7 +247,7 @@ paths:
         - $ref: "#/components/parameters/Range"
       responses:
         "200":
-          description: The image (`Accept-Ranges: bytes`; HEAD gives the headers only).
+          description: "The image (`Accept-Ranges: bytes`; HEAD gives the headers only)."
           content:
             image/x-exr:
               schema: { type: string, format: binary }
@@ -265,7 +268,7 @@ paths:
         - $ref: "#/components/parameters/Range"
       responses:
         "200":
-          description: The image (`Accept-Ranges: bytes`; HEAD gives the headers only).
+          description: "The image (`Accept-Ranges: bytes`; HEAD gives the headers only)."
           content:
             image/png:
               schema: { type: string, format: binary }
@@ -465,7 +468,7 @@ components:
         application/octet-stream:
           schema: { type: string, format: binary }
     RangeNotSatisfiable:
-      description: The range lies outside the file (`Content-Range: bytes */LENGTH`).
+      description: "The range lies outside the file (`Content-Range: bytes */LENGTH`)."
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
