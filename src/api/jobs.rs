@@ -59,6 +59,26 @@ pub async fn submit(
     State(state): State<AppState>,
     query: Result<Query<SubmitQuery>, QueryRejection>,
     req: Request,
+) -> Response {
+    match submit_inner(state, query, req).await {
+        Ok(r) => r,
+        Err(e) => {
+            // A refused upload's body is mostly unread: say the connection
+            // closes, so no client sends its next request on it.
+            let mut r = e.into_response();
+            r.headers_mut().insert(
+                header::CONNECTION,
+                header::HeaderValue::from_static("close"),
+            );
+            r
+        }
+    }
+}
+
+async fn submit_inner(
+    state: AppState,
+    query: Result<Query<SubmitQuery>, QueryRejection>,
+    req: Request,
 ) -> Result<Response, AppError> {
     let Query(query) = query.map_err(|e| AppError::BadRequest(e.body_text()))?;
     let limits = state.upload_limits;
