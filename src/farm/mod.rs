@@ -345,7 +345,7 @@ impl Farm {
         let host = if threads > 0 {
             let exe = match &config.render_exe {
                 Some(exe) => exe.clone(),
-                None => std::env::current_exe()?,
+                None => render_host::default_exe()?,
             };
             Some(render_host::RenderHost::new(render_host::HostConfig {
                 exe,

@@ -427,6 +427,31 @@ impl RenderHost {
     }
 }
 
+/// The executable to start as the render process: this one when it is the
+/// `sunfarm` binary; from a program that links the library (a test, a
+/// benchmark) the `sunfarm` binary cargo built beside it (`target/*/sunfarm`
+/// for `target/*/deps/NAME`).
+pub(crate) fn default_exe() -> std::io::Result<PathBuf> {
+    let exe = std::env::current_exe()?;
+    if exe.file_stem().is_some_and(|n| n == "sunfarm") {
+        return Ok(exe);
+    }
+    let sibling = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .map(|dir| dir.join("sunfarm"));
+    match sibling {
+        Some(path) if path.is_file() => Ok(path),
+        _ => Err(std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            format!(
+                "{} is not the sunfarm binary and none was found beside it; set FarmConfig::render_exe",
+                exe.display()
+            ),
+        )),
+    }
+}
+
 fn is_alive(child: &Option<Child>) -> bool {
     child
         .as_ref()
