@@ -135,6 +135,7 @@ fn rgb(c: scene::Color) -> Rgb {
 
 struct Builder<'a> {
     scene: &'a Scene,
+    control: &'a RenderControl,
     cache: TextureCache,
     shapes: Vec<Shape>,
     instances: Vec<Instance>,
@@ -149,6 +150,8 @@ impl Builder<'_> {
         path: &scene::AssetPath,
         mode: TextureMode,
     ) -> Result<Arc<Texture>, RenderError> {
+        // Between files: decoding a large image takes a while.
+        self.control.check()?;
         self.cache
             .get(&self.scene.resolve(path), mode)
             .map_err(|e| RenderError::Asset {
@@ -532,7 +535,7 @@ impl Builder<'_> {
                 let tex = self.texture(image, TextureMode::Color)?;
                 let mut ibl = ibl::Ibl::new(tex, *center, *up);
                 if *lock {
-                    ibl = ibl.lock(*samples as usize, *low_samples as usize);
+                    ibl = ibl.lock(*samples as usize, *low_samples as usize, self.control)?;
                 }
                 let li = self.lights.len() as u32;
                 self.lights.push(Light::Ibl {
@@ -618,6 +621,7 @@ pub fn build_with(
     }
     let mut b = Builder {
         scene,
+        control,
         cache: TextureCache::new(),
         shapes: Vec::new(),
         instances: Vec::new(),
@@ -658,12 +662,17 @@ pub fn build_with(
         if !used.contains(&gi) {
             continue;
         }
+        // Between objects: tessellation and BVH builds can be long.
+        control.check()?;
         if let Some(s) = b.shape(g)? {
             b.shapes.push(s);
             shape_of[gi] = Some(b.shapes.len() as u32 - 1);
         }
     }
-    for inst in &scene.instances {
+    for (k, inst) in scene.instances.iter().enumerate() {
+        if k % 4096 == 0 {
+            control.check()?;
+        }
         let Some(shape) = shape_of[inst.geometry] else {
             continue;
         };
@@ -706,6 +715,7 @@ pub fn build_with(
         }
     }
     for l in &scene.lights {
+        control.check()?;
         b.light(l)?;
     }
     if let Some(bg) = scene.background {
@@ -734,6 +744,7 @@ pub fn build_with(
             see(inst.shader(0)) && override_shader.is_none_or(|o| see(Some(o)))
         })
         .collect();
+    control.check()?;
     let mut world = World::new(b.shapes, b.instances);
     world.set_see_through(see_through);
     let mut data = RenderData {
@@ -758,9 +769,9 @@ pub fn build_with(
     control.check()?;
     // gi hook: photon maps and GI engine need the finished scene to trace.
     let mut warnings = std::mem::take(&mut data.warnings);
-    data.gi = super::gi::build(&data, scene, &mut warnings);
+    data.gi = super::gi::build(&data, scene, &mut warnings, control)?;
     data.warnings = warnings;
-    super::gi::finish(&mut data);
+    super::gi::finish(&mut data, control)?;
     control.check()?;
     let size = scene.bucket.size.clamp(16, 512);
     let (nbw, nbh) = (width.div_ceil(size), height.div_ceil(size));

@@ -42,6 +42,15 @@ impl RenderControl {
         RenderControl::default()
     }
 
+    /// A shared never-stopping control, for work that borrows one.
+    pub fn never() -> &'static RenderControl {
+        static NEVER: RenderControl = RenderControl {
+            stop: None,
+            deadline: None,
+        };
+        &NEVER
+    }
+
     /// The same stop flag, with a deadline.
     pub fn with_deadline(&self, deadline: Instant) -> RenderControl {
         RenderControl {
@@ -78,6 +87,93 @@ impl RenderControl {
     }
 }
 
+/// Calls of [`Ticker::tick`] between two real checks. A tick is one
+/// iteration of a sample, photon or light loop (at least a few hundred
+/// nanoseconds of work when it traces a ray), so a check every 64 keeps the
+/// clock reads of a deadline far below 1% of the work while a stop is seen
+/// within microseconds.
+pub const TICKS_PER_CHECK: u32 = 64;
+
+/// A countdown over a [`RenderControl`] for hot loops: [`tick`](Self::tick)
+/// is one decrement and compare, and every [`TICKS_PER_CHECK`] calls it
+/// does a real [`RenderControl::check`]. Once that fails, every later tick
+/// says stop, so nested loops unwind one after the other.
+#[derive(Debug)]
+pub struct Ticker<'a> {
+    control: &'a RenderControl,
+    left: u32,
+    stopped: Option<Interrupted>,
+}
+
+impl<'a> Ticker<'a> {
+    pub fn new(control: &'a RenderControl) -> Ticker<'a> {
+        Ticker {
+            control,
+            left: TICKS_PER_CHECK,
+            stopped: None,
+        }
+    }
+
+    /// True when the work must stop (now or at an earlier tick).
+    #[inline(always)]
+    pub fn tick(&mut self) -> bool {
+        if self.left > 0 {
+            self.left -= 1;
+            return false;
+        }
+        self.poll()
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn poll(&mut self) -> bool {
+        if self.stopped.is_some() {
+            return true;
+        }
+        match self.control.check() {
+            Ok(()) => {
+                self.left = TICKS_PER_CHECK;
+                false
+            }
+            Err(e) => {
+                self.stopped = Some(e);
+                true
+            }
+        }
+    }
+
+    /// [`tick`](Self::tick) as a `Result`, for loops that return on a stop.
+    #[inline(always)]
+    pub fn step(&mut self) -> Result<(), Interrupted> {
+        if self.tick() {
+            return Err(self.stopped.unwrap_or(Interrupted::Canceled));
+        }
+        Ok(())
+    }
+
+    /// A real check now (at a coarse boundary such as a camera tile).
+    pub fn check_now(&mut self) -> Result<(), Interrupted> {
+        self.left = 0;
+        if self.poll() {
+            Err(self.stopped.unwrap_or(Interrupted::Canceled))
+        } else {
+            Ok(())
+        }
+    }
+
+    /// `Err` when some tick said stop: the work done since is partial.
+    pub fn result(&self) -> Result<(), Interrupted> {
+        match self.stopped {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    pub fn control(&self) -> &'a RenderControl {
+        self.control
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,5 +191,33 @@ mod tests {
         assert_eq!(c.check(), Err(Interrupted::Canceled));
         assert_eq!(RenderControl::none().check(), Ok(()));
         RenderControl::none().cancel();
+    }
+
+    #[test]
+    fn ticker_checks_every_few_ticks_and_stays_stopped() {
+        let c = RenderControl::new();
+        let mut t = Ticker::new(&c);
+        for _ in 0..10 * TICKS_PER_CHECK {
+            assert!(!t.tick());
+        }
+        assert_eq!(t.result(), Ok(()));
+        c.cancel();
+        // Seen within one round of ticks, then on every tick.
+        let n = (0..=TICKS_PER_CHECK).take_while(|_| !t.tick()).count();
+        assert!(n <= TICKS_PER_CHECK as usize, "{n}");
+        assert!(t.tick() && t.tick());
+        assert_eq!(t.result(), Err(Interrupted::Canceled));
+        assert_eq!(t.check_now(), Err(Interrupted::Canceled));
+        let mut never = Ticker::new(RenderControl::never());
+        assert!((0..1000).all(|_| !never.tick()));
+        assert_eq!(never.check_now(), Ok(()));
+        let late = c.with_deadline(Instant::now() - Duration::from_millis(1));
+        let fresh = RenderControl::new().with_deadline(late_deadline());
+        assert_eq!(Ticker::new(&fresh).check_now(), Err(Interrupted::TimedOut));
+        assert_eq!(Ticker::new(&late).check_now(), Err(Interrupted::Canceled));
+    }
+
+    fn late_deadline() -> Instant {
+        Instant::now() - Duration::from_millis(1)
     }
 }

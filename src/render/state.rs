@@ -283,6 +283,9 @@ impl ShadingState {
             let onb = Onb::from_w(refl);
             let mul = (2.0 * PI / (power + 1.0)) / n as f32;
             for i in 0..n {
+                if ctx.interrupted() {
+                    break;
+                }
                 let r1 = self.random(i, 0, n);
                 let r2 = self.random(i, 1, n);
                 let u = 2.0 * std::f64::consts::PI * r1;
@@ -314,6 +317,9 @@ impl ShadingState {
         self.faceforward();
         let mut result = Vec3::ZERO;
         for i in 0..samples {
+            if ctx.interrupted() {
+                break;
+            }
             let xi = self.random(i, 0, samples) as f32;
             let xj = self.random(i, 1, samples) as f32;
             let phi = 2.0 * PI * xi;

@@ -2,16 +2,22 @@
 //! refraction / glossy bounces with their depth limits (no caustic paths
 //! after a diffuse bounce), shadow rays, and ray counters.
 use super::build::RenderData;
+use super::control::Ticker;
 use super::geometry::{Hit, MarchScratch, RayBundle, ShadowClass};
 use super::lights::ShadowBatch;
 use super::math::{Ray, Rgb};
 use super::state::{LightSample, ShadingState};
-use super::BucketStats;
+use super::{BucketStats, Interrupted, RenderControl};
 use glam::{Vec2, Vec3};
 
-/// Per-thread scratch: the scene, the light-sample stack, counters.
+/// Per-thread scratch: the scene, the light-sample stack, counters, and
+/// the stop check of the work it does.
 pub struct Ctx<'a> {
     pub rd: &'a RenderData,
+    /// Ticked by every loop whose length comes from the scene (samples,
+    /// lights, bounces); once it says stop, they all break out and the
+    /// caller must throw the result away ([`Ctx::result`]).
+    tick: Ticker<'a>,
     pub samples: Vec<LightSample>,
     pub stats: BucketStats,
     /// The instance that blocked the last shadow ray (a cache hint).
@@ -67,8 +73,15 @@ pub const SHADOW_BATCH: usize = 16;
 
 impl<'a> Ctx<'a> {
     pub fn new(rd: &'a RenderData) -> Ctx<'a> {
+        Ctx::with_control(rd, RenderControl::never())
+    }
+
+    /// A context whose loops stop once `control` is canceled or past its
+    /// deadline.
+    pub fn with_control(rd: &'a RenderData, control: &'a RenderControl) -> Ctx<'a> {
         Ctx {
             rd,
+            tick: Ticker::new(control),
             samples: Vec::with_capacity(256),
             stats: BucketStats::default(),
             last_blocker: Hit::NONE_INST,
@@ -81,6 +94,23 @@ impl<'a> Ctx<'a> {
             bundle: RayBundle::default(),
             primary: Self::primary_bundle(rd),
         }
+    }
+
+    /// True once the work must stop: loops call it per iteration and break
+    /// (cheap: a decrement, and a real check every few dozen calls).
+    #[inline(always)]
+    pub fn interrupted(&mut self) -> bool {
+        self.tick.tick()
+    }
+
+    /// A real stop check now (per camera tile).
+    pub fn check_now(&mut self) -> Result<(), Interrupted> {
+        self.tick.check_now()
+    }
+
+    /// `Err` when the work was cut short: what was computed is partial.
+    pub fn result(&self) -> Result<(), Interrupted> {
+        self.tick.result()
     }
 
     fn primary_bundle(rd: &RenderData) -> Option<Box<PrimaryBundle>> {
@@ -309,9 +339,6 @@ impl<'a> Ctx<'a> {
     /// Radiance along a camera ray through raster (rx, ry).
     pub fn eye(&mut self, rx: f32, ry: f32, lens: (f64, f64), time: f64, qi: u32) -> EyeSample {
         let rd = self.rd;
-        self.stats.eye_rays += 1;
-        let t = rd.camera.time(time as f32);
-        self.time = t;
         let miss = EyeSample {
             color: Vec3::ZERO,
             alpha: 0.0,
@@ -319,6 +346,12 @@ impl<'a> Ctx<'a> {
             shader: NO_ID,
             normal: None,
         };
+        if self.interrupted() {
+            return miss;
+        }
+        self.stats.eye_rays += 1;
+        let t = rd.camera.time(time as f32);
+        self.time = t;
         let Some(ray) = rd
             .camera
             .ray(rx, ry, rd.width, rd.height, lens.0, lens.1, t)
@@ -358,6 +391,9 @@ impl<'a> Ctx<'a> {
     }
 
     pub fn trace_reflection(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
+        if self.interrupted() {
+            return Vec3::ZERO;
+        }
         if prev.reflection_depth >= self.rd.depths.reflection || prev.diffuse_depth > 0 {
             return Vec3::ZERO;
         }
@@ -371,6 +407,9 @@ impl<'a> Ctx<'a> {
     }
 
     pub fn trace_refraction(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
+        if self.interrupted() {
+            return Vec3::ZERO;
+        }
         if prev.refraction_depth >= self.rd.depths.refraction || prev.diffuse_depth > 0 {
             return Vec3::ZERO;
         }
@@ -384,6 +423,9 @@ impl<'a> Ctx<'a> {
     }
 
     pub fn trace_glossy(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
+        if self.interrupted() {
+            return Vec3::ZERO;
+        }
         if prev.reflection_depth >= self.rd.depths.reflection || prev.diffuse_depth > 0 {
             return Vec3::ZERO;
         }

@@ -115,6 +115,9 @@ impl Grid<'_, '_> {
             let mut c = Vec3::ZERO;
             let mut a = 0.0;
             for k in 0..n {
+                if self.ctx.interrupted() {
+                    break;
+                }
                 let cs = sampler::camera_sample(g.qi, k, n);
                 let e = self
                     .ctx
@@ -206,14 +209,14 @@ pub fn render_bucket(
     control: &RenderControl,
 ) -> Result<Tile, Interrupted> {
     use crate::scene::Sampler;
-    control.check()?;
+    let mut ctx = Ctx::with_control(rd, control);
+    ctx.check_now()?;
     match rd.aa.sampler {
         Sampler::Bucket => {}
-        Sampler::Fast | Sampler::Ipr => return Ok(simple::render_corner(rd, rect)),
-        Sampler::Multipass => return Ok(simple::render_multipass(rd, rect)),
+        Sampler::Fast | Sampler::Ipr => return simple::render_corner(ctx, rect),
+        Sampler::Multipass => return simple::render_multipass(ctx, rect),
     }
     let plan = &rd.aa;
-    let mut ctx = Ctx::new(rd);
     let sub = plan.sub_pixel_size;
     let fs = plan.fs;
     let (x0, y0) = (rect.x0 as i32, rect.y0 as i32);
@@ -265,7 +268,7 @@ pub fn render_bucket(
     let (gw, gh) = (sbw as usize, sbh as usize);
     for ty in (0..gh).step_by(tile) {
         for tx in (0..gw).step_by(tile) {
-            control.check()?;
+            grid.ctx.check_now()?;
             // The tile's samples (corners included, jitter up to one
             // sub-pixel) lie in this raster rectangle.
             let (tx1, ty1) = ((tx + tile + 1) as i32, (ty + tile + 1) as i32);
@@ -294,6 +297,8 @@ pub fn render_bucket(
         hf,
         w: grid.w,
     };
+    // Samples shaded after a stop are partial: never a tile.
+    grid.ctx.result()?;
     let pixels = reconstruct::pixels(&grid.s, plan, &layout);
     Ok(Tile {
         rect,

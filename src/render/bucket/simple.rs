@@ -11,10 +11,9 @@
 //!
 //! Every pixel depends only on its own coordinates, so a bucket's pixels are
 //! the same whichever bucket or worker renders them.
-use super::super::build::RenderData;
 use super::super::sampler::{self, halton, mod1};
 use super::super::trace::Ctx;
-use super::super::{BucketRect, Tile};
+use super::super::{BucketRect, Interrupted, Tile};
 use glam::Vec3;
 
 /// QMC instance of pixel (x, y): its cell in a 2^13 sigma-scrambled grid,
@@ -24,11 +23,12 @@ fn pixel_instance(x: i32, y: i32) -> u32 {
 }
 
 /// `fast` / `ipr`: one ray per pixel at its corner.
-pub fn render_corner(rd: &RenderData, rect: BucketRect) -> Tile {
-    let mut ctx = Ctx::new(rd);
+pub fn render_corner(mut ctx: Ctx, rect: BucketRect) -> Result<Tile, Interrupted> {
+    let rd = ctx.rd;
     let mut pixels = Vec::with_capacity(rect.pixel_count());
     let h = rd.height as i32;
     for y in rect.y0 as i32..(rect.y0 + rect.height) as i32 {
+        ctx.check_now()?;
         for x in rect.x0 as i32..(rect.x0 + rect.width) as i32 {
             let qi = pixel_instance(x, y);
             let cs = sampler::camera_sample(qi, 0, 1);
@@ -42,11 +42,12 @@ pub fn render_corner(rd: &RenderData, rect: BucketRect) -> Tile {
             pixels.push([e.color.x, e.color.y, e.color.z, e.alpha]);
         }
     }
-    Tile {
+    ctx.result()?;
+    Ok(Tile {
         rect,
         pixels,
         stats: ctx.stats,
-    }
+    })
 }
 
 /// Inverse CDF of the cubic B-spline on [−2, 2]: maps a uniform `u` in
@@ -74,13 +75,14 @@ pub fn bspline_warp(u: f64) -> f64 {
 }
 
 /// `multipass`: `aa.samples` B-spline-distributed rays per pixel.
-pub fn render_multipass(rd: &RenderData, rect: BucketRect) -> Tile {
-    let mut ctx = Ctx::new(rd);
+pub fn render_multipass(mut ctx: Ctx, rect: BucketRect) -> Result<Tile, Interrupted> {
+    let rd = ctx.rd;
     let n = rd.aa.samples.max(1);
     let inv = 1.0 / n as f32;
     let hf = rd.height as f32;
     let mut pixels = Vec::with_capacity(rect.pixel_count());
     for y in rect.y0 as i32..(rect.y0 + rect.height) as i32 {
+        ctx.check_now()?;
         for x in rect.x0 as i32..(rect.x0 + rect.width) as i32 {
             let qi = pixel_instance(x, y);
             // A per-pixel rotation of one shared 2-D Halton set keeps the
@@ -89,6 +91,9 @@ pub fn render_multipass(rd: &RenderData, rect: BucketRect) -> Tile {
             let mut c = Vec3::ZERO;
             let mut a = 0.0;
             for k in 0..n {
+                if ctx.interrupted() {
+                    break;
+                }
                 let dx = bspline_warp(mod1(halton(0, k) + ox)) as f32;
                 let dy = bspline_warp(mod1(halton(1, k) + oy)) as f32;
                 let cs = sampler::camera_sample(qi, k, n);
@@ -106,11 +111,12 @@ pub fn render_multipass(rd: &RenderData, rect: BucketRect) -> Tile {
             pixels.push([c.x, c.y, c.z, a * inv]);
         }
     }
-    Tile {
+    ctx.result()?;
+    Ok(Tile {
         rect,
         pixels,
         stats: ctx.stats,
-    }
+    })
 }
 
 #[cfg(test)]

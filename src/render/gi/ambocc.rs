@@ -26,6 +26,9 @@ impl AmbOccGi {
         }
         let mut sum = Vec3::ZERO;
         for i in 0..self.samples {
+            if ctx.interrupted() {
+                break;
+            }
             let (w, _) = cosine_dir(st, i, self.samples);
             let mut r = Ray::new(st.p, w);
             r.tmax = self.max_dist;

@@ -8,12 +8,14 @@
 //! concatenated in index order, so every map built from them is the same on
 //! every run and every machine.
 use crate::render::build::RenderData;
+use crate::render::control::Ticker;
 use crate::render::geometry::Hit;
 use crate::render::lights::Light;
 use crate::render::math::{luminance, Onb, Ray, Rgb};
 use crate::render::sampler::halton;
 use crate::render::shaders::{Shader, Tex};
 use crate::render::state::ShadingState;
+use crate::render::{Interrupted, RenderControl};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -268,6 +270,9 @@ impl Emitter {
 pub enum EmitError {
     NoLights,
     NoPower,
+    /// Canceled or out of time: not a property of the scene, so callers
+    /// pass it on instead of rendering without photons.
+    Interrupted(Interrupted),
 }
 
 impl std::fmt::Display for EmitError {
@@ -278,6 +283,7 @@ impl std::fmt::Display for EmitError {
                 f,
                 "no light can emit photons (sunsky and ibl carry no photon power)"
             ),
+            EmitError::Interrupted(e) => write!(f, "{e}"),
         }
     }
 }
@@ -291,6 +297,13 @@ struct Tracer<'a> {
 
 const CHUNK: u32 = 2048;
 
+/// The hits of one chunk of photons and its stop check (ticked per photon
+/// and per bounce: depths come from the scene).
+struct Sink<'a> {
+    hits: Vec<PhotonHit>,
+    tick: Ticker<'a>,
+}
+
 /// Emit `count` photons (QMC indices `seed..seed+count`) and return the hits
 /// the store `kind` keeps, in photon order.
 pub fn trace(
@@ -299,6 +312,7 @@ pub fn trace(
     count: u32,
     seed: u32,
     shader_override: Option<u32>,
+    control: &RenderControl,
 ) -> Result<Vec<PhotonHit>, EmitError> {
     if rd.lights.is_empty() {
         return Err(EmitError::NoLights);
@@ -319,12 +333,19 @@ pub fn trace(
         shader_override,
     };
     let scale = 1.0 / count as f32;
-    let chunks: Vec<Vec<PhotonHit>> = (0..count.div_ceil(CHUNK))
+    let chunks: Result<Vec<Vec<PhotonHit>>, Interrupted> = (0..count.div_ceil(CHUNK))
         .into_par_iter()
         .with_max_len(1)
         .map(|c| {
-            let mut out = Vec::new();
+            let mut out = Sink {
+                hits: Vec::new(),
+                tick: Ticker::new(control),
+            };
+            out.tick.check_now()?;
             for i in c * CHUNK..((c + 1) * CHUNK).min(count) {
+                if out.tick.tick() {
+                    break;
+                }
                 let q = i.wrapping_add(seed);
                 let rand = halton(0, q) * acc as f64;
                 let Some(j) = cdf.iter().position(|&c| rand < c as f64) else {
@@ -345,19 +366,22 @@ pub fn trace(
                 let ray = Ray::new(p, d);
                 let hit = rd.world.trace(&ray);
                 if hit.is_hit() {
-                    let start = out.len();
+                    let start = out.hits.len();
                     let mut st = ShadingState::primary(ray, hit, Vec2::ZERO, q, 4);
                     tracer.shade(&mut st, &mut power, &mut out);
                     if kind == StoreKind::Vpl {
-                        for h in &mut out[start..] {
+                        for h in &mut out.hits[start..] {
                             h.power = power;
                         }
                     }
                 }
             }
-            out
+            // A chunk cut short is partial: the whole trace fails.
+            out.tick.result()?;
+            Ok(out.hits)
         })
         .collect();
+    let chunks = chunks.map_err(EmitError::Interrupted)?;
     Ok(chunks.into_iter().flatten().collect())
 }
 
@@ -373,7 +397,7 @@ fn avg(c: Rgb) -> f32 {
 }
 
 impl Tracer<'_> {
-    fn shade(&self, st: &mut ShadingState, power: &mut Rgb, out: &mut Vec<PhotonHit>) {
+    fn shade(&self, st: &mut ShadingState, power: &mut Rgb, out: &mut Sink) {
         st.prepare(self.rd);
         let shader = match self.shader_override {
             Some(s) => Some(s),
@@ -384,13 +408,13 @@ impl Tracer<'_> {
         }
     }
 
-    fn store(&self, st: &ShadingState, power: Rgb, diffuse: Rgb, out: &mut Vec<PhotonHit>) {
+    fn store(&self, st: &ShadingState, power: Rgb, diffuse: Rgb, out: &mut Sink) {
         if self.kind == StoreKind::Caustic
             && !(st.diffuse_depth == 0 && (st.reflection_depth > 0 || st.refraction_depth > 0))
         {
             return;
         }
-        out.push(PhotonHit {
+        out.hits.push(PhotonHit {
             p: st.p,
             n: st.n,
             dir: st.ray.d,
@@ -408,7 +432,7 @@ impl Tracer<'_> {
         basis: &Onb,
         st: &ShadingState,
         power: &mut Rgb,
-        out: &mut Vec<PhotonHit>,
+        out: &mut Sink,
     ) -> bool {
         self.store(st, *power, kd, out);
         let a = avg(kd);
@@ -429,13 +453,7 @@ impl Tracer<'_> {
         false
     }
 
-    fn scatter(
-        &self,
-        shader: &Shader,
-        st: &mut ShadingState,
-        power: &mut Rgb,
-        out: &mut Vec<PhotonHit>,
-    ) {
+    fn scatter(&self, shader: &Shader, st: &mut ShadingState, power: &mut Rgb, out: &mut Sink) {
         match shader {
             Shader::Diffuse { color, tex } => {
                 let kd = tex_or(tex, *color, st);
@@ -612,7 +630,7 @@ impl Tracer<'_> {
         abs_color: Rgb,
         st: &mut ShadingState,
         power: &mut Rgb,
-        out: &mut Vec<PhotonHit>,
+        out: &mut Sink,
     ) {
         let f0 = ((1.0 - eta) / (1.0 + eta)).powi(2);
         let refl = color * f0;
@@ -654,14 +672,11 @@ impl Tracer<'_> {
         h.is_hit().then_some(h)
     }
 
-    fn trace_diffuse(
-        &self,
-        st: &ShadingState,
-        ray: Ray,
-        power: &mut Rgb,
-        out: &mut Vec<PhotonHit>,
-    ) {
-        if self.kind == StoreKind::Caustic || st.diffuse_depth >= self.rd.depths.diffuse {
+    fn trace_diffuse(&self, st: &ShadingState, ray: Ray, power: &mut Rgb, out: &mut Sink) {
+        if self.kind == StoreKind::Caustic
+            || st.diffuse_depth >= self.rd.depths.diffuse
+            || out.tick.tick()
+        {
             return;
         }
         if let Some(h) = self.hit(&ray) {
@@ -670,14 +685,8 @@ impl Tracer<'_> {
         }
     }
 
-    fn trace_reflection(
-        &self,
-        st: &ShadingState,
-        ray: Ray,
-        power: &mut Rgb,
-        out: &mut Vec<PhotonHit>,
-    ) {
-        if st.reflection_depth >= self.rd.depths.reflection {
+    fn trace_reflection(&self, st: &ShadingState, ray: Ray, power: &mut Rgb, out: &mut Sink) {
+        if st.reflection_depth >= self.rd.depths.reflection || out.tick.tick() {
             return;
         }
         if let Some(h) = self.hit(&ray) {
@@ -686,14 +695,8 @@ impl Tracer<'_> {
         }
     }
 
-    fn trace_refraction(
-        &self,
-        st: &ShadingState,
-        ray: Ray,
-        power: &mut Rgb,
-        out: &mut Vec<PhotonHit>,
-    ) {
-        if st.refraction_depth >= self.rd.depths.refraction {
+    fn trace_refraction(&self, st: &ShadingState, ray: Ray, power: &mut Rgb, out: &mut Sink) {
+        if st.refraction_depth >= self.rd.depths.refraction || out.tick.tick() {
             return;
         }
         if let Some(h) = self.hit(&ray) {

@@ -10,7 +10,9 @@
 //! while building, with the group's own normal; lookups that find no group
 //! compute a value on the spot without caching it. Both are deterministic.
 use super::emit::PhotonHit;
+use crate::render::control::Ticker;
 use crate::render::math::Rgb;
+use crate::render::{Interrupted, RenderControl};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -38,7 +40,13 @@ pub struct GridMap {
 }
 
 impl GridMap {
-    pub fn new(hits: &[PhotonHit], bounds: (Vec3, Vec3), gather: u32, radius: f32) -> GridMap {
+    pub fn new(
+        hits: &[PhotonHit],
+        bounds: (Vec3, Vec3),
+        gather: u32,
+        radius: f32,
+        control: &RenderControl,
+    ) -> Result<GridMap, Interrupted> {
         let grow = |v: f32| 1e-4f32.max(v.abs() * f32::EPSILON);
         let lo = bounds.0 - bounds.0.map(grow);
         let hi = bounds.1 + bounds.1.map(grow);
@@ -53,8 +61,11 @@ impl GridMap {
             gather,
             stored: 0,
         };
-        for h in hits {
-            m.store(h);
+        for hs in hits.chunks(1 << 16) {
+            control.check()?;
+            for h in hs {
+                m.store(h);
+            }
         }
         for groups in m.cells.values_mut() {
             for g in groups.iter_mut() {
@@ -64,22 +75,27 @@ impl GridMap {
         // Radiance of every group, in parallel over a fixed key order.
         let mut keys: Vec<i64> = m.cells.keys().copied().collect();
         keys.sort_unstable();
-        let radiance: Vec<Vec<Rgb>> = keys
+        let radiance: Result<Vec<Vec<Rgb>>, Interrupted> = keys
             .par_iter()
-            .map(|&k| {
-                let c = m.unpack(k);
-                m.cells[&k]
-                    .iter()
-                    .map(|g| m.estimate(c, g.n) * g.diffuse)
-                    .collect()
-            })
+            .map_init(
+                || Ticker::new(control),
+                |tick, &k| {
+                    tick.step()?;
+                    let c = m.unpack(k);
+                    Ok(m.cells[&k]
+                        .iter()
+                        .map(|g| m.estimate(c, g.n) * g.diffuse)
+                        .collect())
+                },
+            )
             .collect();
+        let radiance = radiance?;
         for (k, rs) in keys.iter().zip(radiance) {
             for (g, r) in m.cells.get_mut(k).unwrap().iter_mut().zip(rs) {
                 g.radiance = r;
             }
         }
-        m
+        Ok(m)
     }
 
     pub fn len(&self) -> usize {
@@ -223,7 +239,7 @@ mod tests {
         let mut back = hit(Vec3::splat(5.5), Vec3::Z, 1.0);
         back.dir = Vec3::Z;
         hits.push(back);
-        let m = GridMap::new(&hits, bounds, 50, 1.0);
+        let m = GridMap::new(&hits, bounds, 50, 1.0, RenderControl::never()).unwrap();
         assert_eq!(m.len(), 101);
         let e = 1.0 / (std::f32::consts::PI); // flux 1 over a disc of radius 1
         let r = m.radiance(Vec3::splat(5.5), Vec3::Z);

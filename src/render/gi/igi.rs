@@ -11,6 +11,7 @@ use crate::render::build::RenderData;
 use crate::render::math::{Ray, Rgb};
 use crate::render::state::ShadingState;
 use crate::render::trace::Ctx;
+use crate::render::{Interrupted, RenderControl};
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -35,10 +36,13 @@ impl Igi {
         bias_samples: u32,
         shader_override: Option<u32>,
         warnings: &mut Vec<String>,
-    ) -> Igi {
+        control: &RenderControl,
+    ) -> Result<Igi, Interrupted> {
         let sets = sets.max(1);
         let mut out = Vec::with_capacity(sets as usize);
         for k in 0..sets {
+            // Per set: with few samples a set is quick but sets are many.
+            control.check()?;
             let vpls = if samples == 0 {
                 Vec::new()
             } else {
@@ -48,6 +52,7 @@ impl Igi {
                     samples,
                     k.wrapping_mul(samples),
                     shader_override,
+                    control,
                 ) {
                     Ok(hits) => hits
                         .into_iter()
@@ -57,6 +62,7 @@ impl Igi {
                             power: h.power,
                         })
                         .collect(),
+                    Err(emit::EmitError::Interrupted(e)) => return Err(e),
                     Err(e) => {
                         if k == 0 {
                             warnings.push(format!(
@@ -69,11 +75,11 @@ impl Igi {
             };
             out.push(vpls);
         }
-        Igi {
+        Ok(Igi {
             sets: out,
             c,
             bias_samples,
-        }
+        })
     }
 
     pub fn light_count(&self) -> usize {
@@ -85,6 +91,9 @@ impl Igi {
         let mut irr = Vec3::ZERO;
         let set = ((st.random(0, 1, 1) * self.sets.len() as f64) as usize).min(self.sets.len() - 1);
         for vpl in &self.sets[set] {
+            if ctx.interrupted() {
+                break;
+            }
             let d = vpl.p - st.p;
             let len = d.length();
             if len <= 0.0 {
@@ -115,6 +124,9 @@ impl Igi {
         }
         let scale = PI / nb as f32;
         for i in 0..nb {
+            if ctx.interrupted() {
+                break;
+            }
             let (w, cos_t) = cosine_dir(st, i, nb);
             let mut r = Ray::new(st.p, w);
             r.tmax = (cos_t / b).sqrt();

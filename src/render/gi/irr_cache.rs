@@ -26,6 +26,7 @@ use crate::render::math::{Ray, Rgb};
 use crate::render::sampler;
 use crate::render::state::ShadingState;
 use crate::render::trace::Ctx;
+use crate::render::{Interrupted, RenderControl};
 use crate::scene::{GlobalPhotonMap, PhotonMapKind};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -183,27 +184,38 @@ impl IrrCache {
         global: Option<&GlobalPhotonMap>,
         shader_override: Option<u32>,
         warnings: &mut Vec<String>,
-    ) -> IrrCache {
+        control: &RenderControl,
+    ) -> Result<IrrCache, Interrupted> {
         let (lo, hi) = scene_bounds(rd);
         let center = (lo + hi) * 0.5;
         let side = 1.0001 * (hi - lo).max_element();
-        let global = global.and_then(|g| {
-            match emit::trace(rd, StoreKind::Global, g.emit, 0, shader_override) {
-                Ok(hits) => Some(match g.map {
-                    PhotonMapKind::Kd => GlobalMap::Kd(GlobalKdMap::new(hits, g.gather, g.radius)),
-                    PhotonMapKind::Grid => {
-                        GlobalMap::Grid(GridMap::new(&hits, (lo, hi), g.gather, g.radius))
-                    }
-                }),
-                Err(e) => {
-                    warnings.push(format!(
+        let global = match global {
+            None => None,
+            Some(g) => {
+                match emit::trace(rd, StoreKind::Global, g.emit, 0, shader_override, control) {
+                    Ok(hits) => Some(match g.map {
+                        PhotonMapKind::Kd => {
+                            GlobalMap::Kd(GlobalKdMap::new(hits, g.gather, g.radius, control)?)
+                        }
+                        PhotonMapKind::Grid => GlobalMap::Grid(GridMap::new(
+                            &hits,
+                            (lo, hi),
+                            g.gather,
+                            g.radius,
+                            control,
+                        )?),
+                    }),
+                    Err(emit::EmitError::Interrupted(e)) => return Err(e),
+                    Err(e) => {
+                        warnings.push(format!(
                         "irr-cache global photon map: {e}; secondary bounces are path traced instead"
                     ));
-                    None
+                        None
+                    }
                 }
             }
-        });
-        IrrCache {
+        };
+        Ok(IrrCache {
             samples,
             params: Params {
                 tolerance,
@@ -213,7 +225,7 @@ impl IrrCache {
             root: (center, side),
             global,
             cache: Octree::new(center, side),
-        }
+        })
     }
 
     /// Records in the shared cache; photons in the global map.
@@ -263,6 +275,10 @@ impl IrrCache {
         let mut irr = Vec3::ZERO;
         let mut inv_r = 0.0;
         for i in 0..self.samples {
+            if ctx.interrupted() {
+                // A partial gather must not become a record.
+                return Vec3::ZERO;
+            }
             let (w, _) = cosine_dir(st, i, self.samples);
             if let Some(mut g) = final_gather(st, ctx, Ray::new(st.p, w), i) {
                 inv_r += 1.0 / g.ray.tmax;
@@ -283,10 +299,10 @@ impl IrrCache {
 
     /// Fill the shared cache (see the module comment). Runs after the rest
     /// of the GI data is in `rd`.
-    pub fn prepass(&self, rd: &RenderData) -> Octree {
+    pub fn prepass(&self, rd: &RenderData, control: &RenderControl) -> Result<Octree, Interrupted> {
         let mut tree = Octree::new(self.root.0, self.root.1);
         if self.samples == 0 || self.params.tolerance <= 0.0 {
-            return tree;
+            return Ok(tree);
         }
         let (w, h) = (rd.width as i32, rd.height as i32);
         let k = self.params;
@@ -315,17 +331,18 @@ impl IrrCache {
                     y += gy;
                 }
                 let base = &tree;
-                let found: Vec<Vec<Record>> = pts
+                let found: Result<Vec<Vec<Record>>, Interrupted> = pts
                     .par_chunks(32)
                     .with_max_len(1)
                     .map_init(
                         || {
-                            let mut ctx = Ctx::new(rd);
+                            let mut ctx = Ctx::with_control(rd, control);
                             ctx.gi.prepass = true;
                             ctx.gi.cache_base = Some(base);
                             ctx
                         },
                         |ctx, chunk| {
+                            ctx.check_now()?;
                             let mut recs = Vec::new();
                             for &(x, y) in chunk {
                                 ctx.gi.overlay = None;
@@ -342,18 +359,20 @@ impl IrrCache {
                                     recs.extend(o.records);
                                 }
                             }
-                            recs
+                            // Records shaded after a stop are partial.
+                            ctx.result()?;
+                            Ok(recs)
                         },
                     )
                     .collect();
-                for r in found.into_iter().flatten() {
+                for r in found?.into_iter().flatten() {
                     tree.insert(r.p, r.n, r.r, r.irr, &k);
                 }
             }
             step /= 2;
             first = false;
         }
-        tree
+        Ok(tree)
     }
 
     pub fn set_cache(&mut self, cache: Octree) {

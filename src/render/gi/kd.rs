@@ -4,6 +4,7 @@
 //! chosen so the left subtree is complete. Keeping that layout matters beyond
 //! speed: the global kd map keeps only the first quarter of the heap (the
 //! upper levels, a spatially even subset) for its radiance lookups.
+use crate::render::{Interrupted, RenderControl};
 use glam::Vec3;
 
 pub trait Located {
@@ -97,13 +98,15 @@ impl<T> KdTree<T> {
 }
 
 impl<T: Located> KdTree<T> {
-    pub fn build(items: Vec<T>) -> KdTree<T> {
+    /// Balance `items` into a tree; stops (with nothing built) once
+    /// `control` says so.
+    pub fn build(items: Vec<T>, control: &RenderControl) -> Result<KdTree<T>, Interrupted> {
         let n = items.len();
         if n == 0 {
-            return KdTree {
+            return Ok(KdTree {
                 nodes: Vec::new(),
                 axes: Vec::new(),
-            };
+            });
         }
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
@@ -115,14 +118,19 @@ impl<T: Located> KdTree<T> {
         let mut idx: Vec<u32> = (0..n as u32).collect();
         let mut slot = vec![u32::MAX; n];
         let mut axes = vec![0u8; n];
-        balance(&pos, &mut idx, 1, lo, hi, &mut slot, &mut axes);
+        let mut out = Balanced {
+            slot: &mut slot,
+            axes: &mut axes,
+            control,
+        };
+        balance(&pos, &mut idx, 1, lo, hi, &mut out)?;
         // Move the items into heap order.
         let mut items: Vec<Option<T>> = items.into_iter().map(Some).collect();
         let nodes = slot
             .iter()
             .map(|&k| items[k as usize].take().expect("each item placed once"))
             .collect();
-        KdTree { nodes, axes }
+        Ok(KdTree { nodes, axes })
     }
 
     pub fn len(&self) -> usize {
@@ -216,16 +224,28 @@ impl<T: Located> KdTree<T> {
 /// Place the median of `seg` at heap node `h` and recurse into both halves.
 /// The median index follows Jensen's left-balanced rule; the axis is the
 /// longest extent of the cell (the bounds narrowed by the splits above).
+struct Balanced<'a> {
+    slot: &'a mut [u32],
+    axes: &'a mut [u8],
+    control: &'a RenderControl,
+}
+
+/// Segments at least this long check for a stop before they are split
+/// (about 2n/8192 checks in all, each a small fraction of the split's work).
+const CHECK_SEGMENT: usize = 8192;
+
 fn balance(
     pos: &[Vec3],
     seg: &mut [u32],
     h: usize,
     lo: Vec3,
     hi: Vec3,
-    slot: &mut [u32],
-    axes: &mut [u8],
-) {
+    out: &mut Balanced,
+) -> Result<(), Interrupted> {
     let c = seg.len();
+    if c >= CHECK_SEGMENT {
+        out.control.check()?;
+    }
     let mut m = 1;
     while 4 * m <= c {
         m += m;
@@ -243,20 +263,21 @@ fn balance(
         pos[*a as usize][axis].total_cmp(&pos[*b as usize][axis])
     });
     let split = pos[seg[median] as usize][axis];
-    slot[h - 1] = seg[median];
-    axes[h - 1] = axis as u8;
+    out.slot[h - 1] = seg[median];
+    out.axes[h - 1] = axis as u8;
     let (left, rest) = seg.split_at_mut(median);
     let right = &mut rest[1..];
     if !left.is_empty() {
         let mut hi2 = hi;
         hi2[axis] = split;
-        balance(pos, left, 2 * h, lo, hi2, slot, axes);
+        balance(pos, left, 2 * h, lo, hi2, out)?;
     }
     if !right.is_empty() {
         let mut lo2 = lo;
         lo2[axis] = split;
-        balance(pos, right, 2 * h + 1, lo2, hi, slot, axes);
+        balance(pos, right, 2 * h + 1, lo2, hi, out)?;
     }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -283,7 +304,8 @@ mod tests {
     fn knn_matches_brute_force() {
         for n in [1u32, 2, 3, 7, 100, 1000] {
             let pts = cloud(n);
-            let tree = KdTree::build(pts.iter().map(|&p| P(p)).collect());
+            let items = pts.iter().map(|&p| P(p)).collect();
+            let tree = KdTree::build(items, RenderControl::never()).unwrap();
             assert_eq!(tree.len(), n as usize);
             let mut np = Nearest::default();
             for q in cloud(50).iter().map(|p| *p * 1.1 - Vec3::splat(0.1)) {

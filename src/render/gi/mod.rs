@@ -23,6 +23,7 @@ use super::math::{Ray, Rgb};
 use super::shaders::Shader;
 use super::state::ShadingState;
 use super::trace::Ctx;
+use super::{Interrupted, RenderControl};
 use crate::scene::{self, CausticMap as CausticSetting, GiSettings, Scene};
 use glam::Vec3;
 use std::f32::consts::PI;
@@ -70,8 +71,14 @@ fn rgb(c: scene::Color) -> Rgb {
 
 /// Build photon maps, virtual lights and the GI engine. Photon-less lights
 /// (sunsky, ibl) or a scene without lights give a warning and no photons,
-/// never an error (Sunflow aborts the render there).
-pub fn build(rd: &RenderData, scene: &Scene, warnings: &mut Vec<String>) -> Gi {
+/// never an error (Sunflow aborts the render there). Stops with
+/// [`Interrupted`] once `control` says so.
+pub fn build(
+    rd: &RenderData,
+    scene: &Scene,
+    warnings: &mut Vec<String>,
+    control: &RenderControl,
+) -> Result<Gi, Interrupted> {
     let shader_override = scene
         .override_shader
         .as_ref()
@@ -81,10 +88,12 @@ pub fn build(rd: &RenderData, scene: &Scene, warnings: &mut Vec<String>) -> Gi {
     let caustics = match ph.caustics {
         CausticSetting::None => None,
         CausticSetting::Kd => {
-            match emit::trace(rd, emit::StoreKind::Caustic, ph.emit, 0, shader_override) {
+            let kind = emit::StoreKind::Caustic;
+            match emit::trace(rd, kind, ph.emit, 0, shader_override, control) {
                 Ok(hits) => Some(photon_map::CausticMap::new(
-                    hits, ph.gather, ph.radius, ph.filter,
-                )),
+                    hits, ph.gather, ph.radius, ph.filter, control,
+                )?),
+                Err(emit::EmitError::Interrupted(e)) => return Err(e),
                 Err(e) => {
                     warnings.push(format!("caustic photons: {e}; rendering without caustics"));
                     None
@@ -126,7 +135,8 @@ pub fn build(rd: &RenderData, scene: &Scene, warnings: &mut Vec<String>) -> Gi {
             *bias_samples,
             shader_override,
             warnings,
-        )),
+            control,
+        )?),
         GiSettings::IrrCache {
             samples,
             tolerance,
@@ -142,23 +152,25 @@ pub fn build(rd: &RenderData, scene: &Scene, warnings: &mut Vec<String>) -> Gi {
             global.as_ref(),
             shader_override,
             warnings,
-        )),
+            control,
+        )?),
     };
-    Gi { engine, caustics }
+    Ok(Gi { engine, caustics })
 }
 
 /// Second build step, once `rd.gi` holds the maps: fill the irradiance
 /// cache (it shades the scene, so it needs everything else in place).
-pub fn finish(rd: &mut RenderData) {
+pub fn finish(rd: &mut RenderData, control: &RenderControl) -> Result<(), Interrupted> {
     if rd.depths.diffuse == 0 {
-        return;
+        return Ok(());
     }
     if let GiEngine::IrrCache(ic) = &rd.gi.engine {
-        let cache = ic.prepass(rd);
+        let cache = ic.prepass(rd, control)?;
         if let GiEngine::IrrCache(ic) = &mut rd.gi.engine {
             ic.set_cache(cache);
         }
     }
+    Ok(())
 }
 
 /// One line about what was built, for logs and tests.

@@ -36,6 +36,9 @@ impl PathGi {
         let mut rays = [Ray::new(st.p, Vec3::Z); CHUNK as usize];
         let mut hits = [Hit::none(); CHUNK as usize];
         for first in (0..n).step_by(CHUNK as usize) {
+            if ctx.interrupted() {
+                break;
+            }
             let len = CHUNK.min(n - first) as usize;
             for (k, ray) in rays[..len].iter_mut().enumerate() {
                 *ray = Ray::new(st.p, cosine_dir(st, first + k as u32, n).0);

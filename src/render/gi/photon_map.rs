@@ -2,9 +2,11 @@
 //! and the global kd map of `irr-cache ... global N kd gather radius`.
 use super::emit::PhotonHit;
 use super::kd::{KdTree, Located, Nearest};
+use crate::render::control::Ticker;
 use crate::render::math::Rgb;
 use crate::render::state::{LightSample, ShadingState};
 use crate::render::trace::Ctx;
+use crate::render::{Interrupted, RenderControl};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -35,14 +37,20 @@ pub struct CausticMap {
 }
 
 impl CausticMap {
-    pub fn new(hits: Vec<PhotonHit>, gather: u32, radius: f32, filter: f32) -> CausticMap {
+    pub fn new(
+        hits: Vec<PhotonHit>,
+        gather: u32,
+        radius: f32,
+        filter: f32,
+        control: &RenderControl,
+    ) -> Result<CausticMap, Interrupted> {
         let radius = capped_radius(radius, &hits, gather);
-        CausticMap {
-            tree: KdTree::build(hits),
+        Ok(CausticMap {
+            tree: KdTree::build(hits, control)?,
             gather: gather as usize,
             radius,
             filter,
-        }
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -109,49 +117,59 @@ pub struct GlobalKdMap {
 }
 
 impl GlobalKdMap {
-    pub fn new(hits: Vec<PhotonHit>, gather: u32, radius: f32) -> GlobalKdMap {
+    pub fn new(
+        hits: Vec<PhotonHit>,
+        gather: u32,
+        radius: f32,
+        control: &RenderControl,
+    ) -> Result<GlobalKdMap, Interrupted> {
         let r = capped_radius(radius, &hits, gather);
         // The second cap uses a quarter of the gather count, as Sunflow
         // reduces it after the radiance pass.
         let lookup_radius = capped_radius(r, &hits, gather / 4);
-        let tree = KdTree::build(hits);
+        let tree = KdTree::build(hits, control)?;
         let m = tree.len() / 2 / 2;
         let r2 = r * r;
-        let radiance: Vec<RadiancePhoton> = (0..m as u32)
+        let radiance: Result<Vec<RadiancePhoton>, Interrupted> = (0..m as u32)
             .into_par_iter()
-            .map_init(Nearest::default, |np, i| {
-                let ph = tree.node(i);
-                tree.locate(ph.p, gather as usize, r2, np);
-                let mut e = Vec3::ZERO;
-                if np.found.len() >= 8 {
-                    let max_ndist = np.d2max * 0.05;
-                    for &(_, j) in &np.found {
-                        let q = tree.node(j);
-                        if -q.dir.dot(ph.n) > 0.01 {
-                            let d = (q.p - ph.p).dot(ph.n);
-                            if d < max_ndist && d > -max_ndist {
-                                e += q.power;
+            .map_init(
+                || (Nearest::default(), Ticker::new(control)),
+                |(np, tick), i| {
+                    tick.step()?;
+                    let ph = tree.node(i);
+                    tree.locate(ph.p, gather as usize, r2, np);
+                    let mut e = Vec3::ZERO;
+                    if np.found.len() >= 8 {
+                        let max_ndist = np.d2max * 0.05;
+                        for &(_, j) in &np.found {
+                            let q = tree.node(j);
+                            if -q.dir.dot(ph.n) > 0.01 {
+                                let d = (q.p - ph.p).dot(ph.n);
+                                if d < max_ndist && d > -max_ndist {
+                                    e += q.power;
+                                }
                             }
                         }
+                        e *= 1.0 / (PI * np.d2max);
                     }
-                    e *= 1.0 / (PI * np.d2max);
-                }
-                RadiancePhoton {
-                    p: ph.p,
-                    n: ph.n,
-                    radiance: e * ph.diffuse / PI,
-                }
-            })
+                    Ok(RadiancePhoton {
+                        p: ph.p,
+                        n: ph.n,
+                        radiance: e * ph.diffuse / PI,
+                    })
+                },
+            )
             .collect();
+        let radiance = radiance?;
         // The radiance photons keep their heap positions: nodes 1..=m of
         // the balanced tree form its upper levels, itself a balanced tree.
         let mut tree = tree;
         tree.truncate(m);
         let rtree = tree.map_nodes(radiance);
-        GlobalKdMap {
+        Ok(GlobalKdMap {
             tree: rtree,
             radius: lookup_radius,
-        }
+        })
     }
 
     pub fn len(&self) -> usize {

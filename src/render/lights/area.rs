@@ -79,6 +79,11 @@ impl TriangleLight {
         // The outline's bundle, once prepared (Some(whether it succeeded)).
         let mut whole: Option<bool> = None;
         for (ti, tri) in self.triangles.iter().enumerate() {
+            // Per triangle: a mesh light of many triangles is as long a
+            // loop as many samples.
+            if ctx.interrupted() {
+                break;
+            }
             let ng = self.normals[ti];
             let v0 = self.points[tri[0] as usize];
             let mut p0 = v0 - p;
@@ -159,6 +164,9 @@ impl TriangleLight {
             };
             let mut j = 0;
             while j < count {
+                if ctx.interrupted() {
+                    break;
+                }
                 let lanes = (count - j).min(4);
                 let mut rx = [0.0f32; 4];
                 let mut ry = [0.0f32; 4];

@@ -154,6 +154,9 @@ impl CornellBox {
         };
         let a = self.area / n as f32;
         for i in 0..n {
+            if ctx.interrupted() {
+                break;
+            }
             let rx = st.random(i, 0, n) as f32;
             let ry = st.random(i, 1, n) as f32;
             let q = Vec3::new(

@@ -27,8 +27,10 @@
 // Until the light dispatch constructs it, the model is only used by its tests.
 #![allow(dead_code)]
 
+use crate::render::control::Ticker;
 use crate::render::sampler::{radical_inverse_base2, Distribution2D};
 use crate::render::textures::{luminance, Texture};
+use crate::render::{Interrupted, RenderControl};
 use glam::{Mat3, Vec3};
 use std::f32::consts::PI;
 use std::sync::Arc;
@@ -95,25 +97,39 @@ impl Ibl {
         }
     }
 
-    /// `lock true`: precompute `samples` and `low_samples` fixed directions.
-    pub fn lock(mut self, samples: usize, low_samples: usize) -> Ibl {
-        self.samples = self.fixed_set(samples);
-        self.low_samples = self.fixed_set(low_samples);
-        self
+    /// `lock true`: precompute `samples` and `low_samples` fixed directions
+    /// (stops once `control` says so: the counts come from the scene).
+    pub fn lock(
+        mut self,
+        samples: usize,
+        low_samples: usize,
+        control: &RenderControl,
+    ) -> Result<Ibl, Interrupted> {
+        self.samples = self.fixed_set(samples, control)?;
+        self.low_samples = self.fixed_set(low_samples, control)?;
+        Ok(self)
     }
 
-    fn fixed_set(&self, n: usize) -> Vec<FixedSample> {
-        (0..n)
-            .filter_map(|i| {
-                let u1 = i as f32 / n as f32;
-                let u2 = radical_inverse_base2(i as u32) as f32;
-                let (dir, radiance, pdf) = self.sample(u1, u2);
-                (pdf > 0.0).then(|| FixedSample {
+    fn fixed_set(
+        &self,
+        n: usize,
+        control: &RenderControl,
+    ) -> Result<Vec<FixedSample>, Interrupted> {
+        let mut tick = Ticker::new(control);
+        let mut set = Vec::new();
+        for i in 0..n {
+            tick.step()?;
+            let u1 = i as f32 / n as f32;
+            let u2 = radical_inverse_base2(i as u32) as f32;
+            let (dir, radiance, pdf) = self.sample(u1, u2);
+            if pdf > 0.0 {
+                set.push(FixedSample {
                     dir,
                     weight: radiance / pdf,
-                })
-            })
-            .collect()
+                });
+            }
+        }
+        Ok(set)
     }
 
     /// Whether the light was locked ([`Ibl::lock`]).
@@ -340,11 +356,16 @@ mod tests {
 
     #[test]
     fn locked_sets_are_fixed_and_unbiased() {
-        let ibl = Ibl::new(test_map(), Vec3::Z, Vec3::Y).lock(4096, 16);
+        let never = RenderControl::never();
+        let ibl = Ibl::new(test_map(), Vec3::Z, Vec3::Y)
+            .lock(4096, 16, never)
+            .unwrap();
         assert!(ibl.is_locked());
         assert_eq!(ibl.fixed_samples().len(), 4096);
         assert_eq!(ibl.fixed_low_samples().len(), 16);
-        let again = Ibl::new(test_map(), Vec3::Z, Vec3::Y).lock(4096, 16);
+        let again = Ibl::new(test_map(), Vec3::Z, Vec3::Y)
+            .lock(4096, 16, never)
+            .unwrap();
         assert_eq!(ibl.fixed_samples(), again.fixed_samples());
         // irradiance on an upward-facing surface: fixed-set estimate vs numeric
         let n = Vec3::Y;

@@ -126,6 +126,9 @@ impl Light {
                 }
                 let n = if st.diffuse_depth > 0 { 1 } else { *samples };
                 for i in 0..n {
+                    if ctx.interrupted() {
+                        break;
+                    }
                     let u1 = st.random(i, 0, n) as f32;
                     let u2 = st.random(i, 1, n) as f32;
                     let (dir, local, pdf) = sky.sample_dir(u1, u2);
@@ -150,6 +153,9 @@ impl Light {
                     };
                     let inv = 1.0 / set.len().max(1) as f32;
                     for s in set {
+                        if ctx.interrupted() {
+                            break;
+                        }
                         if s.dir.dot(st.ng) > 0.0 && s.dir.dot(st.n) > 0.0 {
                             push_infinite(st, ctx, s.dir, s.weight * inv);
                         }
@@ -161,6 +167,9 @@ impl Light {
                         *samples
                     };
                     for i in 0..n {
+                        if ctx.interrupted() {
+                            break;
+                        }
                         let u1 = st.random(i, 0, n) as f32;
                         let u2 = st.random(i, 1, n) as f32;
                         let (dir, rad, pdf) = ibl.sample(u1, u2);
@@ -230,6 +239,9 @@ fn sphere_samples(
     let scale = 2.0 * PI * (1.0 - cos_max);
     let c = radiance * (scale / n as f32);
     for i in 0..n {
+        if ctx.interrupted() {
+            break;
+        }
         let rx = st.random(i, 0, n);
         let ry = st.random(i, 1, n);
         let cos_t = (1.0 - rx) * cos_max as f64 + rx;
@@ -351,6 +363,9 @@ pub fn prepare_light_samples(states: &mut [Option<ShadingState>], ctx: &mut Ctx)
     batch.reset();
     let mut prepared = 0u32;
     for (k, slot) in states.iter().enumerate() {
+        if ctx.interrupted() {
+            break;
+        }
         let Some(st) = slot else {
             continue;
         };

@@ -136,6 +136,9 @@ pub fn ward(
             let n = if st.depth() == 0 { samples } else { 1 };
             let ratio = ay / ax;
             for i in 0..n {
+                if ctx.interrupted() {
+                    break;
+                }
                 let r1 = st.random(i, 0, n);
                 let r2 = st.random(i, 1, n);
                 let quarter =
