@@ -8,7 +8,6 @@ use super::{Hit, Surface};
 use crate::render::math::{Onb, Xform};
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::{aabb::Aabb, BvhBuildParams};
-use std::time::Duration;
 
 pub struct Hair {
     /// Strand points, `segments + 1` per strand.
@@ -41,13 +40,8 @@ impl Hair {
                 boxes.push(bx);
             }
         }
-        let bvh = (!boxes.is_empty()).then(|| {
-            obvhs::cwbvh::builder::build_cwbvh(
-                &boxes,
-                BvhBuildParams::medium_build(),
-                &mut Duration::default(),
-            )
-        });
+        let bvh = (!boxes.is_empty())
+            .then(|| super::bvh_build::cwbvh(&boxes, BvhBuildParams::medium_build()));
         let order = bvh
             .as_ref()
             .map(|b| b.primitive_indices.clone())

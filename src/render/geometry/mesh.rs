@@ -1,11 +1,13 @@
 //! Triangle meshes: vertex data for shading plus an obvhs BVH over the
 //! triangles for intersection (object space; instances transform the ray).
+use super::bvh_build;
 use super::Hit;
 use crate::render::math::{Onb, Xform};
 use crate::scene::{MeshAttr, TriangleMesh};
 use glam::{Vec2, Vec3, Vec3A};
-use obvhs::{triangle::Triangle, BvhBuildParams};
-use std::time::Duration;
+use obvhs::{aabb::Aabb, triangle::Triangle, BvhBuildParams};
+use std::collections::HashSet;
+use std::hash::BuildHasherDefault;
 
 /// The per-mesh BVH. CWBVH (8-wide, SIMD node tests) is the default: on the
 /// bench's 1M-triangle field (`SKIP_SUNFLOW=1 SCENES= THREADS=1 cargo bench
@@ -27,15 +29,17 @@ impl Blas {
         // primary ray (callgrind) but takes 2.5x as long to build (3.3 s vs
         // 1.3 s), which costs more than it saves at typical sample counts.
         let params = BvhBuildParams::medium_build();
-        let mut t = Duration::default();
+        let mut boxes: Vec<Aabb> = tris.iter().map(Triangle::aabb).collect();
+        if boxes.is_empty() {
+            // Nothing can be hit (every face was left out): a placeholder
+            // that is never traversed (meshes this small are tested
+            // directly) and maps to no triangle.
+            boxes.push(Aabb::new(Vec3A::ZERO, Vec3A::ZERO));
+        }
         if std::env::var("SUNFARM_BLAS").is_ok_and(|v| v == "bvh2") {
-            Blas::Two(obvhs::bvh2::builder::build_bvh2_from_tris(
-                tris, params, &mut t,
-            ))
+            Blas::Two(bvh_build::bvh2(&boxes, params))
         } else {
-            Blas::Cw(obvhs::cwbvh::builder::build_cwbvh_from_tris(
-                tris, params, &mut t,
-            ))
+            Blas::Cw(bvh_build::cwbvh(&boxes, params))
         }
     }
 
@@ -115,6 +119,46 @@ impl RtTri {
     }
 }
 
+/// The triangles that can be hit, for the BVH, with each one's index in
+/// the mesh. Left out: faces with a non-finite vertex, faces with a zero
+/// (or overflowing) normal, which [`RtTri`] never hits, and every exact
+/// copy of a face after its first (the same three points in the same
+/// winding from any starting vertex), which could only tie with it. Such
+/// faces cost nothing to render but can make the build slow (see
+/// `bvh_build`) and, copied many times, every ray through them.
+fn hittable_triangles(points: &[Vec3], triangles: &[[u32; 3]]) -> (Vec<Triangle>, Vec<u32>) {
+    let mut seen: HashSet<[u32; 9], BuildHasherDefault<bvh_build::BoxHasher>> =
+        HashSet::with_capacity_and_hasher(triangles.len(), Default::default());
+    let mut list = Vec::with_capacity(triangles.len());
+    let mut index = Vec::with_capacity(triangles.len());
+    for (i, t) in triangles.iter().enumerate() {
+        let v = t.map(|k| points[k as usize]);
+        if !v.iter().all(|p| p.is_finite()) {
+            continue;
+        }
+        let n = (v[1] - v[0]).cross(v[2] - v[0]);
+        if n == Vec3::ZERO || !n.is_finite() {
+            continue;
+        }
+        let bits = v.map(|p| (p + Vec3::ZERO).to_array().map(f32::to_bits));
+        let first = (0..3).min_by_key(|&k| bits[k]).unwrap_or(0);
+        let mut key = [0u32; 9];
+        for j in 0..3 {
+            key[3 * j..3 * j + 3].copy_from_slice(&bits[(first + j) % 3]);
+        }
+        if !seen.insert(key) {
+            continue;
+        }
+        list.push(Triangle {
+            v0: v[0].into(),
+            v1: v[1].into(),
+            v2: v[2].into(),
+        });
+        index.push(i as u32);
+    }
+    (list, index)
+}
+
 /// Ray/triangle test returning (t, u, v), u weighting vertex 1 and v vertex 2.
 #[inline(always)]
 fn intersect_tri(tri: &RtTri, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
@@ -166,17 +210,10 @@ impl Mesh {
         uvs: MeshAttr<Vec2>,
         face_shaders: Option<Vec<u8>>,
     ) -> Mesh {
-        let tri_list: Vec<Triangle> = triangles
-            .iter()
-            .map(|t| Triangle {
-                v0: points[t[0] as usize].into(),
-                v1: points[t[1] as usize].into(),
-                v2: points[t[2] as usize].into(),
-            })
-            .collect();
+        let (tri_list, index) = hittable_triangles(&points, &triangles);
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
-        for p in &points {
+        for p in points.iter().filter(|p| p.is_finite()) {
             lo = lo.min(*p);
             hi = hi.max(*p);
         }
@@ -184,9 +221,10 @@ impl Mesh {
         let tris = bvh
             .primitive_indices()
             .iter()
+            .filter(|&&i| (i as usize) < tri_list.len())
             .map(|&i| {
                 let t = &tri_list[i as usize];
-                RtTri::new(t.v0.into(), t.v1.into(), t.v2.into(), i)
+                RtTri::new(t.v0.into(), t.v1.into(), t.v2.into(), index[i as usize])
             })
             .collect();
         drop(tri_list);
@@ -269,7 +307,7 @@ impl Mesh {
         }
     }
 
-    /// Number of triangles in BVH order (all of them).
+    /// Number of triangles in BVH order (those that can be hit).
     pub(super) fn tri_len(&self) -> usize {
         self.tris.len()
     }

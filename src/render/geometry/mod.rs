@@ -7,6 +7,7 @@ pub mod banchoff;
 mod batch;
 pub mod bezier;
 pub mod bundle;
+mod bvh_build;
 pub mod filemesh;
 pub mod hair;
 pub mod julia;
@@ -23,7 +24,6 @@ use analytic::PlaneShape;
 use glam::{Mat4, Vec2, Vec3, Vec3A, Vec4};
 use mesh::Mesh;
 use obvhs::{aabb::Aabb, BvhBuildParams};
-use std::time::Duration;
 
 /// Index of the instance a ray hit; [`Hit::NONE`] for a miss.
 #[derive(Clone, Copy, Debug)]
@@ -468,11 +468,7 @@ impl World {
             few_bounds = aabbs;
             (None, Vec::new())
         } else {
-            let bvh = obvhs::cwbvh::builder::build_cwbvh(
-                &aabbs,
-                BvhBuildParams::medium_build(),
-                &mut Duration::default(),
-            );
+            let bvh = bvh_build::cwbvh(&aabbs, BvhBuildParams::medium_build());
             let order = bvh
                 .primitive_indices
                 .iter()

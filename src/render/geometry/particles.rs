@@ -4,7 +4,6 @@ use super::{Hit, Surface};
 use crate::render::math::{Onb, Xform};
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::{aabb::Aabb, BvhBuildParams};
-use std::time::Duration;
 
 pub struct Particles {
     /// Centres in BVH leaf order.
@@ -21,11 +20,7 @@ impl Particles {
             .iter()
             .map(|p| Aabb::new(Vec3A::from(*p) - r, Vec3A::from(*p) + r))
             .collect();
-        let bvh = obvhs::cwbvh::builder::build_cwbvh(
-            &boxes,
-            BvhBuildParams::medium_build(),
-            &mut Duration::default(),
-        );
+        let bvh = super::bvh_build::cwbvh(&boxes, BvhBuildParams::medium_build());
         let centers = bvh
             .primitive_indices
             .iter()
