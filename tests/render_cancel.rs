@@ -8,6 +8,7 @@
 //! in the printed lines, typically a few milliseconds).
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::thread;
 use std::time::{Duration, Instant};
 use sunfarm::render::{
@@ -44,49 +45,54 @@ fn cornell(extra: &str) -> Scene {
 
 /// Runs `work` on a thread, stops `control` after [`RUN_BEFORE_STOP`]
 /// (by `stop`: cancel or nothing, for a deadline) and returns what the
-/// work returned and how long after the stop it did.
-fn run_then_stop<T: Send>(
+/// work returned and how long after the stop it did. Work that does not
+/// stop within [`STOP_BOUND`] fails the test (its thread is left behind).
+fn run_then_stop<T: Send + 'static>(
     what: &str,
     control: &RenderControl,
     stop: impl FnOnce(&RenderControl),
-    work: impl FnOnce(&RenderControl) -> T + Send,
+    work: impl FnOnce(&RenderControl) -> T + Send + 'static,
 ) -> (T, Duration) {
-    let done = AtomicBool::new(false);
-    thread::scope(|s| {
-        let c = control.clone();
-        let done = &done;
-        let h = s.spawn(move || {
-            let r = work(&c);
-            done.store(true, Ordering::SeqCst);
-            r
-        });
-        thread::sleep(RUN_BEFORE_STOP);
+    let done = Arc::new(AtomicBool::new(false));
+    let (c, d) = (control.clone(), done.clone());
+    let h = thread::spawn(move || {
+        let r = work(&c);
+        d.store(true, Ordering::SeqCst);
+        r
+    });
+    thread::sleep(RUN_BEFORE_STOP);
+    assert!(
+        !done.load(Ordering::SeqCst),
+        "{what}: finished before the stop; the case is too small to test anything"
+    );
+    let t0 = Instant::now();
+    stop(control);
+    while !done.load(Ordering::SeqCst) {
         assert!(
-            !done.load(Ordering::SeqCst),
-            "{what}: finished before the stop; the case is too small to test anything"
+            t0.elapsed() < STOP_BOUND,
+            "{what}: still running {STOP_BOUND:?} after the stop"
         );
-        let t0 = Instant::now();
-        stop(control);
-        let r = h.join().expect("work panicked");
-        let after = t0.elapsed();
-        eprintln!("{what}: returned {after:?} after the stop");
-        assert!(after < STOP_BOUND, "{what}: took {after:?} to stop");
-        (r, after)
-    })
+        thread::sleep(Duration::from_micros(100));
+    }
+    let after = t0.elapsed();
+    let r = h.join().expect("work panicked");
+    eprintln!("{what}: returned {after:?} after the stop");
+    (r, after)
 }
 
-fn cancel_bucket(what: &str, built: &BuiltScene) {
+fn cancel_bucket(what: &str, built: BuiltScene) {
     let c = RenderControl::new();
-    let (r, _) = run_then_stop(what, &c, RenderControl::cancel, |c| {
+    let built = Arc::new(built);
+    let (r, _) = run_then_stop(what, &c, RenderControl::cancel, move |c| {
         built.render_bucket_with(0, c).map(|t| t.pixels.len())
     });
     assert_eq!(r, Err(Interrupted::Canceled), "{what}");
 }
 
-fn cancel_build(what: &str, scene: &Scene) {
+fn cancel_build(what: &str, scene: Scene) {
     let c = RenderControl::new();
-    let (r, _) = run_then_stop(what, &c, RenderControl::cancel, |c| {
-        build_with(scene, &BuildOptions::default(), c).map(|b| b.width())
+    let (r, _) = run_then_stop(what, &c, RenderControl::cancel, move |c| {
+        build_with(&scene, &BuildOptions::default(), c).map(|b| b.width())
     });
     match r {
         Err(RenderError::Interrupted(Interrupted::Canceled)) => {}
@@ -98,7 +104,7 @@ fn cancel_build(what: &str, scene: &Scene) {
 fn a_bucket_of_path_gi_with_a_huge_sample_count_stops_when_canceled() {
     let s = cornell("gi {\n type path\n samples 2000000000\n}");
     let built = build(&s, &BuildOptions::default()).expect("build");
-    cancel_bucket("path gi samples 2e9", &built);
+    cancel_bucket("path gi samples 2e9", built);
 }
 
 #[test]
@@ -109,11 +115,12 @@ fn a_bucket_stops_at_its_deadline() {
     // The deadline is what stops it: the stop step does nothing.
     let deadline = Instant::now() + RUN_BEFORE_STOP + Duration::from_millis(50);
     let timed = c.with_deadline(deadline);
+    let built = Arc::new(built);
     let (r, _) = run_then_stop(
         "path gi samples 2e9, deadline",
         &c,
         |_| {},
-        |_| built.render_bucket_with(0, &timed).map(|t| t.pixels.len()),
+        move |_| built.render_bucket_with(0, &timed).map(|t| t.pixels.len()),
     );
     assert_eq!(r, Err(Interrupted::TimedOut));
     let late = deadline.elapsed();
@@ -155,7 +162,7 @@ fn shader_light_and_gi_sample_loops_stop_when_canceled() {
     for (what, extra) in cases {
         let s = cornell(extra);
         let built = build(&s, &BuildOptions::default()).expect(what);
-        cancel_bucket(what, &built);
+        cancel_bucket(what, built);
     }
 }
 
@@ -167,7 +174,7 @@ fn fast_ipr_and_multipass_buckets_stop_when_canceled() {
             "gi {\n type path\n samples 2000000000\n}",
         );
         let built = build(&s, &BuildOptions::default()).expect(sampler);
-        cancel_bucket(&format!("{sampler} sampler, path gi samples 2e9"), &built);
+        cancel_bucket(&format!("{sampler} sampler, path gi samples 2e9"), built);
     }
 }
 
@@ -176,13 +183,13 @@ fn a_build_with_many_caustic_photons_stops_when_canceled() {
     let text = std::fs::read_to_string(gi_scenes().join("caustics_mesh_dir.sc")).unwrap();
     let text = text.replace("caustics 300000 kd", "caustics 2000000000 kd");
     assert!(text.contains("2000000000"));
-    cancel_build("caustics 2e9", &parse(&gi_scenes(), &text));
+    cancel_build("caustics 2e9", parse(&gi_scenes(), &text));
 }
 
 #[test]
 fn an_irradiance_cache_prepass_stops_when_canceled() {
     let s = cornell("gi {\n type irr-cache\n samples 100000000\n tolerance 0.2\n spacing 1 20\n}");
-    cancel_build("irr-cache prepass, samples 1e8", &s);
+    cancel_build("irr-cache prepass, samples 1e8", s);
 }
 
 #[test]
@@ -192,7 +199,7 @@ fn a_global_photon_map_stops_when_canceled() {
             "gi {{\n type irr-cache\n samples 16\n tolerance 0.2\n spacing 1 20\n\
              global 2000000000 {map} 100 0.5\n}}"
         ));
-        cancel_build(&format!("irr-cache global {map} photons 2e9"), &s);
+        cancel_build(&format!("irr-cache global {map} photons 2e9"), s);
     }
 }
 
@@ -203,7 +210,7 @@ fn igi_virtual_light_sets_stop_when_canceled() {
         let s = cornell(&format!(
             "gi {{\n type igi\n samples {samples}\n sets {sets}\n c 0.00003\n bias-samples 0\n}}"
         ));
-        cancel_build(&format!("igi samples {samples} sets {sets}"), &s);
+        cancel_build(&format!("igi samples {samples} sets {sets}"), s);
     }
 }
 
@@ -212,7 +219,7 @@ fn an_igi_bucket_with_many_virtual_lights_stops_when_canceled() {
     // About 5e5 lights in the one set: every shading point loops over all.
     let s = cornell("gi {\n type igi\n samples 500000\n sets 1\n c 0.00003\n bias-samples 0\n}");
     let built = build(&s, &BuildOptions::default()).expect("build");
-    cancel_bucket("igi bucket, 5e5 virtual lights", &built);
+    cancel_bucket("igi bucket, 5e5 virtual lights", built);
 }
 
 #[test]
