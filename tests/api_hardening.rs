@@ -492,9 +492,11 @@ async fn cross_origin_writes_are_refused() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn error_messages_name_no_server_paths() {
-    let server = TestServer::start_with(|f| f.threads = 0, ApiConfig::default()).await;
+    let server = TestServer::start().await;
     let data = server.data_dir();
     let data = data.to_str().unwrap();
+    // The texture does not decode: the scene is accepted (it parses) and
+    // its job fails when the render process builds it.
     let scene = scene_with_floor(64, 48, (0, 0), "texture tex/t.png");
     let (status, body) = post_form(
         &server,
@@ -504,16 +506,14 @@ async fn error_messages_name_no_server_paths() {
         ]),
     )
     .await;
-    assert_eq!(status, 400, "{body}");
-    let text = body.to_string();
+    assert_eq!(status, 201, "{body}");
+    let id = body["id"].as_str().unwrap();
+    let failed = server
+        .wait_job(id, Duration::from_secs(60), |j| j["status"] == "failed")
+        .await;
+    let text = failed["error"].as_str().unwrap().to_string();
     assert!(!text.contains(data) && !text.contains("/jobs/"), "{text}");
-    assert!(
-        body["error"]["message"]
-            .as_str()
-            .unwrap()
-            .contains("tex/t.png"),
-        "{text}"
-    );
+    assert!(text.contains("tex/t.png"), "{text}");
 
     // A completed job whose image vanished from disk: a server error, still
     // without the path.

@@ -181,9 +181,9 @@ fn fast_ipr_and_multipass_buckets_stop_when_canceled() {
 #[test]
 fn a_build_with_many_caustic_photons_stops_when_canceled() {
     let text = std::fs::read_to_string(gi_scenes().join("caustics_mesh_dir.sc")).unwrap();
-    let text = text.replace("caustics 300000 kd", "caustics 2000000000 kd");
-    assert!(text.contains("2000000000"));
-    cancel_build("caustics 2e9", parse(&gi_scenes(), &text));
+    let text = text.replace("caustics 300000 kd", "caustics 20000000 kd");
+    assert!(text.contains("20000000 kd"));
+    cancel_build("caustics 2e7", parse(&gi_scenes(), &text));
 }
 
 #[test]
@@ -197,16 +197,18 @@ fn a_global_photon_map_stops_when_canceled() {
     for map in ["kd", "grid"] {
         let s = cornell(&format!(
             "gi {{\n type irr-cache\n samples 16\n tolerance 0.2\n spacing 1 20\n\
-             global 2000000000 {map} 100 0.5\n}}"
+             global 20000000 {map} 100 0.5\n}}"
         ));
-        cancel_build(&format!("irr-cache global {map} photons 2e9"), s);
+        cancel_build(&format!("irr-cache global {map} photons 2e7"), s);
     }
 }
 
 #[test]
 fn igi_virtual_light_sets_stop_when_canceled() {
     // Many small sets, then one huge set.
-    for (samples, sets) in [(20_000, 1_000_000), (2_000_000_000, 1)] {
+    // (Counts stay under the build's memory guard: what cannot fit is
+    // refused before any loop starts.)
+    for (samples, sets) in [(20_000, 10_000), (200_000_000, 1)] {
         let s = cornell(&format!(
             "gi {{\n type igi\n samples {samples}\n sets {sets}\n c 0.00003\n bias-samples 0\n}}"
         ));

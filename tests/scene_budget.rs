@@ -158,9 +158,10 @@ fn the_teapot_message_says_what_and_how_much() {
 #[test]
 fn building_a_bomb_directly_is_an_error_not_an_abort() {
     let dir = bomb_dir();
-    // The ones whose build would allocate more than any machine has
-    // (the process used to abort) or run for days.
-    for b in BOMBS.iter().take(4) {
+    // The ones whose build would allocate more than any machine has (the
+    // process used to abort). A bomb of rays alone (path samples 2e9) builds:
+    // its render is bounded by the RenderControl's cancel and deadline.
+    for b in BOMBS.iter().take(4).filter(|b| !b.name.starts_with("path")) {
         let s = scene::parse_file(&write_scene(dir.path(), b.body)).unwrap();
         let t0 = Instant::now();
         let r = build_default(&s);

@@ -362,8 +362,8 @@ mod tests {
 }
 
 impl Farm {
-    /// Runs a submission check on the submit pool. At most
-    /// `4 × submit_threads` wait; more get [`SubmitError::Busy`] (503).
+    /// Runs a submission check on the submit pool. At most 64 are checked
+    /// or wait; more get [`SubmitError::Busy`] (503).
     pub(crate) async fn on_submit_pool<T: Send + 'static>(
         &self,
         work: impl FnOnce() -> T + Send + 'static,

@@ -45,6 +45,9 @@ pub use metrics::Metrics;
 pub use storage::{ResultImage, Storage};
 pub use worker::{encode_png, film_from_tiles};
 
+/// Submissions checked or waiting to be checked at once; more get 503.
+const SUBMIT_QUEUE: usize = 64;
+
 /// What kind of process runs the farm (recorded in the `workers` table).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ProcessKind {
@@ -104,7 +107,7 @@ pub struct FarmConfig {
     /// this process's own executable (tests point it at the built binary).
     pub render_exe: Option<PathBuf>,
     /// Submissions parsed at once (their own threads, never the render
-    /// process); more wait, and past four times as many waiting the server
+    /// process); more wait, and past 64 checked or waiting the server
     /// answers 503.
     pub submit_threads: usize,
     /// Test hook, not reachable from the command line: make renders of some
@@ -382,7 +385,7 @@ impl Farm {
             outbox,
             pool,
             submit_pool,
-            submit_gate: Arc::new(Semaphore::new(submit_threads * 4)),
+            submit_gate: Arc::new(Semaphore::new(SUBMIT_QUEUE)),
             host,
             events,
             metrics: Metrics::new(),

@@ -45,6 +45,12 @@ struct JobEntry {
 struct Process {
     options: ProcessOptions,
     jobs: Mutex<HashMap<String, Arc<JobEntry>>>,
+    /// Jobs canceled or ended here: renders of them still queued answer
+    /// `Canceled` instead of building the scene again (the newest 4096).
+    ended: Mutex<(
+        std::collections::HashSet<String>,
+        std::collections::VecDeque<String>,
+    )>,
     out: Mutex<std::io::BufWriter<std::io::Stdout>>,
 }
 
@@ -54,6 +60,35 @@ impl Process {
         let line = serde_json::to_string(reply).expect("replies serialize");
         // A broken pipe means the parent is gone; the read loop ends too.
         let _ = writeln!(out, "{line}").and_then(|_| out.flush());
+    }
+
+    /// Stops the job's work and refuses its queued renders from now on.
+    fn end(&self, job: &str, cancel: bool) {
+        let entry = self
+            .jobs
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .remove(job);
+        if let (Some(entry), true) = (entry, cancel) {
+            entry.control.cancel();
+        }
+        let mut ended = self.ended.lock().unwrap_or_else(|p| p.into_inner());
+        if ended.0.insert(job.to_string()) {
+            ended.1.push_back(job.to_string());
+            if ended.1.len() > 4096 {
+                if let Some(old) = ended.1.pop_front() {
+                    ended.0.remove(&old);
+                }
+            }
+        }
+    }
+
+    fn has_ended(&self, job: &str) -> bool {
+        self.ended
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .0
+            .contains(job)
     }
 
     fn entry(&self, job: &str) -> Arc<JobEntry> {
@@ -105,6 +140,9 @@ impl Process {
             limit,
             inject_panic,
         } = request;
+        if self.has_ended(&job) {
+            return Reply::Canceled { id };
+        }
         let entry = self.entry(&job);
         let built = match self.built(&job, &entry, &scene, buckets_total) {
             Ok(built) => built,
@@ -182,7 +220,15 @@ fn build_scene(
     options: &ProcessOptions,
     control: &RenderControl,
 ) -> BuildResult {
-    let fail = |m: String| Err(BuildFailure::Failed(m));
+    // Messages reach users: paths relative to the scene, never the server's.
+    let root = scene_path.parent().map(|d| format!("{}/", d.display()));
+    let fail = |m: String| {
+        let m = match &root {
+            Some(root) => m.replace(root.as_str(), ""),
+            None => m,
+        };
+        Err(BuildFailure::Failed(m))
+    };
     let scene = match crate::scene::parse_file(scene_path) {
         Ok(s) => s,
         Err(e) => return fail(e.to_string()),
@@ -228,6 +274,7 @@ pub fn run(options: ProcessOptions) -> ExitCode {
     let process = Arc::new(Process {
         options,
         jobs: Mutex::new(HashMap::new()),
+        ended: Mutex::default(),
         out: Mutex::new(std::io::BufWriter::new(std::io::stdout())),
     });
     let stdin = std::io::stdin();
@@ -275,23 +322,8 @@ pub fn run(options: ProcessOptions) -> ExitCode {
                     p.send(&reply);
                 });
             }
-            Request::Cancel { job } => {
-                let entry = process
-                    .jobs
-                    .lock()
-                    .unwrap_or_else(|p| p.into_inner())
-                    .remove(&job);
-                if let Some(entry) = entry {
-                    entry.control.cancel();
-                }
-            }
-            Request::Forget { job } => {
-                process
-                    .jobs
-                    .lock()
-                    .unwrap_or_else(|p| p.into_inner())
-                    .remove(&job);
-            }
+            Request::Cancel { job } => process.end(&job, true),
+            Request::Forget { job } => process.end(&job, false),
         }
     }
     // The parent is gone: in-flight work is abandoned (its leases expire).

@@ -109,8 +109,10 @@ impl Limits {
     pub fn impossible() -> Limits {
         Limits {
             max_memory_bytes: total_memory_bytes().unwrap_or(64 * GIB),
-            max_rays_per_pixel: DEFAULT_MAX_RAYS_PER_PIXEL.saturating_mul(1000),
-            max_build_rays: DEFAULT_MAX_BUILD_RAYS.saturating_mul(100),
+            // Time is bounded by the caller's RenderControl (cancel and
+            // deadline), not here: only what cannot fit is refused.
+            max_rays_per_pixel: u64::MAX,
+            max_build_rays: u64::MAX,
             // Textures are bounded by the memory above.
             max_texture_texels: u64::MAX,
         }
