@@ -12,6 +12,10 @@ use std::time::{Duration, Instant};
 use sunfarm::api::ApiConfig;
 use sunfarm::farm::PanicInjection;
 
+/// The tests of this file that keep render processes busy run one at a
+/// time: the CPU measure counts every render process of this test binary.
+static BUSY_RENDERS: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 /// A scene whose every bucket renders for minutes: path GI with many samples.
 fn heavy_scene(samples: u32) -> String {
     tiny_scene().replace(
@@ -61,6 +65,7 @@ async fn healthy(server: &TestServer) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_render_process_that_aborts_fails_only_its_job_after_the_retries() {
+    let _one_at_a_time = BUSY_RENDERS.lock().await;
     let server = TestServer::start_with(
         |f| {
             f.inject_aborts = vec![PanicInjection {
@@ -97,6 +102,7 @@ async fn a_render_process_that_aborts_fails_only_its_job_after_the_retries() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cancel_stops_running_buckets_and_the_cpu_goes_idle() {
+    let _one_at_a_time = BUSY_RENDERS.lock().await;
     let server = TestServer::start_with(
         |f| {
             f.budget.max_rays_per_pixel = u64::MAX;
@@ -142,6 +148,7 @@ async fn cancel_stops_running_buckets_and_the_cpu_goes_idle() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_bucket_past_its_time_limit_fails_the_job_with_a_clear_error() {
+    let _one_at_a_time = BUSY_RENDERS.lock().await;
     let server = TestServer::start_with(
         |f| {
             f.max_bucket_time = Duration::from_secs(1);
@@ -169,6 +176,7 @@ async fn a_bucket_past_its_time_limit_fails_the_job_with_a_clear_error() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_small_scene_is_accepted_at_once_while_heavy_work_renders() {
+    let _one_at_a_time = BUSY_RENDERS.lock().await;
     let server = TestServer::start_with(
         |f| {
             f.budget.max_rays_per_pixel = u64::MAX;
