@@ -279,10 +279,27 @@ async fn huge_or_odd_text_fields_are_refused() {
         reqwest::multipart::Part::text(tiny_scene()).file_name("a.sc"),
     );
     let start = Instant::now();
-    let (status, body) = post_form(&server, form).await;
-    assert_eq!(status, 422, "{body}");
+    // The server answers 422 as soon as the name is too long and closes;
+    // a client still writing the 20 MB may see the close (a broken pipe)
+    // before the answer. Either way nothing is stored and the server lives.
+    let sent = server
+        .req(Method::POST, "/v1/jobs")
+        .multipart(form)
+        .send()
+        .await;
+    if let Ok(r) = sent {
+        assert_eq!(r.status(), 422);
+        let body: Value = r.json().await.unwrap_or(Value::Null);
+        assert!(body.to_string().len() < 1000, "the name is not echoed back");
+    }
     assert!(start.elapsed() < Duration::from_secs(20));
-    assert!(body.to_string().len() < 1000, "the name is not echoed back");
+    let alive = server
+        .client
+        .get(server.url("/healthz"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(alive.status(), 200);
     // 257 characters via the query, and a control character.
     let r = server
         .submit_raw(&tiny_scene(), &format!("?name={}", "x".repeat(257)))
