@@ -209,3 +209,40 @@ async fn a_small_scene_is_accepted_at_once_while_heavy_work_renders() {
     assert_eq!(r.status(), 204);
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn scene_bombs_get_422_naming_the_block_at_once() {
+    let server = TestServer::start().await;
+    let head = "camera { type pinhole eye 0 0 -5 target 0 0 0 up 0 1 0 fov 45 aspect 1 }\n\
+                light { type point color 1 1 1 power 10 p 0 5 -5 }\n\
+                shader { name s type diffuse diff 1 1 1 }\n";
+    for (bomb, words) in [
+        ("object { shader s type teapot subdivs 100000 }", "teapot subdivs 100000"),
+        ("gi { type igi samples 64 sets 2000000000 b 0.00003 bias-samples 0 }", "sets 2000000000"),
+        ("photons { caustics 2000000000 kd 64 0.5 }\nobject { shader s type sphere c 0 0 0 r 1 }", "caustics 2000000000"),
+        ("gi { type path samples 2000000000 }\nobject { shader s type sphere c 0 0 0 r 1 }", "path samples 2000000000"),
+    ] {
+        let t = Instant::now();
+        let r = server.submit_raw(&format!("{head}{bomb}\n"), "").await;
+        let took = t.elapsed();
+        assert_eq!(r.status(), 422, "{bomb}");
+        let e: serde_json::Value = r.json().await.unwrap();
+        let e = &e["error"];
+        assert_eq!(e["line"], 4, "{e}");
+        assert_eq!(e["file"], "scene.sc", "{e}");
+        assert!(e["message"].as_str().unwrap().contains(words), "{e}");
+        assert!(took < Duration::from_secs(5), "{bomb}: {took:?}");
+        eprintln!("{words}: 422 in {took:?}");
+        healthy(&server).await;
+    }
+    let jobs: serde_json::Value = server
+        .req(reqwest::Method::GET, "/v1/jobs")
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(jobs["jobs"].as_array().unwrap().len(), 0, "{jobs}");
+    server.stop().await;
+}
