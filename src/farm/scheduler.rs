@@ -1,11 +1,11 @@
 //! The dispatcher: keeps `threads` buckets (plus a few queued, see
-//! [`in_flight_target`]) in flight on the render pool,
+//! [`in_flight_target`]) in flight in the render process,
 //! leasing them from the store in priority order, and records each result.
 //!
 //! One tokio task owns the in-flight count. A claimed bucket goes through
-//! three steps: get the job's built scene (cached per job; built on the pool
-//! once), render on the pool (tile written and fsynced there), then commit
-//! the tile and the database row together. Jobs with fewer buckets left than
+//! three steps: find the job's local scene (once per job), have the render
+//! process build (once per job) and render it, writing and fsyncing the
+//! tile, then commit the tile and the database row together. Jobs with fewer buckets left than
 //! threads leave room for the next job's buckets, so several render at once.
 //!
 //! Transient faults (a full disk, no free descriptors, a busy or full
@@ -534,7 +534,7 @@ impl Farm {
             let paths = self.job_paths(id);
             std::fs::create_dir_all(&paths.dir)?;
             let faults = self.shared.config.io_faults.clone();
-            self.on_render_pool(move || {
+            self.on_assembly_pool(move || {
                 worker::write_final_images(&paths, &film, faults.as_deref())
             })
             .await

@@ -10,8 +10,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use tokio::sync::oneshot;
 
 impl Farm {
-    /// Runs `work` on the render pool and awaits its result.
-    pub(crate) async fn on_render_pool<T: Send + 'static>(
+    /// Runs `work` on the farm process's small assembly pool and awaits its result.
+    pub(crate) async fn on_assembly_pool<T: Send + 'static>(
         &self,
         work: impl FnOnce() -> T + Send + 'static,
     ) -> Result<T, String> {
@@ -20,11 +20,11 @@ impl Farm {
             let result = catch_unwind(AssertUnwindSafe(work)).map_err(|p| panic_message(&*p));
             let _ = tx.send(result);
         });
-        rx.await.map_err(|_| "render pool stopped".to_string())?
+        rx.await.map_err(|_| "assembly pool stopped".to_string())?
     }
 }
 
-/// What a render-pool bucket task reports.
+/// What a bucket task reports.
 pub(crate) enum RenderOutcome {
     /// The tile is ready to be recorded.
     Rendered {

@@ -613,14 +613,7 @@ pub fn build_with(
     // Before anything is allocated: refuse what cannot fit at all.
     super::budget::guard(scene, opts)?;
     let cam_desc = scene.camera.as_ref().ok_or(RenderError::NoCamera)?;
-    let (width, height) = opts
-        .resolution
-        .unwrap_or((scene.image.width, scene.image.height));
-    if width == 0 || height == 0 {
-        return Err(RenderError::Invalid(
-            "resolution must be at least 1x1".into(),
-        ));
-    }
+    let (width, height) = image_size(scene, opts)?;
     let mut b = Builder {
         scene,
         control,
@@ -790,6 +783,12 @@ pub fn bucket_layout(
     opts: &BuildOptions,
 ) -> Result<(u32, u32, Vec<BucketRect>), RenderError> {
     scene.camera.as_ref().ok_or(RenderError::NoCamera)?;
+    let (width, height) = image_size(scene, opts)?;
+    Ok((width, height, bucket_rects(scene, width, height)))
+}
+
+/// The rendered size: the override, else the scene's resolution.
+fn image_size(scene: &Scene, opts: &BuildOptions) -> Result<(u32, u32), RenderError> {
     let (width, height) = opts
         .resolution
         .unwrap_or((scene.image.width, scene.image.height));
@@ -798,7 +797,7 @@ pub fn bucket_layout(
             "resolution must be at least 1x1".into(),
         ));
     }
-    Ok((width, height, bucket_rects(scene, width, height)))
+    Ok((width, height))
 }
 
 fn bucket_rects(scene: &Scene, width: u32, height: u32) -> Vec<BucketRect> {
