@@ -520,6 +520,12 @@ components:
 
     Warning:
       type: object
+      description: |
+        A parser warning names file, line and column. A renderer warning
+        (found when a render process builds the scene, so it joins the job
+        once rendering starts) is about the scene as a whole: it names the
+        scene file and has no line or column.
+      required: [file, message]
       properties:
         file: { type: string }
         line: { type: integer }

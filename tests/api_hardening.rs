@@ -30,17 +30,6 @@ fn job_folders(server: &TestServer) -> usize {
         .unwrap_or(0)
 }
 
-async fn healthz(server: &TestServer) -> u16 {
-    let r = tokio::time::timeout(
-        Duration::from_secs(10),
-        server.client.get(server.url("/healthz")).send(),
-    )
-    .await
-    .expect("/healthz did not answer within 10 s")
-    .unwrap();
-    r.status().as_u16()
-}
-
 /// Waits until the server closes `stream` (EOF or reset); the time it took.
 async fn closed_within(stream: &mut TcpStream, limit: Duration) -> Option<Duration> {
     let start = Instant::now();
@@ -69,7 +58,7 @@ async fn slowloris_and_idle_connections_are_closed_within_the_header_timeout() {
         }
         socks.push(s);
     }
-    assert_eq!(healthz(&server).await, 200, "server answers meanwhile");
+    assert_eq!(server.healthz().await, 200, "server answers meanwhile");
     for s in &mut socks {
         let took = closed_within(s, Duration::from_secs(15)).await;
         assert!(
@@ -88,7 +77,7 @@ async fn slowloris_and_idle_connections_are_closed_within_the_header_timeout() {
     assert!(closed_within(&mut s, Duration::from_secs(15))
         .await
         .is_some());
-    assert_eq!(healthz(&server).await, 200);
+    assert_eq!(server.healthz().await, 200);
     server.stop().await;
 }
 
@@ -279,27 +268,19 @@ async fn huge_or_odd_text_fields_are_refused() {
         reqwest::multipart::Part::text(tiny_scene()).file_name("a.sc"),
     );
     let start = Instant::now();
-    // The server answers 422 as soon as the name is too long and closes;
-    // a client still writing the 20 MB may see the close (a broken pipe)
-    // before the answer. Either way nothing is stored and the server lives.
-    let sent = server
+    // The server answers 422 as soon as the name is too long, and reads the
+    // rest of the body first, so the client sees the answer, not a reset.
+    let r = server
         .req(Method::POST, "/v1/jobs")
         .multipart(form)
         .send()
-        .await;
-    if let Ok(r) = sent {
-        assert_eq!(r.status(), 422);
-        let body: Value = r.json().await.unwrap_or(Value::Null);
-        assert!(body.to_string().len() < 1000, "the name is not echoed back");
-    }
-    assert!(start.elapsed() < Duration::from_secs(20));
-    let alive = server
-        .client
-        .get(server.url("/healthz"))
-        .send()
         .await
-        .unwrap();
-    assert_eq!(alive.status(), 200);
+        .expect("the 422 arrives while the client is still sending");
+    assert_eq!(r.status(), 422);
+    let body: Value = r.json().await.unwrap();
+    assert!(body.to_string().len() < 1000, "the name is not echoed back");
+    assert!(start.elapsed() < Duration::from_secs(20));
+    assert_eq!(server.healthz().await, 200);
     // 257 characters via the query, and a control character.
     let r = server
         .submit_raw(&tiny_scene(), &format!("?name={}", "x".repeat(257)))
@@ -319,14 +300,7 @@ async fn huge_or_odd_text_fields_are_refused() {
         .submit_ok(&tiny_scene(), &format!("?name={}", "é".repeat(256)))
         .await;
     assert_eq!(job["name"].as_str().unwrap().chars().count(), 256);
-    let list: Value = server
-        .req(Method::GET, "/v1/jobs")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list: Value = server.get_json("/v1/jobs").await;
     assert_eq!(list["jobs"].as_array().unwrap().len(), 1);
     assert_eq!(job_folders(&server), 1);
     server.stop().await;
@@ -552,5 +526,88 @@ async fn error_messages_name_no_server_paths() {
     );
     assert!(text.contains("image.exr"), "{text}");
     server2.stop().await;
+    server.stop().await;
+}
+
+/// A scene whose check takes a while: an inline mesh of `n` × `n` quads.
+fn big_mesh_scene(n: usize) -> String {
+    let mut s = tiny_scene();
+    s.push_str(&format!(
+        "object {{\n  shader red\n  type generic-mesh\n  name big\n  points {}\n",
+        (n + 1) * (n + 1)
+    ));
+    for y in 0..=n {
+        for x in 0..=n {
+            s.push_str(&format!("    {} {} 3\n", x as f32 / n as f32, y as f32 / n as f32));
+        }
+    }
+    s.push_str(&format!("  triangles {}\n", 2 * n * n));
+    for y in 0..n {
+        for x in 0..n {
+            let a = y * (n + 1) + x;
+            let (b, c, d) = (a + 1, a + n + 1, a + n + 2);
+            s.push_str(&format!("    {a} {b} {c}\n    {b} {d} {c}\n"));
+        }
+    }
+    s.push_str("  normals none\n  uvs none\n}\n");
+    s
+}
+
+/// Waits (up to 20 s) until the metric reads `value`.
+async fn wait_metric(server: &TestServer, name: &str, value: f64) {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let now = server.metric(name).await;
+        if now == value {
+            return;
+        }
+        assert!(Instant::now() < deadline, "{name} is {now}, not {value}");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_hangs_up_stops_its_submission_check() {
+    // One submit thread, busy with a heavy scene; a second submission
+    // waits behind it and its client hangs up. Its check never runs and no
+    // job or folder is left.
+    let server = TestServer::start_with(
+        |f| {
+            f.threads = 0;
+            f.submit_threads = 1;
+        },
+        ApiConfig::default(),
+    )
+    .await;
+    // About 55 MB: its parse takes most of a second.
+    let heavy = big_mesh_scene(1000);
+    let started = Instant::now();
+    let first = {
+        let req = server
+            .req(Method::POST, "/v1/jobs")
+            .header("Content-Type", "text/plain")
+            .body(heavy);
+        tokio::spawn(async move { req.send().await.unwrap().status().as_u16() })
+    };
+    // Once it is being checked, a second submission queues behind it.
+    wait_metric(&server, "sunfarm_submissions_checking", 1.0).await;
+    let scene = tiny_scene();
+    let mut s = TcpStream::connect(addr(&server)).await.unwrap();
+    let head = format!(
+        "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: text/plain\r\nContent-Length: {}\r\n\r\n",
+        scene.len()
+    );
+    s.write_all(head.as_bytes()).await.unwrap();
+    s.write_all(scene.as_bytes()).await.unwrap();
+    wait_metric(&server, "sunfarm_submissions_checking", 2.0).await;
+    drop(s);
+    assert_eq!(first.await.unwrap(), 201);
+    let heavy_took = started.elapsed();
+    wait_metric(&server, "sunfarm_submissions_abandoned_total", 1.0).await;
+    wait_metric(&server, "sunfarm_submissions_checking", 0.0).await;
+    eprintln!("heavy check took {heavy_took:?}");
+    let jobs: Value = server.get_json("/v1/jobs").await;
+    assert_eq!(jobs["jobs"].as_array().unwrap().len(), 1, "{jobs}");
+    assert_eq!(job_folders(&server), 1, "the abandoned upload's folder is gone");
     server.stop().await;
 }

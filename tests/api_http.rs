@@ -105,23 +105,9 @@ async fn multipart_lifecycle_with_texture_matches_library_render() {
     assert!(image::load_from_memory(&preview).is_ok());
 
     // Listed, filterable by status.
-    let list: Value = server
-        .req(Method::GET, "/v1/jobs?status=completed")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list: Value = server.get_json("/v1/jobs?status=completed").await;
     assert_eq!(list["jobs"][0]["id"], id.as_str());
-    let none: Value = server
-        .req(Method::GET, "/v1/jobs?status=failed")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let none: Value = server.get_json("/v1/jobs?status=failed").await;
     assert_eq!(none["jobs"].as_array().unwrap().len(), 0);
     server.stop().await;
 }
@@ -338,14 +324,7 @@ async fn every_error_status_has_the_error_shape() {
     );
 
     // Nothing above created a job or left a folder behind.
-    let list: Value = server
-        .req(Method::GET, "/v1/jobs")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list: Value = server.get_json("/v1/jobs").await;
     assert_eq!(list["jobs"].as_array().unwrap().len(), 0);
     assert_eq!(
         std::fs::read_dir(server.data_dir().join("jobs"))
@@ -512,14 +491,7 @@ async fn list_paginates_newest_first_with_a_cursor() {
             Some(c) => format!("/v1/jobs?limit=2&cursor={c}"),
             None => "/v1/jobs?limit=2".to_string(),
         };
-        let page: Value = server
-            .req(Method::GET, &path)
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
+        let page: Value = server.get_json(&path).await;
         let jobs = page["jobs"].as_array().unwrap();
         assert!(jobs.len() <= 2);
         seen.extend(jobs.iter().map(|j| j["id"].as_str().unwrap().to_string()));
@@ -658,5 +630,36 @@ async fn parser_warnings_are_part_of_the_job() {
     let id = job["id"].as_str().unwrap();
     let done = server.wait_status(id, "completed").await;
     assert_eq!(done["warnings"], job["warnings"]);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn renderer_warnings_join_the_job_once_built() {
+    let server = TestServer::start().await;
+    // A sun and sky emit no photons: the build warns and renders without
+    // caustics. Only the render process, which builds, can know it.
+    let scene = r#"
+image { resolution 32 24 aa 0 0 }
+photons { caustics 20000 kd 50 0.5 }
+camera { type pinhole eye 0 -8 3 target 0 0 1 up 0 0 1 fov 45 aspect 1.333 }
+light { type sunsky up 0 0 1 east 0 1 0 sundir 1 -1 1 turbidity 4 samples 4 }
+shader { name g type diffuse diff 0.7 0.7 0.7 }
+shader { name gl type glass eta 1.5 color 1 1 1 }
+object { shader g type plane p 0 0 0 n 0 0 1 }
+object { shader gl type sphere c 0 0 1 r 1 }
+"#;
+    let job = server.submit_ok(scene, "").await;
+    let id = job["id"].as_str().unwrap();
+    let done = server.wait_status(id, "completed").await;
+    let warnings = done["warnings"].as_array().unwrap();
+    let caustic: Vec<_> = warnings
+        .iter()
+        .filter(|w| w["message"].as_str().unwrap().contains("caustic photons"))
+        .collect();
+    assert_eq!(caustic.len(), 1, "one build warning, recorded once: {done}");
+    assert_eq!(caustic[0]["file"], "scene.sc");
+    assert!(caustic[0].get("line").is_none(), "no made-up position: {done}");
+    let text = done.to_string();
+    assert!(!text.contains("/tmp") && !text.contains("data/jobs"), "no server paths: {text}");
     server.stop().await;
 }

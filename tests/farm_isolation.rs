@@ -53,16 +53,6 @@ fn render_process_cpu_seconds() -> Option<f64> {
     total
 }
 
-async fn healthy(server: &TestServer) {
-    let r = server
-        .client
-        .get(server.url("/healthz"))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 200);
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_render_process_that_aborts_fails_only_its_job_after_the_retries() {
     let _one_at_a_time = BUSY_RENDERS.lock().await;
@@ -90,7 +80,7 @@ async fn a_render_process_that_aborts_fails_only_its_job_after_the_retries() {
         error.contains("render process crashed") && error.contains("bucket 3"),
         "{error}"
     );
-    healthy(&server).await;
+    assert_eq!(server.healthz().await, 200);
     // The farm renders on: a new process takes the next job.
     let ok = server.submit_ok(&tiny_scene(), "?name=fine").await;
     let done = server
@@ -142,7 +132,7 @@ async fn cancel_stops_running_buckets_and_the_cpu_goes_idle() {
         "render process still used {idle} CPU-s in the second after {:?} past the cancel",
         canceled_at.elapsed() - Duration::from_millis(1000)
     );
-    healthy(&server).await;
+    assert_eq!(server.healthz().await, 200);
     server.stop().await;
 }
 
@@ -170,7 +160,7 @@ async fn a_bucket_past_its_time_limit_fails_the_job_with_a_clear_error() {
     assert_eq!(failed["status"], "failed", "{failed}");
     let error = failed["error"].as_str().unwrap();
     assert!(error.contains("time limit of 1 s"), "{error}");
-    healthy(&server).await;
+    assert_eq!(server.healthz().await, 200);
     server.stop().await;
 }
 
@@ -200,7 +190,7 @@ async fn a_small_scene_is_accepted_at_once_while_heavy_work_renders() {
     eprintln!("slowest small submit while rendering: {worst:?}");
     // The target is < 1 s; the bound leaves room for a loaded CI machine.
     assert!(worst < Duration::from_secs(3), "{worst:?}");
-    healthy(&server).await;
+    assert_eq!(server.healthz().await, 200);
     let r = server
         .req(reqwest::Method::DELETE, &format!("/v1/jobs/{heavy_id}"))
         .send()
@@ -221,6 +211,7 @@ async fn scene_bombs_get_422_naming_the_block_at_once() {
         ("gi { type igi samples 64 sets 2000000000 b 0.00003 bias-samples 0 }", "sets 2000000000"),
         ("photons { caustics 2000000000 kd 64 0.5 }\nobject { shader s type sphere c 0 0 0 r 1 }", "caustics 2000000000"),
         ("gi { type path samples 2000000000 }\nobject { shader s type sphere c 0 0 0 r 1 }", "path samples 2000000000"),
+        ("object { shader s type julia iterations 2000000000 }", "iterations 2000000000"),
     ] {
         let t = Instant::now();
         let r = server.submit_raw(&format!("{head}{bomb}\n"), "").await;
@@ -233,16 +224,9 @@ async fn scene_bombs_get_422_naming_the_block_at_once() {
         assert!(e["message"].as_str().unwrap().contains(words), "{e}");
         assert!(took < Duration::from_secs(5), "{bomb}: {took:?}");
         eprintln!("{words}: 422 in {took:?}");
-        healthy(&server).await;
+        assert_eq!(server.healthz().await, 200);
     }
-    let jobs: serde_json::Value = server
-        .req(reqwest::Method::GET, "/v1/jobs")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let jobs: serde_json::Value = server.get_json("/v1/jobs").await;
     assert_eq!(jobs["jobs"].as_array().unwrap().len(), 0, "{jobs}");
     server.stop().await;
 }

@@ -222,14 +222,7 @@ async fn twenty_concurrent_jobs_all_complete_identically() {
         assert_eq!(status, 200);
         assert_eq!(decode_exr(&exr), reference, "job {id}");
     }
-    let list: Value = server
-        .req(Method::GET, "/v1/jobs?status=completed&limit=100")
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list: Value = server.get_json("/v1/jobs?status=completed&limit=100").await;
     assert_eq!(list["jobs"].as_array().unwrap().len(), 20);
     std::sync::Arc::try_unwrap(server)
         .ok()

@@ -387,20 +387,11 @@ async fn random_requests_never_get_a_server_error() {
                 for (k, v) in &g.headers {
                     r = r.header(k, v);
                 }
+                // Refusals read the rest of the body first, so every
+                // request gets its answer, however early it is refused.
                 match r.send().await {
                     Ok(r) => Some(r.status().as_u16()),
-                    // The server may answer (405, 413, …) and close before a
-                    // large body is sent; the client then sees a reset. That
-                    // is no crash as long as the server still answers.
-                    Err(e) => {
-                        let alive = client.get(server.url("/healthz")).send().await;
-                        assert!(
-                            alive.is_ok_and(|r| r.status() == 200),
-                            "seed {seed}, request {sent}: no answer ({e}) and /healthz is down: {}",
-                            describe(&g)
-                        );
-                        None
-                    }
+                    Err(e) => panic!("seed {seed}, request {sent}: no answer ({e}): {}", describe(&g)),
                 }
             }
         };

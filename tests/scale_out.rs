@@ -211,7 +211,34 @@ async fn exr_of(client: &reqwest::Client, base: &str, id: &str) -> (u32, u32, Ve
         .await
         .unwrap();
     assert_eq!(r.status(), 200);
-    decode_exr(&r.bytes().await.unwrap())
+    let whole = r.bytes().await.unwrap();
+    // Ranges of an image kept in the database: slices of the whole.
+    let n = whole.len() as u64;
+    for (range, start, end) in [
+        ("bytes=10-99".to_string(), 10, 99),
+        ("bytes=-16".to_string(), n - 16, n - 1),
+        (format!("bytes={}-", n - 5), n - 5, n - 1),
+    ] {
+        let part = client
+            .get(format!("{base}/v1/jobs/{id}/image.exr"))
+            .header("Range", &range)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(part.status(), 206, "{range}");
+        let want = format!("bytes {start}-{end}/{n}");
+        assert_eq!(part.headers()["content-range"], want.as_str());
+        let bytes = part.bytes().await.unwrap();
+        assert_eq!(&bytes[..], &whole[start as usize..=end as usize], "{range}");
+    }
+    let outside = client
+        .get(format!("{base}/v1/jobs/{id}/image.exr"))
+        .header("Range", format!("bytes={n}-"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(outside.status(), 416);
+    decode_exr(&whole)
 }
 
 /// Per bucket: (index, attempts, renders).

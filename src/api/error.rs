@@ -196,6 +196,8 @@ impl From<SubmitError> for AppError {
                 message: b.message,
             }),
             SubmitError::Busy(m) => AppError::Unavailable(m),
+            // Nobody reads this answer; a 400 keeps it out of the 5xx counts.
+            SubmitError::Abandoned => AppError::BadRequest(e.to_string()),
             SubmitError::ShuttingDown => AppError::Unavailable(e.to_string()),
             SubmitError::Internal(m) => AppError::Internal(m),
         }

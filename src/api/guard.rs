@@ -31,30 +31,10 @@ pub(super) async fn require_token(
             .and_then(bearer_token);
         let ok = given.is_some_and(|g| bool::from(g.as_bytes().ct_eq(token.as_bytes())));
         if !ok {
-            drain_small_body(req).await;
             return Err(AppError::Unauthorized);
         }
     }
     Ok(next.run(req).await)
-}
-
-/// A body this much or smaller is read and dropped before a refusal is
-/// answered, so that a client still sending it reads the answer instead of
-/// a reset connection; a larger one is cut off (the connection closes).
-const DRAIN_LIMIT: usize = 8 << 20;
-
-/// Reads and discards what is left of a refused request's body, up to
-/// [`DRAIN_LIMIT`] (a stalled body ends at the body idle timeout).
-async fn drain_small_body(req: Request) {
-    use futures_util::StreamExt;
-    let mut body = req.into_body().into_data_stream();
-    let mut read = 0usize;
-    while let Some(Ok(chunk)) = body.next().await {
-        read += chunk.len();
-        if read > DRAIN_LIMIT {
-            break;
-        }
-    }
 }
 
 /// Browsers send `Origin` with every cross-site POST (and with same-site
@@ -73,12 +53,10 @@ pub(super) async fn check_origin(
     if let Some(origin) = req.headers().get(ORIGIN) {
         let origin = origin.to_str().unwrap_or("");
         if !origin_allowed(origin, req.headers(), &state.allowed_origins) {
-            let refusal = AppError::Forbidden(format!(
+            return Err(AppError::Forbidden(format!(
                 "cross-origin request from {origin:?} refused; start the server with \
                  --allowed-origins {origin} to allow it"
-            ));
-            drain_small_body(req).await;
-            return Err(refusal);
+            )));
         }
     }
     Ok(next.run(req).await)

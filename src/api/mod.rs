@@ -7,7 +7,8 @@
 //! (multipart limits), `images` (EXR/PNG downloads with ranges), `preview`
 //! (the cached, downscaled preview), `events` (SSE), `health` (health,
 //! readiness, metrics, OpenAPI), `model` (the JSON job object), `error` (the
-//! one error type), `guard` (bearer token and Origin checks), `server` (the
+//! one error type), `guard` (bearer token and Origin checks), `drain` (reading
+//! the rest of a refused request's body so the client sees the answer), `server` (the
 //! accept loop with its timeouts and connection cap).
 use crate::farm::{Farm, FarmConfig, FarmError};
 use axum::extract::{DefaultBodyLimit, Request};
@@ -22,6 +23,7 @@ use tower_http::timeout::TimeoutBody;
 use tower_http::trace::TraceLayer;
 
 mod dashboard;
+mod drain;
 mod error;
 mod events;
 mod guard;
@@ -156,6 +158,7 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
     ));
     let max_body = usize::try_from(state.max_upload_bytes).unwrap_or(usize::MAX);
     let body_idle = state.upload_limits.body_idle_timeout;
+    let drain_limit = drain::drain_bytes(state.max_upload_bytes);
     let router = protected
         .merge(table.public)
         .fallback(|req: Request| async move { AppError::NoRoute(req.uri().path().to_string()) })
@@ -165,6 +168,9 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
             state.clone(),
             guard::check_origin,
         ))
+        .layer(middleware::from_fn(move |req: Request, next| {
+            drain::drain_refused(drain_limit, req, next)
+        }))
         .layer(tower::util::MapRequestLayer::new(move |req: Request| {
             // A body that sends nothing for `body_idle` fails its reader.
             req.map(|body| axum::body::Body::new(TimeoutBody::new(body_idle, body)))

@@ -19,7 +19,8 @@ pub struct JobView {
     pub started_at: Option<String>,
     pub finished_at: Option<String>,
     pub error: Option<String>,
-    /// Parser warnings: `{file, line, column, message}`.
+    /// Parser warnings (`{file, line, column, message}`) and, once a render
+    /// process built the scene, the renderer's (`{file, message}`).
     pub warnings: serde_json::Value,
     pub stats: JobStats,
     pub links: JobLinks,

@@ -17,25 +17,7 @@ pub struct CheckArgs {
     #[arg(long)]
     pub allow_missing_files: bool,
     #[command(flatten)]
-    pub budget: BudgetArgs,
-}
-
-/// The resource limits of `check` and `render` (the same as `serve`'s).
-#[derive(Args, Debug, Clone, Default)]
-pub struct BudgetArgs {
-    /// Memory a scene may need, in MiB (default: half the machine's
-    /// memory, at most 8192).
-    #[arg(long, value_name = "MB")]
-    pub max_scene_memory_mb: Option<u64>,
-    /// Rays a pixel may need, worst case of adaptive sampling (default 1000000).
-    #[arg(long, value_name = "N")]
-    pub max_rays_per_pixel: Option<u64>,
-}
-
-impl BudgetArgs {
-    pub fn limits(&self) -> Limits {
-        Limits::with_overrides(self.max_scene_memory_mb, self.max_rays_per_pixel)
-    }
+    pub budget: super::BudgetArgs,
 }
 
 pub fn run(args: CheckArgs) -> ExitCode {

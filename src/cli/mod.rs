@@ -46,9 +46,9 @@ pub enum Command {
     RenderProcess(RenderProcessArgs),
 }
 
-/// The scene budget's limits (`serve`, `worker`): scenes over them are
-/// refused before anything is built.
-#[derive(clap::Args, Debug, Clone)]
+/// The scene budget's limits, the same in `serve`, `worker`, `check` and
+/// `render`: scenes over them are refused before anything is built.
+#[derive(clap::Args, Debug, Clone, Default)]
 pub struct BudgetArgs {
     /// Largest estimated memory of one scene (geometry, BVHs, textures,
     /// photon maps, caches, film), in MiB [default: sized for this machine].

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use super::check::{report_budget, BudgetArgs};
+use super::check::report_budget;
+use super::BudgetArgs;
 use crate::image_io;
 use crate::render::{budget, build, BucketStats, BuildOptions, Film, Tile};
 use crate::scene;

@@ -216,6 +216,7 @@ fn print_warnings(job: &Job) {
         let message = w["message"].as_str().unwrap_or("");
         match (w["file"].as_str(), w["line"].as_u64(), w["column"].as_u64()) {
             (Some(f), Some(l), Some(c)) => eprintln!("{f}:{l}:{c}: warning: {message}"),
+            (Some(f), None, None) => eprintln!("{f}: warning: {message}"),
             _ => eprintln!("warning: {message}"),
         }
     }

@@ -9,6 +9,8 @@ use crate::scene::SceneError;
 use crate::store::{now_ms, JobRecord, JobStatus, NewBucket, NewJob};
 use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SubmitError {
@@ -26,6 +28,9 @@ pub enum SubmitError {
     /// Too many submissions are being checked at once.
     #[error("{0}")]
     Busy(String),
+    /// The client hung up before its submission was checked.
+    #[error("the client hung up before the scene was checked")]
+    Abandoned,
     #[error("{0}")]
     Internal(String),
 }
@@ -185,8 +190,8 @@ impl Submission {
         let config = farm.config().clone();
         let scene_path = self.paths.scene_dir().join(&scene_file);
         let checked = farm
-            .on_submit_pool(move || check_scene(&scene_path, &config))
-            .await??;
+            .on_submit_pool(move |wanted| check_scene(&scene_path, &config, wanted))
+            .await?;
         let name = name
             .filter(|n| !n.trim().is_empty())
             .unwrap_or_else(|| scene_file.clone());
@@ -258,6 +263,39 @@ fn sync_tree(root: &std::path::Path, files: &[String], folders: &[String]) -> st
     Ok(())
 }
 
+/// Whether the client of a submission still waits for its answer.
+#[derive(Clone)]
+pub(crate) struct Wanted(Arc<AtomicBool>);
+
+impl Wanted {
+    fn still(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    /// `Err(Abandoned)` once the client hung up.
+    fn check(&self) -> Result<(), SubmitError> {
+        if self.still() {
+            Ok(())
+        } else {
+            Err(SubmitError::Abandoned)
+        }
+    }
+}
+
+/// Dropped with the request's future: armed until the answer came.
+struct AbandonOnDrop {
+    wanted: Wanted,
+    armed: bool,
+}
+
+impl Drop for AbandonOnDrop {
+    fn drop(&mut self) {
+        if self.armed {
+            self.wanted.0.store(false, Ordering::Relaxed);
+        }
+    }
+}
+
 /// What a submission's check found: the job's size, buckets and warnings.
 struct CheckedScene {
     warnings: serde_json::Value,
@@ -271,8 +309,10 @@ struct CheckedScene {
 fn check_scene(
     scene_path: &std::path::Path,
     config: &super::FarmConfig,
+    wanted: &Wanted,
 ) -> Result<CheckedScene, SubmitError> {
     let scene = crate::scene::parse_file(scene_path).map_err(SubmitError::BadScene)?;
+    wanted.check()?;
     let img = &scene.image;
     let pixels = img.width as u64 * img.height as u64;
     if pixels > config.max_pixels {
@@ -305,7 +345,9 @@ fn check_scene(
             }));
         }
     }
+    wanted.check()?;
     crate::render::budget::check(&scene, &config.budget).map_err(SubmitError::OverBudget)?;
+    wanted.check()?;
     let (width, height, buckets) =
         crate::render::bucket_layout(&scene, &crate::render::BuildOptions::default())
             .map_err(|e| SubmitError::BadScene(render_error(&scene.file, e)))?;
@@ -366,7 +408,7 @@ impl Farm {
     /// or wait; more get [`SubmitError::Busy`] (503).
     pub(crate) async fn on_submit_pool<T: Send + 'static>(
         &self,
-        work: impl FnOnce() -> T + Send + 'static,
+        work: impl FnOnce(&Wanted) -> Result<T, SubmitError> + Send + 'static,
     ) -> Result<T, SubmitError> {
         // The permit goes with the work: a client that hangs up does not
         // free its place before the check really ends.
@@ -380,15 +422,36 @@ impl Farm {
                     "too many submissions are being checked; try again shortly".into(),
                 )
             })?;
+        let checking = self.shared.metrics.submissions_checking.clone();
+        checking.inc();
         let (tx, rx) = tokio::sync::oneshot::channel();
+        // hyper drops the request's future when its client hangs up; this
+        // guard then tells the check, which stops at its next step.
+        let wanted = Wanted(Arc::new(AtomicBool::new(true)));
+        let mut on_drop = AbandonOnDrop {
+            wanted: wanted.clone(),
+            armed: true,
+        };
+        let farm = self.clone();
         self.shared.submit_pool.spawn(move || {
             let _permit = permit;
-            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(work))
-                .map_err(|p| super::worker::panic_text(&*p));
+            let result = if wanted.still() {
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&wanted)))
+                    .map_err(|p| super::worker::panic_text(&*p))
+            } else {
+                Ok(Err(SubmitError::Abandoned))
+            };
+            checking.dec();
+            if matches!(result, Ok(Err(SubmitError::Abandoned))) {
+                farm.shared.metrics.submissions_abandoned.inc();
+                tracing::info!("a submission's client hung up; its check stopped");
+            }
             let _ = tx.send(result);
         });
-        match rx.await {
-            Ok(Ok(value)) => Ok(value),
+        let answer = rx.await;
+        on_drop.armed = false;
+        match answer {
+            Ok(Ok(value)) => value,
             Ok(Err(panic)) => Err(SubmitError::Internal(format!(
                 "checking the scene panicked: {panic}"
             ))),

@@ -23,6 +23,8 @@ pub struct Metrics {
     pub(crate) bucket_failures: Counter,
     rays: Counter,
     render_seconds: Counter<f64, AtomicU64>,
+    pub(crate) submissions_abandoned: Counter,
+    pub(crate) submissions_checking: Gauge,
 }
 
 impl Default for Metrics {
@@ -41,6 +43,8 @@ impl Metrics {
         let bucket_failures = Counter::default();
         let rays = Counter::default();
         let render_seconds = Counter::<f64, AtomicU64>::default();
+        let submissions_abandoned = Counter::default();
+        let submissions_checking = Gauge::default();
         registry.register("jobs", "Jobs by status", jobs.clone());
         registry.register(
             "queue_depth",
@@ -68,8 +72,20 @@ impl Metrics {
             "Thread-seconds spent rendering buckets",
             render_seconds.clone(),
         );
+        registry.register(
+            "submissions_abandoned",
+            "Submissions whose client hung up before their check ended (the check stopped)",
+            submissions_abandoned.clone(),
+        );
+        registry.register(
+            "submissions_checking",
+            "Submissions being checked or waiting for the submit pool",
+            submissions_checking.clone(),
+        );
         Metrics {
             registry,
+            submissions_abandoned,
+            submissions_checking,
             jobs,
             queue_depth,
             in_flight,

@@ -107,6 +107,9 @@ pub(crate) struct RenderHost {
     suspects: Arc<Mutex<HashSet<(String, u64)>>>,
     /// Held shared by every render, exclusively by a suspect's.
     solo: tokio::sync::RwLock<()>,
+    /// The renderer's warnings of builds that ended, until the farm takes
+    /// them for the job ([`RenderHost::take_build_warnings`]).
+    build_warnings: Arc<Mutex<HashMap<String, Vec<String>>>>,
 }
 
 impl RenderHost {
@@ -119,7 +122,14 @@ impl RenderHost {
             stopped: Default::default(),
             suspects: Default::default(),
             solo: tokio::sync::RwLock::new(()),
+            build_warnings: Default::default(),
         }
+    }
+
+    /// The warnings of the job's last build, once: the build's reply comes
+    /// before the reply of the render that started it.
+    pub(crate) fn take_build_warnings(&self, job: &str) -> Option<Vec<String>> {
+        self.build_warnings.lock().unwrap().remove(job)
     }
 
     /// Renders one bucket in the render process (starting one if needed).
@@ -319,6 +329,7 @@ impl RenderHost {
                 alive.clone(),
             );
             let crashes = self.crashes_in_a_row.clone();
+            let build_warnings = self.build_warnings.clone();
             let stopped = self.stopped.clone();
             let suspects = self.suspects.clone();
             tokio::spawn(async move {
@@ -336,8 +347,11 @@ impl RenderHost {
                             building.lock().unwrap().insert(job);
                             continue;
                         }
-                        Reply::Built { job } => {
+                        Reply::Built { job, warnings } => {
                             building.lock().unwrap().remove(&job);
+                            if !warnings.is_empty() {
+                                build_warnings.lock().unwrap().insert(job, warnings);
+                            }
                             continue;
                         }
                         Reply::Done { id, rays, millis } => {

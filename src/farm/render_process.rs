@@ -121,8 +121,17 @@ impl Process {
                         super::worker::panic_text(&*p)
                     )))
                 });
+                let warnings = match &result {
+                    Ok(built) => built
+                        .warnings()
+                        .iter()
+                        .map(|w| scene_relative(scene, w))
+                        .collect(),
+                    Err(_) => Vec::new(),
+                };
                 self.send(&Reply::Built {
                     job: job.to_string(),
+                    warnings,
                 });
                 result
             })
@@ -214,21 +223,21 @@ struct RenderJob {
 }
 
 /// Parses, checks against the budget and builds a job's scene.
+/// Messages reach users: paths relative to the scene, never the server's.
+fn scene_relative(scene_path: &Path, message: &str) -> String {
+    match scene_path.parent() {
+        Some(dir) => message.replace(&format!("{}/", dir.display()), ""),
+        None => message.to_string(),
+    }
+}
+
 fn build_scene(
     scene_path: &Path,
     buckets_total: u64,
     options: &ProcessOptions,
     control: &RenderControl,
 ) -> BuildResult {
-    // Messages reach users: paths relative to the scene, never the server's.
-    let root = scene_path.parent().map(|d| format!("{}/", d.display()));
-    let fail = |m: String| {
-        let m = match &root {
-            Some(root) => m.replace(root.as_str(), ""),
-            None => m,
-        };
-        Err(BuildFailure::Failed(m))
-    };
+    let fail = |m: String| Err(BuildFailure::Failed(scene_relative(scene_path, &m)));
     let scene = match crate::scene::parse_file(scene_path) {
         Ok(s) => s,
         Err(e) => return fail(e.to_string()),

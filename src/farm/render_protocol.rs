@@ -48,6 +48,11 @@ pub enum Reply {
     Canceled { id: u64 },
     /// The process started building a job's scene (crash attribution).
     Building { job: String },
-    /// The build of a job's scene ended.
-    Built { job: String },
+    /// The build of a job's scene ended; `warnings` are the renderer's
+    /// (features it skipped or replaced), with scene-relative paths.
+    Built {
+        job: String,
+        #[serde(default)]
+        warnings: Vec<String>,
+    },
 }

@@ -202,6 +202,23 @@ async fn start_bucket(farm: Farm, claim: BucketClaim, tx: mpsc::UnboundedSender<
     let _ = tx.send(Finished { claim, outcome });
 }
 
+/// Adds the renderer's warnings of a job's build to the job (about the
+/// scene as a whole, so they name the scene file and no line). Best effort:
+/// a failed write loses warnings, never the bucket.
+async fn record_build_warnings(farm: &Farm, id: &str, warnings: Vec<String>) {
+    let scene_file = match farm.store().job(id).await {
+        Ok(Some(job)) => job.scene_file,
+        _ => return,
+    };
+    let list: Vec<serde_json::Value> = warnings
+        .into_iter()
+        .map(|message| serde_json::json!({ "file": scene_file, "message": message }))
+        .collect();
+    if let Err(e) = farm.store().add_warnings(id, &list).await {
+        tracing::warn!(job = %id, error = %e, "could not record the build's warnings");
+    }
+}
+
 async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
     let id = claim.job_id.clone();
     let slot = farm.slot(&id);
@@ -282,6 +299,9 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
             inject_abort,
         })
         .await;
+    if let Some(warnings) = host.take_build_warnings(&id) {
+        record_build_warnings(farm, &id, warnings).await;
+    }
     match outcome {
         HostOutcome::Done { rays, millis } => {
             let tile = match farm.storage() {

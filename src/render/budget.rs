@@ -76,6 +76,11 @@ pub const DEFAULT_MAX_BUILD_RAYS: u64 = 1_000_000_000;
 /// refuse it.
 pub const DEFAULT_MAX_TEXTURE_TEXELS: u64 = 8192 * 8192;
 
+/// The most iterations of a `julia` object's distance estimate: its cost
+/// per ray step (Sunflow's default is 15, its example uses 8; beyond a few
+/// dozen f32 has no precision left to show). Fixed, like the texture size.
+pub const MAX_JULIA_ITERATIONS: u32 = 1000;
+
 const GIB: u64 = 1 << 30;
 
 impl Limits {
@@ -89,18 +94,6 @@ impl Limits {
             max_build_rays: DEFAULT_MAX_BUILD_RAYS,
             max_texture_texels: DEFAULT_MAX_TEXTURE_TEXELS,
         }
-    }
-
-    /// The defaults with command-line overrides (memory in MiB).
-    pub fn with_overrides(memory_mb: Option<u64>, rays_per_pixel: Option<u64>) -> Limits {
-        let mut l = Limits::for_this_machine();
-        if let Some(mb) = memory_mb {
-            l.max_memory_bytes = mb.saturating_mul(1 << 20);
-        }
-        if let Some(r) = rays_per_pixel {
-            l.max_rays_per_pixel = r;
-        }
-        l
     }
 
     /// What no build may exceed, whatever the caller's limits: more memory
@@ -176,6 +169,8 @@ pub enum Resource {
     RaysPerPixel,
     BuildRays,
     TextureTexels,
+    /// Iterations of a fractal's distance estimate ([`MAX_JULIA_ITERATIONS`]).
+    FractalIterations,
 }
 
 /// A scene over its budget. `file`, `line`, `column` locate the block that
@@ -216,6 +211,7 @@ pub fn check_with(
     opts: &BuildOptions,
     limits: &Limits,
 ) -> Result<Estimate, BudgetError> {
+    julia_iterations(scene)?;
     let mut est = Estimator::new(scene, opts);
     let e = est.run_all();
     let over = [
@@ -238,6 +234,33 @@ pub fn check_with(
         None => Ok(est.finish(e)),
         Some((r, v, l)) => Err(est.error(scene, r, v, l)),
     }
+}
+
+/// Every ray step into a `julia` object runs its iterations: refuse counts
+/// that would make one ray take seconds.
+fn julia_iterations(scene: &Scene) -> Result<(), BudgetError> {
+    use crate::scene::GeometryKind;
+    for g in &scene.geometries {
+        if let GeometryKind::Julia { iterations, .. } = g.kind {
+            if iterations > MAX_JULIA_ITERATIONS {
+                return Err(BudgetError {
+                    file: g.pos.file.clone(),
+                    line: g.pos.line,
+                    column: g.pos.column,
+                    block: "object".into(),
+                    message: format!(
+                        "julia {:?} iterations {iterations}: at most {MAX_JULIA_ITERATIONS} \
+                         (Sunflow's default is 15)",
+                        g.name
+                    ),
+                    resource: Resource::FractalIterations,
+                    estimate: iterations.into(),
+                    limit: MAX_JULIA_ITERATIONS.into(),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The check every build makes, whatever its caller checked: a scene the
@@ -460,6 +483,7 @@ impl<'a> Estimator<'a> {
             Resource::RaysPerPixel => i.rays_per_pixel,
             Resource::BuildRays => i.build_rays,
             Resource::TextureTexels => i.texels,
+            Resource::FractalIterations => 0,
         };
         let fmt = |v: u64| match r {
             Resource::Memory => human_bytes(v),
@@ -473,6 +497,7 @@ impl<'a> Estimator<'a> {
                     Resource::RaysPerPixel => "rays per pixel".into(),
                     Resource::BuildRays => "rays before rendering starts".into(),
                     Resource::TextureTexels => "texels".into(),
+                    Resource::FractalIterations => "iterations".into(),
                 };
                 let whole = if key(&i) >= total / 2 {
                     String::new()

@@ -255,6 +255,39 @@ impl Store {
             .collect()
     }
 
+    /// Appends the warnings in `more` that the job does not carry yet (each
+    /// render process that builds the scene reports the same ones). False
+    /// when the job is gone.
+    pub async fn add_warnings(&self, id: &str, more: &[serde_json::Value]) -> StoreResult<bool> {
+        let mut tx = self.pool().begin().await?;
+        let row = sqlx::query("SELECT warnings FROM jobs WHERE id = $1")
+            .bind(id)
+            .fetch_optional(&mut *tx)
+            .await?;
+        let Some(row) = row else {
+            return Ok(false);
+        };
+        let text: String = row.try_get("warnings")?;
+        let mut list: Vec<serde_json::Value> = serde_json::from_str(&text)
+            .map_err(|e| StoreError::Corrupt(format!("warnings: {e}")))?;
+        let before = list.len();
+        for w in more {
+            if !list.contains(w) {
+                list.push(w.clone());
+            }
+        }
+        if list.len() > before {
+            let text = serde_json::Value::Array(list).to_string();
+            sqlx::query("UPDATE jobs SET warnings = $2 WHERE id = $1")
+                .bind(id)
+                .bind(text)
+                .execute(&mut *tx)
+                .await?;
+        }
+        tx.commit().await?;
+        Ok(true)
+    }
+
     /// First claim of a queued job: `queued` → `rendering`. True if it changed.
     pub async fn mark_rendering(&self, id: &str, now: i64) -> StoreResult<bool> {
         Ok(sqlx::query(

@@ -234,6 +234,38 @@ impl TestServer {
         .await
     }
 
+    /// GET `path` (with the token) and its JSON body; panics unless 200.
+    pub async fn get_json(&self, path: &str) -> Value {
+        let r = self.req(reqwest::Method::GET, path).send().await.unwrap();
+        let status = r.status();
+        let body: Value = r.json().await.unwrap();
+        assert_eq!(status, 200, "GET {path}: {body}");
+        body
+    }
+
+    /// The status of `/healthz`, which must answer within 10 s.
+    pub async fn healthz(&self) -> u16 {
+        let r = tokio::time::timeout(
+            Duration::from_secs(10),
+            self.client.get(self.url("/healthz")).send(),
+        )
+        .await
+        .expect("/healthz did not answer within 10 s")
+        .expect("/healthz did not answer");
+        r.status().as_u16()
+    }
+
+    /// The value of an unlabelled sample of `/metrics`.
+    pub async fn metric(&self, name: &str) -> f64 {
+        let r = self.req(reqwest::Method::GET, "/metrics").send().await.unwrap();
+        let text = r.text().await.unwrap();
+        text.lines()
+            .find(|l| l.strip_prefix(name).is_some_and(|rest| rest.starts_with(' ')))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no {name} in {text}"))
+    }
+
     pub async fn get_bytes(&self, path: &str) -> (u16, Vec<u8>) {
         let r = self.req(reqwest::Method::GET, path).send().await.unwrap();
         let status = r.status().as_u16();

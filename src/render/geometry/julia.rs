@@ -23,6 +23,13 @@ const DELTA: f32 = 1e-4;
 /// Iteration counts up to which |z'|² fits an f32: at most 40 (4 × the
 /// escape radius) to the power of the count, below f32::MAX up to 23.
 const F32_DERIVATIVE_ITERATIONS: u32 = 23;
+/// Most distance-estimation steps of one ray. Sunflow marches until the
+/// step falls under epsilon, which in f32 may never happen (an epsilon
+/// below the precision of the point, a flat estimate); a ray that takes
+/// this many steps ends as a hit where it is, so one ray's work is bounded
+/// (with the budget's cap on iterations) and cancel is never far off.
+/// Rays of Sunflow's examples take a few hundred at most.
+pub(crate) const MAX_MARCH_STEPS: u32 = 20_000;
 
 /// An object-space ray for [`Julia::intersect_many`].
 #[derive(Clone, Copy, Debug)]
@@ -220,13 +227,13 @@ impl Julia {
         };
         let mut p = o + d * t;
         let inv_len = 1.0 / d.length();
-        loop {
+        for step in 1.. {
             let dist = self.estimate(p);
             p += d * dist;
             t += dist;
             // A NaN estimate (zero derivative) would march forever in
-            // Sunflow; here it ends the march as a hit.
-            if dist * inv_len < self.epsilon || dist.is_nan() {
+            // Sunflow; here it ends the march as a hit, as does the cap.
+            if dist * inv_len < self.epsilon || dist.is_nan() || step >= MAX_MARCH_STEPS {
                 break;
             }
             if p.dot(p) > BOUNDING_RADIUS2 {
@@ -262,6 +269,7 @@ impl Julia {
     fn march_lanes<const G: usize>(&self, rays: &[MarchRay], out: &mut [f32]) {
         const FREE: usize = usize::MAX;
         let mut lane_ray = [[FREE; 4]; G];
+        let mut steps = [[0u32; 4]; G];
         // Free lanes keep marching harmless finite values.
         let mut p = [[Vec4::ONE; 3]; G];
         let mut d = [[Vec4::ZERO; 3]; G];
@@ -285,6 +293,7 @@ impl Julia {
                                 t[g][k] = t0;
                                 inv_len[g][k] = 1.0 / r.d.length();
                                 lane_ray[g][k] = next;
+                                steps[g][k] = 0;
                             }
                         }
                         next += 1;
@@ -311,7 +320,8 @@ impl Julia {
                     if i == FREE {
                         continue;
                     }
-                    if ended >> k & 1 != 0 {
+                    steps[g][k] += 1;
+                    if ended >> k & 1 != 0 || steps[g][k] >= MAX_MARCH_STEPS {
                         let (tk, r) = (t[g][k], &rays[i]);
                         out[i] = if tk > r.tmin && tk < r.tmax {
                             tk
@@ -392,6 +402,28 @@ mod tests {
         // The normal at the hit faces back along the ray.
         let s = j.surface(&Xform::new(glam::Mat4::IDENTITY), o + d * t);
         assert!(s.n.dot(d) < 0.0, "n = {:?}", s.n);
+    }
+
+    #[test]
+    fn a_march_that_cannot_converge_ends_at_the_step_cap() {
+        // Epsilon 0: no step is ever small enough, so only the cap ends a
+        // ray that reaches the set (Sunflow would march forever).
+        let j = Julia::new([-0.4, 0.2, 0.3, -0.2], 15, 0.0);
+        let (o, d) = (Vec3::new(-3.0, 0.0, 0.0), Vec3::X);
+        let t = j.intersect(o, d, 0.0, f32::INFINITY);
+        assert!(t.is_finite() && t < 3.0, "t = {t}");
+        let rays = vec![
+            MarchRay {
+                o,
+                d,
+                tmin: 0.0,
+                tmax: f32::INFINITY,
+            };
+            6
+        ];
+        let mut out = vec![0.0; rays.len()];
+        j.intersect_many(&rays, &mut out);
+        assert!(out.iter().all(|&u| u.to_bits() == t.to_bits()), "{out:?} vs {t}");
     }
 
     #[test]
