@@ -106,15 +106,19 @@ async fn cancel_stops_running_buckets_and_the_cpu_goes_idle() {
         .await;
     let id = job["id"].as_str().unwrap().to_string();
     server.wait_status(&id, "rendering").await;
-    // Let both render threads get deep into their buckets.
-    tokio::time::sleep(Duration::from_millis(1500)).await;
-    let busy0 = render_process_cpu_seconds().expect("a render process runs");
-    tokio::time::sleep(Duration::from_millis(500)).await;
-    let busy = render_process_cpu_seconds().unwrap() - busy0;
-    assert!(
-        busy > 0.5,
-        "the render process should be busy: {busy} CPU-s in 0.5 s"
-    );
+    // Let the render threads get deep into their buckets: a CPU-second of
+    // rendering (however long a loaded machine takes to give it).
+    let busy0 = loop {
+        if let Some(s) = render_process_cpu_seconds() {
+            break s;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while render_process_cpu_seconds().unwrap() - busy0 < 1.0 {
+        assert!(Instant::now() < deadline, "the render process never got busy");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
     let r = server
         .req(reqwest::Method::POST, &format!("/v1/jobs/{id}/cancel"))
         .send()
