@@ -2,7 +2,8 @@
 //!
 //! 1. For each scene (default: the shader examples Phong001, Glass001,
 //!    Ward001, AO001 and bump_demo at their full resolution), render it
-//!    with `../shared/tools/sunflow-ref` and with sunfarm using the same
+//!    with the reference Sunflow (`SUNFLOW_REF`, default
+//!    `../shared/tools/sunflow-ref/sunflow-ref`) and with sunfarm using the same
 //!    thread count, and print both wall times (whole process for Sunflow,
 //!    parse + build + render for sunfarm; also Sunflow's own render phase
 //!    against our render phase), their ratio and the PSNR between the two
@@ -14,8 +15,11 @@
 //!    camera-ray bundles, as the bucket renderer traces), with BVH build time
 //!    and peak resident memory.
 //!
+//! The scenes are the repository's copies in `tests/scenes/sunflow/`.
+//!
 //! Environment: `THREADS` (default: all cores), `SCENES` (comma-separated
-//! paths relative to the repo root), `SCALE` (resolution divisor, default
+//! paths relative to the repo root), `SUNFLOW_REF` (the reference
+//! renderer's launcher), `SCALE` (resolution divisor, default
 //! 1), `SKIP_SUNFLOW=1` (sunfarm only), `SKIP_MESH=1`.
 use glam::{Mat4, Vec2, Vec3};
 use std::path::{Path, PathBuf};
@@ -106,7 +110,9 @@ fn bench_scene(
         (None, None, None, None);
     let ref_png = tmp.join(format!("{name}_sunflow.png"));
     if !skip_sunflow {
-        let tool = repo().join("../shared/tools/sunflow-ref/sunflow-ref");
+        let tool = std::env::var_os("SUNFLOW_REF")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| repo().join("../shared/tools/sunflow-ref/sunflow-ref"));
         let (t0, c0) = (Instant::now(), children_cpu());
         let out = Command::new(&tool)
             .arg(&path)
@@ -250,7 +256,7 @@ fn main() {
                 .collect()
         })
         .unwrap_or_else(|_| {
-            let ex = "../shared/scenes/sunflow-examples";
+            let ex = "tests/scenes/sunflow";
             ["Phong001", "Glass001", "Ward001", "AO001"]
                 .iter()
                 .map(|n| format!("{ex}/shader_examples/{n}.sc"))

@@ -143,7 +143,7 @@ fn number_before(s: &str, word: &str) -> u64 {
 fn photon_tracing_follows_sunflow() {
     // Sunflow 0.07.2's log for cornell_box_jensen.sc: "Stored 89 virtual
     // point lights" and "Photons stored: 73118" (caustics).
-    let s = scene("../shared/scenes/sunflow-examples/cornell_box_jensen.sc");
+    let s = scene("tests/scenes/sunflow/cornell_box_jensen.sc");
     let b = built(&s, 40, 30);
     let summary = b.gi_summary();
     let vpls = number_before(&summary, "virtual lights");

@@ -310,8 +310,8 @@ fn scenes_under(dir: &Path, out: &mut Vec<PathBuf>) {
 fn no_real_scene_is_refused() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
+    // Includes the Sunflow examples in tests/scenes/sunflow/.
     scenes_under(&root.join("tests"), &mut files);
-    scenes_under(&root.join("../shared/scenes/sunflow-examples"), &mut files);
     let limits = Limits::for_this_machine();
     let (mut checked, mut worst_rays) = (0, (0u64, String::new()));
     for f in &files {
@@ -334,7 +334,7 @@ fn no_real_scene_is_refused() {
 
 fn example(name: &str) -> Scene {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    scene::parse_file(&root.join("../shared/scenes/sunflow-examples").join(name)).unwrap()
+    scene::parse_file(&root.join("tests/scenes/sunflow").join(name)).unwrap()
 }
 
 #[test]

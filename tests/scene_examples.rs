@@ -1,14 +1,10 @@
-//! Every `.sc` under ../shared/scenes parses, and facts of each description
-//! match what the file says.
+//! Every `.sc` of the Sunflow examples copied into `tests/scenes/sunflow/`
+//! parses, and facts of each description match what the file says.
 use glam::{Mat4, Vec3};
 use std::path::{Path, PathBuf};
 use sunfarm::scene::*;
 
-const SCENES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/scenes");
-const EX: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/scenes/sunflow-examples"
-);
+const EX: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/sunflow");
 
 fn load(rel: &str) -> Scene {
     let p = Path::new(EX).join(rel);
@@ -71,9 +67,9 @@ fn find_sc(dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 #[test]
-fn every_shared_scene_parses() {
+fn every_example_scene_parses() {
     let mut files = Vec::new();
-    find_sc(Path::new(SCENES), &mut files);
+    find_sc(Path::new(EX), &mut files);
     assert!(files.len() >= 45, "found only {} scenes", files.len());
     for f in &files {
         let s = parse_file(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));

@@ -6,17 +6,17 @@ use std::path::PathBuf;
 use sunfarm::scene::{parse_source, ParseOptions};
 
 const CORPUS: &[&str] = &[
-    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/scenes/sunflow-examples/bump_demo.sc")),
-    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/scenes/sunflow-examples/cornell_box_jensen.sc")),
-    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/scenes/sunflow-examples/julia.sc")),
-    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/scenes/sunflow-examples/sphereflake.sc")),
+    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/sunflow/bump_demo.sc")),
+    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/sunflow/cornell_box_jensen.sc")),
+    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/sunflow/julia.sc")),
+    include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/sunflow/sphereflake.sc")),
     include_str!(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../shared/scenes/sunflow-examples/legacy-0.07.2/shader_examples/include/example_array.geo.sc"
+        "/tests/scenes/sunflow/legacy-0.07.2/shader_examples/include/example_array.geo.sc"
     )),
     include_str!(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../shared/scenes/sunflow-examples/third_party/threeflow.js/examples/renders/lights_point.sc"
+        "/tests/scenes/sunflow/third_party/threeflow.js/examples/renders/lights_point.sc"
     )),
     // Grammar corners the example files do not use.
     r#"image { resolution 64 48 sampler multipass aa -1 2 samples 4 contrast 0.2 filter lanczos jitter true cache false }

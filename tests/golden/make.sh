@@ -6,7 +6,7 @@
 # Usage: tests/golden/make.sh [NAME...]   (run from the repo root)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
-ref="$root/../shared/tools/sunflow-ref/sunflow-ref"
+ref="${SUNFLOW_REF:-$root/../shared/tools/sunflow-ref/sunflow-ref}"
 threads=${THREADS:-2}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT

@@ -6,7 +6,7 @@
 # Usage: tests/golden/make_gi.sh [NAME...]   (run from the repo root)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
-ref="$root/../shared/tools/sunflow-ref/sunflow-ref"
+ref="${SUNFLOW_REF:-$root/../shared/tools/sunflow-ref/sunflow-ref}"
 threads=${THREADS:-2}
 refs=${REF_DIR:-$(mktemp -d)}
 mkdir -p "$refs"
