@@ -11,8 +11,9 @@
 //!
 //! Needs `chromium` and `chromedriver` (Debian packages `chromium`,
 //! `chromium-driver`; `.ci/run` installs them). Without them the test says so
-//! loudly and skips. `SUNFARM_CHROMIUM` / `SUNFARM_CHROMEDRIVER` override the
-//! paths.
+//! loudly and skips, except in CI (the environment variable `CI` set, as
+//! `.ci/run` and CI services do, and not `0` or `false`), where it fails.
+//! `SUNFARM_CHROMIUM` / `SUNFARM_CHROMEDRIVER` override the paths.
 mod common;
 
 use common::*;
@@ -24,6 +25,13 @@ use std::time::{Duration, Instant};
 use sunfarm::api::ApiConfig;
 
 const TOKEN: &str = "e2e-secret-token";
+
+/// Running in CI: `CI` is set to anything but empty, `0` or `false` (CI
+/// services set `CI=true`; `.ci/run` sets `CI=1`). A missing browser then
+/// fails the test instead of skipping it.
+fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| !matches!(v.trim().to_ascii_lowercase().as_str(), "" | "0" | "false"))
+}
 
 fn find_program(env: &str, names: &[&str]) -> Option<PathBuf> {
     if let Some(p) = std::env::var_os(env) {
@@ -182,10 +190,14 @@ async fn dashboard_in_headless_chromium() {
         find_program("SUNFARM_CHROMIUM", &["chromium", "chromium-browser"]),
         find_program("SUNFARM_CHROMEDRIVER", &["chromedriver"]),
     ) else {
-        eprintln!(
-            "\n!!!!!!!! SKIPPED dashboard_in_headless_chromium: chromium and chromedriver are not \
-             installed (apt-get install chromium chromium-driver) !!!!!!!!\n"
+        let missing = "chromium and chromedriver are not installed \
+                       (apt-get install chromium chromium-driver)";
+        assert!(
+            !in_ci(),
+            "dashboard_in_headless_chromium cannot run in CI (CI={:?}): {missing}",
+            std::env::var("CI").unwrap_or_default()
         );
+        eprintln!("\n!!!!!!!! SKIPPED dashboard_in_headless_chromium: {missing} !!!!!!!!\n");
         return;
     };
     let server = TestServer::start_with(

@@ -22,7 +22,9 @@ pub struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Override the scene's resolution, e.g. 320x240 (keep the aspect ratio).
+    /// Override the scene's resolution, e.g. 320x240. The camera is not
+    /// changed: a size of another aspect ratio than the scene's stretches
+    /// the picture (a warning says so).
     #[arg(long, value_parser = parse_resolution)]
     pub resolution: Option<(u32, u32)>,
     /// No progress bar.
@@ -53,6 +55,36 @@ fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
+/// The warning for a `--resolution` whose aspect ratio differs from the
+/// scene's by more than rounding to whole pixels can explain (the camera keeps
+/// its aspect, so the picture is stretched); `None` when it keeps the aspect.
+pub(crate) fn stretch_warning(scene: (u32, u32), wanted: (u32, u32)) -> Option<String> {
+    let (sw, sh) = (scene.0.max(1) as f64, scene.1.max(1) as f64);
+    let (w, h) = (wanted.0.max(1) as f64, wanted.1.max(1) as f64);
+    // The width that keeps the scene's aspect at this height; half a pixel
+    // either way (plus 0.5 %) is rounding.
+    let kept = h * sw / sh;
+    if (w - kept).abs() <= 0.5 + 0.005 * kept {
+        return None;
+    }
+    let fit_w = ((h * sw / sh).round() as u32).max(1);
+    let fit_h = ((w * sh / sw).round() as u32).max(1);
+    Some(format!(
+        "--resolution {}x{} has aspect ratio {:.3}, the scene's {}x{} has {:.3}: the picture is stretched \
+         (the camera is unchanged); {}x{} or {}x{} keep the aspect",
+        wanted.0,
+        wanted.1,
+        w / h,
+        scene.0,
+        scene.1,
+        sw / sh,
+        wanted.0,
+        fit_h,
+        fit_w,
+        wanted.1
+    ))
+}
+
 pub fn run(args: RenderArgs) -> ExitCode {
     if let Err(e) = image_io::OutputFormat::from_path(&args.output) {
         eprintln!("sunfarm render: {e}");
@@ -67,6 +99,12 @@ pub fn run(args: RenderArgs) -> ExitCode {
     };
     for w in &scene.warnings {
         eprintln!("{w}");
+    }
+    if let Some(w) = args
+        .resolution
+        .and_then(|r| stretch_warning((scene.image.width, scene.image.height), r))
+    {
+        eprintln!("warning: {w}");
     }
     let opts = BuildOptions {
         resolution: args.resolution,
@@ -150,4 +188,25 @@ pub fn run(args: RenderArgs) -> ExitCode {
         stats.rays as f64 / secs.max(1e-9) / 1e6
     );
     ExitCode::SUCCESS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::stretch_warning;
+
+    #[test]
+    fn same_aspect_is_quiet() {
+        assert_eq!(stretch_warning((640, 480), (320, 240)), None);
+        assert_eq!(stretch_warning((800, 450), (160, 90)), None);
+        assert_eq!(stretch_warning((1920, 1080), (427, 240)), None); // 426.67 rounded
+        assert_eq!(stretch_warning((600, 600), (600, 600)), None);
+    }
+
+    #[test]
+    fn other_aspect_warns_with_sizes_that_fit() {
+        let w = stretch_warning((600, 600), (300, 100)).unwrap();
+        assert!(w.contains("stretched"), "{w}");
+        assert!(w.contains("300x300 or 100x100 keep the aspect"), "{w}");
+        assert!(stretch_warning((640, 480), (640, 640)).is_some());
+    }
 }

@@ -21,7 +21,8 @@ use tokio::io::AsyncWriteExt;
 pub struct SubmitArgs {
     /// Scene file (.sc or .sca); the files it references are sent with it.
     pub scene: PathBuf,
-    /// Base URL of the `sunfarm serve` to submit to.
+    /// Base URL of the `sunfarm serve` to submit to; `host:port` without a
+    /// scheme means `http://host:port`.
     #[arg(long, env = "SUNFARM_SERVER", default_value = "http://127.0.0.1:8080")]
     pub server: String,
     /// Bearer token, when the server runs with `--token`.
@@ -116,15 +117,39 @@ struct Client {
     token: Option<String>,
 }
 
+/// The server's base URL from `--server`: `http://` is assumed when no
+/// scheme is given (`127.0.0.1:8080`), only `http` and `https` are
+/// accepted, and a trailing `/` is dropped.
+pub(crate) fn server_base(server: &str) -> Result<String, String> {
+    let server = server.trim();
+    let with_scheme = if server.contains("://") {
+        server.to_string()
+    } else {
+        format!("http://{server}")
+    };
+    let url = reqwest::Url::parse(&with_scheme)
+        .map_err(|e| format!("--server {server:?} is not a server address: {e}"))?;
+    if !matches!(url.scheme(), "http" | "https") {
+        return Err(format!(
+            "--server {server:?}: only http:// and https:// servers are supported"
+        ));
+    }
+    if url.host_str().is_none_or(str::is_empty) {
+        return Err(format!("--server {server:?} names no host"));
+    }
+    Ok(with_scheme.trim_end_matches('/').to_string())
+}
+
 impl Client {
     fn new(server: &str, token: Option<String>) -> Result<Client, Failure> {
+        let base = server_base(server).map_err(Failure::new)?;
         let http = reqwest::Client::builder()
             .connect_timeout(Duration::from_secs(10))
             .user_agent(concat!("sunfarm-submit/", env!("CARGO_PKG_VERSION")))
             .build()?;
         Ok(Client {
             http,
-            base: server.trim_end_matches('/').to_string(),
+            base,
             token: token.filter(|t| !t.is_empty()),
         })
     }
@@ -150,7 +175,14 @@ impl Client {
         let e = &body["error"];
         let message = e["message"].as_str().unwrap_or("(no message)");
         let text = match (e["file"].as_str(), e["line"].as_u64(), e["column"].as_u64()) {
-            (Some(file), Some(line), Some(col)) => format!("{file}:{line}:{col}: {message}"),
+            (Some(file), Some(line), Some(col)) => {
+                let place = crate::scene::Place {
+                    file,
+                    line: u32::try_from(line).unwrap_or(u32::MAX),
+                    column: u32::try_from(col).unwrap_or(u32::MAX),
+                };
+                format!("{place}: {message}")
+            }
             _ => format!("the server answered {status}: {message}"),
         };
         Err(Failure(text, Some(status)))
@@ -417,5 +449,32 @@ pub fn run(args: SubmitArgs) -> ExitCode {
             eprintln!("sunfarm submit: {message}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::server_base;
+
+    #[test]
+    fn server_without_scheme_is_http() {
+        assert_eq!(server_base("127.0.0.1:8080").unwrap(), "http://127.0.0.1:8080");
+        assert_eq!(server_base("farm.local:9000/").unwrap(), "http://farm.local:9000");
+        assert_eq!(server_base(" localhost ").unwrap(), "http://localhost");
+        assert_eq!(server_base("[::1]:8080").unwrap(), "http://[::1]:8080");
+    }
+
+    #[test]
+    fn server_with_scheme_is_kept() {
+        assert_eq!(server_base("http://127.0.0.1:8080/").unwrap(), "http://127.0.0.1:8080");
+        assert_eq!(server_base("https://farm.example").unwrap(), "https://farm.example");
+        assert_eq!(server_base("HTTPS://farm.example").unwrap(), "HTTPS://farm.example");
+    }
+
+    #[test]
+    fn bad_servers_are_refused() {
+        assert!(server_base("ftp://farm.example").unwrap_err().contains("only http"));
+        assert!(server_base("http://").is_err());
+        assert!(server_base("127.0.0.1:notaport").is_err());
     }
 }

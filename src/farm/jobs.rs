@@ -5,7 +5,7 @@
 //! buckets. Building happens in the render process, at the first bucket.
 use super::{Farm, JobPaths};
 use crate::render::RenderError;
-use crate::scene::SceneError;
+use crate::scene::{SceneError, SourcePos};
 use crate::store::{now_ms, JobRecord, JobStatus, NewBucket, NewJob};
 use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
@@ -335,10 +335,15 @@ fn check_scene(
     }
     for file in &scene.files {
         if !scene.resolve(file).is_file() {
-            return Err(SubmitError::BadScene(SceneError {
+            // At the line that names the file (the parser records it).
+            let at = scene.named_at(file).cloned().unwrap_or_else(|| SourcePos {
                 file: file.to_string(),
-                line: 0,
-                column: 0,
+                ..SourcePos::default()
+            });
+            return Err(SubmitError::BadScene(SceneError {
+                file: at.file,
+                line: at.line,
+                column: at.column,
                 message: format!(
                     "the scene uses {file} but it was not uploaded (send it as an 'asset' part named {file:?})"
                 ),
@@ -362,15 +367,30 @@ fn check_scene(
 }
 
 fn render_error(scene_file: &str, e: RenderError) -> SceneError {
-    let file = match &e {
-        RenderError::Asset { path, .. } => path.clone(),
-        _ => scene_file.to_string(),
-    };
-    SceneError {
-        file,
-        line: 0,
-        column: 0,
-        message: e.to_string(),
+    match e {
+        // At the line that names the file.
+        RenderError::Asset {
+            path,
+            named_at: Some(p),
+            message,
+        } => SceneError {
+            file: p.file,
+            line: p.line,
+            column: p.column,
+            message: format!("cannot load {path}: {message}"),
+        },
+        RenderError::Asset { ref path, .. } => SceneError {
+            file: path.clone(),
+            line: 0,
+            column: 0,
+            message: e.to_string(),
+        },
+        _ => SceneError {
+            file: scene_file.to_string(),
+            line: 0,
+            column: 0,
+            message: e.to_string(),
+        },
     }
 }
 

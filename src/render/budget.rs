@@ -177,8 +177,7 @@ pub enum Resource {
 /// contributes most (line 0 when it is not tied to a block); `message`
 /// names the block and the numbers, e.g. `teapot subdivs 100000: about 202
 /// TB of triangles, limit 8.6 GB`.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error, Serialize)]
-#[error("{file}:{line}:{column}: {message}")]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
 pub struct BudgetError {
     pub file: String,
     pub line: u32,
@@ -189,6 +188,19 @@ pub struct BudgetError {
     pub estimate: u64,
     pub limit: u64,
 }
+
+impl std::fmt::Display for BudgetError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let place = crate::scene::desc::Place {
+            file: &self.file,
+            line: self.line,
+            column: self.column,
+        };
+        write!(f, "{place}: {}", self.message)
+    }
+}
+
+impl std::error::Error for BudgetError {}
 
 /// Estimate the resources of `scene` at its own resolution.
 pub fn estimate(scene: &Scene) -> Estimate {

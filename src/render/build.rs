@@ -145,6 +145,16 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
+    /// A file of the scene that cannot be read or decoded, with the line
+    /// that names it.
+    fn asset_error(&self, path: &scene::AssetPath, message: String) -> RenderError {
+        RenderError::Asset {
+            path: path.to_string(),
+            named_at: self.scene.named_at(path).cloned(),
+            message,
+        }
+    }
+
     fn texture(
         &self,
         path: &scene::AssetPath,
@@ -154,10 +164,7 @@ impl Builder<'_> {
         self.control.check()?;
         self.cache
             .get(&self.scene.resolve(path), mode)
-            .map_err(|e| RenderError::Asset {
-                path: path.to_string(),
-                message: e.to_string(),
-            })
+            .map_err(|e| self.asset_error(path, e.to_string()))
     }
 
     fn opt_texture(&self, path: &Option<scene::AssetPath>) -> Result<Tex, RenderError> {
@@ -320,17 +327,10 @@ impl Builder<'_> {
                 path,
                 smooth_normals,
             } => {
-                let bytes =
-                    std::fs::read(self.scene.resolve(path)).map_err(|e| RenderError::Asset {
-                        path: path.to_string(),
-                        message: e.to_string(),
-                    })?;
-                let m = filemesh::load(&bytes, &path.extension(), *smooth_normals).map_err(
-                    |message| RenderError::Asset {
-                        path: path.to_string(),
-                        message,
-                    },
-                )?;
+                let bytes = std::fs::read(self.scene.resolve(path))
+                    .map_err(|e| self.asset_error(path, e.to_string()))?;
+                let m = filemesh::load(&bytes, &path.extension(), *smooth_normals)
+                    .map_err(|message| self.asset_error(path, message))?;
                 Shape::Mesh(Mesh::from_parts(
                     m.points,
                     m.triangles,
@@ -350,12 +350,8 @@ impl Builder<'_> {
                         path,
                         little_endian,
                     } => {
-                        let b = std::fs::read(self.scene.resolve(path)).map_err(|e| {
-                            RenderError::Asset {
-                                path: path.to_string(),
-                                message: e.to_string(),
-                            }
-                        })?;
+                        let b = std::fs::read(self.scene.resolve(path))
+                            .map_err(|e| self.asset_error(path, e.to_string()))?;
                         let f = |c: &[u8]| {
                             let a = [c[0], c[1], c[2], c[3]];
                             if *little_endian {

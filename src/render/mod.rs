@@ -52,8 +52,9 @@ use std::time::Duration;
 /// Options that a caller may impose on top of the scene file.
 #[derive(Clone, Debug, Default)]
 pub struct BuildOptions {
-    /// Replaces the scene's `image { resolution }` (the camera is unchanged,
-    /// as in Sunflow: keep the aspect ratio).
+    /// Replaces the scene's `image { resolution }`. The camera is unchanged,
+    /// as in Sunflow, so another aspect ratio stretches the picture
+    /// (`sunfarm render --resolution` warns about that).
     pub resolution: Option<(u32, u32)>,
 }
 
@@ -64,8 +65,14 @@ pub enum RenderError {
     NoCamera,
     #[error("{0}")]
     Unsupported(String),
-    #[error("cannot load {path}: {message}")]
-    Asset { path: String, message: String },
+    /// A referenced file that cannot be read or decoded; `named_at` is
+    /// the scene line that names it.
+    #[error("{}", asset_message(.path, .named_at.as_ref(), .message))]
+    Asset {
+        path: String,
+        named_at: Option<crate::scene::SourcePos>,
+        message: String,
+    },
     #[error("invalid scene: {0}")]
     Invalid(String),
     /// Over the resource budget ([`budget`]): more memory or rays than
@@ -75,6 +82,22 @@ pub enum RenderError {
     /// The build was canceled or ran out of time ([`RenderControl`]).
     #[error("build stopped: {0}")]
     Interrupted(#[from] Interrupted),
+}
+
+/// `scene.sc:12:5: cannot load tex/a.png: ...`, or without the place when
+/// no line names the file.
+fn asset_message(path: &str, named_at: Option<&crate::scene::SourcePos>, message: &str) -> String {
+    match named_at {
+        Some(p) => {
+            let place = crate::scene::Place {
+                file: &p.file,
+                line: p.line,
+                column: p.column,
+            };
+            format!("{place}: cannot load {path}: {message}")
+        }
+        None => format!("cannot load {path}: {message}"),
+    }
 }
 
 /// A bucket: pixels `x0..x0+width`, `y0..y0+height`, row 0 at the top.

@@ -79,9 +79,8 @@ impl<'a, 'c> FileParser<'a, 'c> {
                     show(Some(lens_tok))
                 );
                 self.warn_tok(&lens_tok, msg);
-                self.token("a token")?;
-                self.expect("}")?;
-                return Ok(());
+                self.lex.next();
+                return self.end_unknown_type("camera type", &lens_tok);
             }
         };
         self.expect("}")?;

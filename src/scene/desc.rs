@@ -76,13 +76,33 @@ pub struct Warning {
     pub message: String,
 }
 
+/// A place in a scene as messages show it: `file:line:column`, `file:line`
+/// without a column, or just `file` when it is not tied to a line (line 0),
+/// so no message reads `file:0:0`.
+pub struct Place<'a> {
+    pub file: &'a str,
+    pub line: u32,
+    pub column: u32,
+}
+
+impl std::fmt::Display for Place<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self.line, self.column) {
+            (0, _) => write!(f, "{}", self.file),
+            (line, 0) => write!(f, "{}:{line}", self.file),
+            (line, column) => write!(f, "{}:{line}:{column}", self.file),
+        }
+    }
+}
+
 impl std::fmt::Display for Warning {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{}:{}:{}: warning: {}",
-            self.file, self.line, self.column, self.message
-        )
+        let place = Place {
+            file: &self.file,
+            line: self.line,
+            column: self.column,
+        };
+        write!(f, "{place}: warning: {}", self.message)
     }
 }
 
@@ -599,6 +619,10 @@ pub struct Scene {
     /// Every file the scene referenced besides the top-level file (includes,
     /// textures, meshes, particle data), each once, in first-use order.
     pub files: Vec<AssetPath>,
+    /// Where each of `files` is first named (the token of its file name),
+    /// for messages about a file that cannot be read; see [`Scene::named_at`].
+    #[serde(skip)]
+    pub file_refs: std::collections::HashMap<AssetPath, SourcePos>,
 }
 
 impl Scene {
@@ -623,7 +647,14 @@ impl Scene {
             settings_pos: SettingsPos::default(),
             warnings: Vec::new(),
             files: Vec::new(),
+            file_refs: std::collections::HashMap::new(),
         }
+    }
+
+    /// The place (file, line, column) that first names the referenced file
+    /// `path`: an `include`, `texture`, `filename` and so on.
+    pub fn named_at(&self, path: &AssetPath) -> Option<&SourcePos> {
+        self.file_refs.get(path)
     }
 
     /// The on-disk location of a referenced file.

@@ -217,9 +217,8 @@ impl<'a, 'c> FileParser<'a, 'c> {
             let kind = self.cornell_box()?;
             (self.unique_name("cornellbox"), kind)
         } else {
-            self.unknown_item("light type")?;
-            self.expect("}")?;
-            return Ok(());
+            let ty = self.unknown_item("light type")?;
+            return self.end_unknown_type("light type", &ty);
         };
         self.expect("}")?;
         self.add_light(LightDesc { name, pos, kind });

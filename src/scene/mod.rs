@@ -40,14 +40,27 @@ pub use parser::{parse_file_with, parse_in_root, parse_source, ParseOptions, MAX
 
 /// A fatal problem: the scene is not rendered. `file` is relative to the
 /// scene root; `line` and `column` are 1-based (0 when not tied to a place).
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error, serde::Serialize)]
-#[error("{file}:{line}:{column}: {message}")]
+/// Shown as `file:line:column: message`, or `file: message` at line 0.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct SceneError {
     pub file: String,
     pub line: u32,
     pub column: u32,
     pub message: String,
 }
+
+impl std::fmt::Display for SceneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let place = desc::Place {
+            file: &self.file,
+            line: self.line,
+            column: self.column,
+        };
+        write!(f, "{place}: {}", self.message)
+    }
+}
+
+impl std::error::Error for SceneError {}
 
 /// Parse a scene file (`.sc` or `.sca`); its folder is the sandbox root and
 /// every referenced file must exist.

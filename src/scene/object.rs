@@ -10,7 +10,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
     pub(super) fn object_block(&mut self, kw: &Token) -> PResult<()> {
         self.expect("{")?;
         let pos = self.pos_of(kw);
-        let mut no_instance = self.accept("noinstance");
+        let no_instance = self.accept("noinstance");
         let mut shaders: NameList = Vec::new();
         let mut modifiers: NameList = Vec::new();
         let mut transform = None;
@@ -217,9 +217,8 @@ impl<'a, 'c> FileParser<'a, 'c> {
                 // Sunflow: warning, the next token is skipped, no geometry.
                 let msg = format!("unrecognized object type {}; ignored", show(Some(type_tok)));
                 self.warn_tok(&type_tok, msg);
-                self.token("a token")?;
-                no_instance = true;
-                None
+                self.lex.next();
+                return self.end_unknown_type("object type", &type_tok);
             }
         };
         self.expect("}")?;

@@ -419,9 +419,15 @@ impl<'a, 'c> FileParser<'a, 'c> {
 
     // ---- files ------------------------------------------------------------
 
-    fn record_file(&mut self, p: &AssetPath) {
+    fn record_file(&mut self, p: &AssetPath, line: u32, column: u32) {
         if self.ctx.seen_files.insert(p.clone()) {
             self.ctx.scene.files.push(p.clone());
+            let pos = SourcePos {
+                file: self.file.clone(),
+                line,
+                column,
+            };
+            self.ctx.scene.file_refs.insert(p.clone(), pos);
         }
     }
 
@@ -450,7 +456,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
             match self.ctx.sandbox.join(dir, name) {
                 Ok(p) => match self.ctx.sandbox.check_existing(&p) {
                     Ok(true) => {
-                        self.record_file(&p);
+                        self.record_file(&p, line, column);
                         return Ok(p);
                     }
                     Ok(false) => {
@@ -470,7 +476,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
                     Err(self.err_at(line, column, msg))
                 } else {
                     self.warn_at(line, column, msg);
-                    self.record_file(&p);
+                    self.record_file(&p, line, column);
                     Ok(p)
                 }
             }
@@ -627,6 +633,13 @@ pub fn parse_source(
         message: m,
     };
     let path = super::paths::normalise("", rel).map_err(top_err)?;
+    // Nothing but blank lines and comments: say so (an included file may be
+    // empty; a scene may not).
+    if super::lexer::Lexer::new(src).next().is_none() {
+        return Err(top_err(
+            "empty scene: the file holds no statements, only blank lines or comments".into(),
+        ));
+    }
     let sandbox = Sandbox::new(root);
     let canon = sandbox.canonical(&path);
     let mut ctx = Ctx {

@@ -152,8 +152,8 @@ impl<'a, 'c> FileParser<'a, 'c> {
         } else if self.accept("uber") {
             Some(self.uber()?)
         } else {
-            self.unknown_item("shader type")?;
-            None
+            let ty = self.unknown_item("shader type")?;
+            return self.end_unknown_type("shader type", &ty);
         };
         self.expect("}")?;
         if let Some(kind) = kind {
@@ -220,12 +220,26 @@ impl<'a, 'c> FileParser<'a, 'c> {
     }
 
     /// Sunflow's "Unrecognized ..." path: warn and skip exactly one token
-    /// (the caller then expects `}`).
-    pub(super) fn unknown_item(&mut self, what: &str) -> PResult<()> {
+    /// (the caller then expects `}`), which is returned.
+    pub(super) fn unknown_item(&mut self, what: &str) -> PResult<Token<'a>> {
         let t = self.token(&format!("a {what}"))?;
         let msg = format!("unrecognized {what} {}; ignored", show(Some(t)));
         self.warn_tok(&t, msg);
-        Ok(())
+        Ok(t)
+    }
+
+    /// The end of a block whose type `ty` is unknown (warned about and
+    /// skipped as Sunflow does): like Sunflow, the block must end here. When
+    /// it does not, what follows are the unknown type's parameters, so the
+    /// error names the type at its own token, not the missing `}`.
+    pub(super) fn end_unknown_type(&mut self, what: &str, ty: &Token) -> PResult<()> {
+        match self.lex.peek() {
+            Some(t) if t.is("}") => {
+                self.lex.next();
+                Ok(())
+            }
+            _ => Err(self.err_tok(ty, format!("unknown {what} {}", show(Some(*ty))))),
+        }
     }
 
     pub(super) fn modifier_block(&mut self, kw: &Token) -> PResult<()> {
@@ -259,8 +273,8 @@ impl<'a, 'c> FileParser<'a, 'c> {
                 scale,
             })
         } else {
-            self.unknown_item("modifier type")?;
-            None
+            let ty = self.unknown_item("modifier type")?;
+            return self.end_unknown_type("modifier type", &ty);
         };
         self.expect("}")?;
         if let Some(kind) = kind {
