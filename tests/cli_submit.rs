@@ -198,6 +198,27 @@ async fn submit_png_output_and_failures() {
     assert!(uuid_like(&id));
     server.wait_status(&id, "completed").await;
 
+    // `--server host:port` without a scheme means http://.
+    let bare = server.base.trim_start_matches("http://").to_string();
+    assert!(!bare.contains("://"), "{bare}");
+    let out = submit(&["main.sc"], &bare, TOKEN, dir.path()).await;
+    assert!(out.status.success(), "{}", describe(&out));
+    let id = String::from_utf8(out.stdout).unwrap().trim().to_string();
+    assert!(uuid_like(&id));
+    assert_eq!(server.wait_status(&id, "completed").await["status"], "completed");
+    // A scheme it does not speak is refused before anything is sent.
+    let out = submit(&["main.sc"], &format!("ftp://{bare}"), TOKEN, dir.path()).await;
+    assert_eq!(out.status.code(), Some(1), "{}", describe(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("only http:// and https:// servers"), "{stderr}");
+
+    // An empty scene says so, without a `:0:0` position.
+    std::fs::write(dir.path().join("empty.sc"), "% nothing here yet\n").unwrap();
+    let out = submit(&["empty.sc"], &server.base, TOKEN, dir.path()).await;
+    assert_eq!(out.status.code(), Some(1), "{}", describe(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("empty.sc: empty scene") && !stderr.contains(":0"), "{stderr}");
+
     // A wrong token: the server's 401, exit 1.
     let out = submit(&["main.sc"], &server.base, "wrong", dir.path()).await;
     assert_eq!(out.status.code(), Some(1), "{}", describe(&out));

@@ -259,3 +259,36 @@ fn cli_render_writes_image_and_reports_speed() {
         .unwrap();
     assert!(!res.status.success());
 }
+
+#[test]
+fn cli_render_warns_when_the_resolution_stretches() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene_in(dir.path(), SCENE);
+    let out = dir.path().join("out.png");
+    let run = |res: &str| {
+        let r = Command::new(env!("CARGO_BIN_EXE_sunfarm"))
+            .arg("render")
+            .arg(&scene)
+            .arg("-o")
+            .arg(&out)
+            .args(["--threads", "2", "--quiet", "--resolution", res])
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let img = image_io::read(&out).unwrap();
+        (String::from_utf8_lossy(&r.stderr).into_owned(), (img.width(), img.height()))
+    };
+    // 67x41 is 1.634:1; 34x21 keeps that within a pixel.
+    let (stderr, size) = run("34x21");
+    assert_eq!(size, (34, 21));
+    assert!(!stderr.contains("stretched"), "{stderr}");
+    // A square override of the 67x41 scene renders as asked, with a warning
+    // that names the sizes that keep the aspect.
+    let (stderr, size) = run("60x60");
+    assert_eq!(size, (60, 60));
+    assert!(
+        stderr.contains("warning: --resolution 60x60 has aspect ratio 1.000, the scene's 67x41 has 1.634: the picture is stretched")
+            && stderr.contains("60x37 or 98x60 keep the aspect"),
+        "{stderr}"
+    );
+}
