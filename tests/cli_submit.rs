@@ -205,19 +205,28 @@ async fn submit_png_output_and_failures() {
     assert!(out.status.success(), "{}", describe(&out));
     let id = String::from_utf8(out.stdout).unwrap().trim().to_string();
     assert!(uuid_like(&id));
-    assert_eq!(server.wait_status(&id, "completed").await["status"], "completed");
+    assert_eq!(
+        server.wait_status(&id, "completed").await["status"],
+        "completed"
+    );
     // A scheme it does not speak is refused before anything is sent.
     let out = submit(&["main.sc"], &format!("ftp://{bare}"), TOKEN, dir.path()).await;
     assert_eq!(out.status.code(), Some(1), "{}", describe(&out));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("only http:// and https:// servers"), "{stderr}");
+    assert!(
+        stderr.contains("only http:// and https:// servers"),
+        "{stderr}"
+    );
 
     // An empty scene says so, without a `:0:0` position.
     std::fs::write(dir.path().join("empty.sc"), "% nothing here yet\n").unwrap();
     let out = submit(&["empty.sc"], &server.base, TOKEN, dir.path()).await;
     assert_eq!(out.status.code(), Some(1), "{}", describe(&out));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("empty.sc: empty scene") && !stderr.contains(":0"), "{stderr}");
+    assert!(
+        stderr.contains("empty.sc: empty scene") && !stderr.contains(":0"),
+        "{stderr}"
+    );
 
     // A wrong token: the server's 401, exit 1.
     let out = submit(&["main.sc"], &server.base, "wrong", dir.path()).await;

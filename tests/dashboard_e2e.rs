@@ -30,7 +30,8 @@ const TOKEN: &str = "e2e-secret-token";
 /// services set `CI=true`; `.ci/run` sets `CI=1`). A missing browser then
 /// fails the test instead of skipping it.
 fn in_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| !matches!(v.trim().to_ascii_lowercase().as_str(), "" | "0" | "false"))
+    std::env::var("CI")
+        .is_ok_and(|v| !matches!(v.trim().to_ascii_lowercase().as_str(), "" | "0" | "false"))
 }
 
 fn find_program(env: &str, names: &[&str]) -> Option<PathBuf> {

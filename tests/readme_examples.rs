@@ -71,7 +71,8 @@ fn blocks(readme: &str) -> Vec<Block> {
 
 fn talks_to_the_server(b: &Block) -> bool {
     b.lang == "sh"
-        && (b.text.contains(&format!("http://{README_SERVER}")) || b.text.contains("sunfarm submit"))
+        && (b.text.contains(&format!("http://{README_SERVER}"))
+            || b.text.contains("sunfarm submit"))
 }
 
 /// A block of `sunfarm check` commands only: cheap, so it runs too (its
@@ -224,8 +225,14 @@ async fn readme_server_examples_run_as_written() {
         server_blocks.len()
     );
     let check_blocks: Vec<&Block> = all.iter().filter(|b| checks_scenes(b)).collect();
-    assert!(!check_blocks.is_empty(), "no `sunfarm check` block in README.md");
-    assert!(skipped <= 2, "{skipped} server blocks skipped: keep the list small");
+    assert!(
+        !check_blocks.is_empty(),
+        "no `sunfarm check` block in README.md"
+    );
+    assert!(
+        skipped <= 2,
+        "{skipped} server blocks skipped: keep the list small"
+    );
 
     let server = TestServer::start().await;
     let addr = server.base.trim_start_matches("http://").to_string();
@@ -233,7 +240,9 @@ async fn readme_server_examples_run_as_written() {
     let first = server.submit_ok(&tiny_scene(), "?name=first").await;
     let done = server.submit_ok(&tiny_scene(), "?name=done").await;
     for job in [&first, &done] {
-        server.wait_status(job["id"].as_str().unwrap(), "completed").await;
+        server
+            .wait_status(job["id"].as_str().unwrap(), "completed")
+            .await;
     }
     let done_id = done["id"].as_str().unwrap().to_string();
     let page: Value = server
@@ -256,7 +265,9 @@ async fn readme_server_examples_run_as_written() {
         }
         let id = if block.text.contains("/cancel") || block.text.contains("-X DELETE") {
             // Still waiting: 640x480 at 16 samples per pixel takes a while.
-            let job = server.submit_ok(&slow_scene(640, 480), "?name=waiting&priority=0").await;
+            let job = server
+                .submit_ok(&slow_scene(640, 480), "?name=waiting&priority=0")
+                .await;
             shown(&job["id"])
         } else {
             done_id.clone()
@@ -300,7 +311,14 @@ async fn readme_server_examples_run_as_written() {
             }
             if let (Some(sample), Ok(job)) = (sample, serde_json::from_str::<Value>(&out.stdout)) {
                 if job.get("buckets_total").is_some() {
-                    for key in ["name", "status", "priority", "width", "height", "buckets_total"] {
+                    for key in [
+                        "name",
+                        "status",
+                        "priority",
+                        "width",
+                        "height",
+                        "buckets_total",
+                    ] {
                         if let Some(want) = sample_field(&sample.text, key) {
                             assert_eq!(
                                 shown(&job[key]),
@@ -320,7 +338,9 @@ async fn readme_server_examples_run_as_written() {
     assert!(ran >= 20, "only {ran} commands ran");
     assert!(samples_checked >= 1, "no sample answer was compared");
     // What the download examples wrote is what the server serves.
-    let (_, exr) = server.get_bytes(&format!("/v1/jobs/{done_id}/image.exr")).await;
+    let (_, exr) = server
+        .get_bytes(&format!("/v1/jobs/{done_id}/image.exr"))
+        .await;
     assert_eq!(std::fs::read(dir.path().join("image.exr")).unwrap(), exr);
     assert!(dir.path().join("out.exr").is_file() && dir.path().join("out.png").is_file());
     server.stop().await;

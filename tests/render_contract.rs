@@ -276,7 +276,10 @@ fn cli_render_warns_when_the_resolution_stretches() {
             .unwrap();
         assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
         let img = image_io::read(&out).unwrap();
-        (String::from_utf8_lossy(&r.stderr).into_owned(), (img.width(), img.height()))
+        (
+            String::from_utf8_lossy(&r.stderr).into_owned(),
+            (img.width(), img.height()),
+        )
     };
     // 67x41 is 1.634:1; 34x21 keeps that within a pixel.
     let (stderr, size) = run("34x21");

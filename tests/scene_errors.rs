@@ -250,13 +250,43 @@ fn only_scene_files_can_be_included() {
 fn unknown_types_are_named_at_their_token() {
     // (scene, line, column of the type token, message)
     let cases: &[(&str, u32, u32, &str)] = &[
-        ("shader {\n name s\n type phongx\n diff 1 1 1\n}", 3, 7, "unknown shader type `phongx`"),
-        ("modifier {\n name m\n type bumpy texture t.png scale 1\n}", 3, 7, "unknown modifier type `bumpy`"),
-        ("light {\n  type spot\n  color 1 1 1\n power 10\n}", 2, 8, "unknown light type `spot`"),
-        ("object {\n shader s\n type torusx\n r 1 2\n}", 3, 7, "unknown object type `torusx`"),
-        ("camera {\n type pinholex\n eye 0 0 5 target 0 0 0 up 0 1 0\n}", 2, 7, "unknown camera type `pinholex`"),
+        (
+            "shader {\n name s\n type phongx\n diff 1 1 1\n}",
+            3,
+            7,
+            "unknown shader type `phongx`",
+        ),
+        (
+            "modifier {\n name m\n type bumpy texture t.png scale 1\n}",
+            3,
+            7,
+            "unknown modifier type `bumpy`",
+        ),
+        (
+            "light {\n  type spot\n  color 1 1 1\n power 10\n}",
+            2,
+            8,
+            "unknown light type `spot`",
+        ),
+        (
+            "object {\n shader s\n type torusx\n r 1 2\n}",
+            3,
+            7,
+            "unknown object type `torusx`",
+        ),
+        (
+            "camera {\n type pinholex\n eye 0 0 5 target 0 0 0 up 0 1 0\n}",
+            2,
+            7,
+            "unknown camera type `pinholex`",
+        ),
         // Cut off: the file ends inside the block.
-        ("shader { name s type phongx diff", 1, 22, "unknown shader type `phongx`"),
+        (
+            "shader { name s type phongx diff",
+            1,
+            22,
+            "unknown shader type `phongx`",
+        ),
     ];
     for (src, line, column, message) in cases {
         let e = parse(src).unwrap_err();
@@ -269,16 +299,32 @@ fn unknown_types_are_named_at_their_token() {
     }
     // As in Sunflow, an unknown type whose block ends at once is only a
     // warning (the block is ignored).
-    let s = parse(&format!("{CAM}shader {{ name s type phongx }}\nlight {{ type spot }}\n")).unwrap();
+    let s = parse(&format!(
+        "{CAM}shader {{ name s type phongx }}\nlight {{ type spot }}\n"
+    ))
+    .unwrap();
     assert!(s.shaders.is_empty() && s.lights.is_empty());
     let shown: Vec<String> = s.warnings.iter().map(|w| w.to_string()).collect();
-    assert!(shown.contains(&"bad.sc:2:22: warning: unrecognized shader type `phongx`; ignored".to_string()), "{shown:?}");
-    assert!(shown.contains(&"bad.sc:3:14: warning: unrecognized light type `spot`; ignored".to_string()), "{shown:?}");
+    assert!(
+        shown.contains(
+            &"bad.sc:2:22: warning: unrecognized shader type `phongx`; ignored".to_string()
+        ),
+        "{shown:?}"
+    );
+    assert!(
+        shown
+            .contains(&"bad.sc:3:14: warning: unrecognized light type `spot`; ignored".to_string()),
+        "{shown:?}"
+    );
 }
 
 #[test]
 fn empty_scenes_say_so_without_a_line() {
-    for src in ["", "\n\n   \n", "% a comment\n# another\n/* and a block */\n"] {
+    for src in [
+        "",
+        "\n\n   \n",
+        "% a comment\n# another\n/* and a block */\n",
+    ] {
         let e = parse(src).unwrap_err();
         assert_eq!((e.line, e.column), (0, 0), "{src:?}");
         assert!(e.message.starts_with("empty scene"), "{e}");
@@ -298,7 +344,12 @@ fn file_errors_point_at_the_line_that_names_the_file() {
     // No such scene: no line names it, so no `:0:0` either.
     let e = parse_file(&d.path().join("nothere.sc")).unwrap_err();
     assert_eq!(e.line, 0);
-    assert!(e.to_string().ends_with("nothere.sc: cannot read scene file: No such file or directory (os error 2)"), "{e}");
+    assert!(
+        e.to_string().ends_with(
+            "nothere.sc: cannot read scene file: No such file or directory (os error 2)"
+        ),
+        "{e}"
+    );
     // A texture and a mesh named in an include, one missing, one unreadable:
     // the build error names the included file's line and column.
     write(d.path(), "tex/bad.png", "not a png");
@@ -313,10 +364,19 @@ fn file_errors_point_at_the_line_that_names_the_file() {
         "% shaders\nshader {\n  name s type diffuse\n  texture ../tex/bad.png\n}\n",
     );
     let s = parse_file(&d.path().join("main.sc")).unwrap();
-    assert_eq!(s.named_at(&s.files[1]).map(|p| (p.file.as_str(), p.line, p.column)), Some(("parts/shaders.sc", 4, 11)));
-    let e = sunfarm::render::build(&s, &Default::default()).err().expect("the texture does not decode");
+    assert_eq!(
+        s.named_at(&s.files[1])
+            .map(|p| (p.file.as_str(), p.line, p.column)),
+        Some(("parts/shaders.sc", 4, 11))
+    );
+    let e = sunfarm::render::build(&s, &Default::default())
+        .err()
+        .expect("the texture does not decode");
     let text = e.to_string();
-    assert!(text.starts_with("parts/shaders.sc:4:11: cannot load tex/bad.png: "), "{text}");
+    assert!(
+        text.starts_with("parts/shaders.sc:4:11: cannot load tex/bad.png: "),
+        "{text}"
+    );
 
     // A mesh file that is missing (allowed at parse, as `check
     // --allow-missing-files` does) fails the build at its `filename` line.
@@ -325,10 +385,22 @@ fn file_errors_point_at_the_line_that_names_the_file() {
         "mesh.sc",
         &format!("{CAM}shader {{ name s type diffuse diff 1 1 1 }}\nobject {{\n shader s\n type file-mesh name m\n filename gone.obj\n}}\n"),
     );
-    let opts = ParseOptions { require_files: false };
+    let opts = ParseOptions {
+        require_files: false,
+    };
     let s = sunfarm::scene::parse_file_with(&d.path().join("mesh.sc"), &opts).unwrap();
-    let w = s.warnings.iter().find(|w| w.message.contains("gone.obj")).unwrap();
+    let w = s
+        .warnings
+        .iter()
+        .find(|w| w.message.contains("gone.obj"))
+        .unwrap();
     assert_eq!((w.line, w.column), (6, 11), "{w}");
-    let e = sunfarm::render::build(&s, &Default::default()).err().expect("the mesh is missing");
-    assert!(e.to_string().starts_with("mesh.sc:6:11: cannot load gone.obj: "), "{e}");
+    let e = sunfarm::render::build(&s, &Default::default())
+        .err()
+        .expect("the mesh is missing");
+    assert!(
+        e.to_string()
+            .starts_with("mesh.sc:6:11: cannot load gone.obj: "),
+        "{e}"
+    );
 }

@@ -458,22 +458,39 @@ mod tests {
 
     #[test]
     fn server_without_scheme_is_http() {
-        assert_eq!(server_base("127.0.0.1:8080").unwrap(), "http://127.0.0.1:8080");
-        assert_eq!(server_base("farm.local:9000/").unwrap(), "http://farm.local:9000");
+        assert_eq!(
+            server_base("127.0.0.1:8080").unwrap(),
+            "http://127.0.0.1:8080"
+        );
+        assert_eq!(
+            server_base("farm.local:9000/").unwrap(),
+            "http://farm.local:9000"
+        );
         assert_eq!(server_base(" localhost ").unwrap(), "http://localhost");
         assert_eq!(server_base("[::1]:8080").unwrap(), "http://[::1]:8080");
     }
 
     #[test]
     fn server_with_scheme_is_kept() {
-        assert_eq!(server_base("http://127.0.0.1:8080/").unwrap(), "http://127.0.0.1:8080");
-        assert_eq!(server_base("https://farm.example").unwrap(), "https://farm.example");
-        assert_eq!(server_base("HTTPS://farm.example").unwrap(), "HTTPS://farm.example");
+        assert_eq!(
+            server_base("http://127.0.0.1:8080/").unwrap(),
+            "http://127.0.0.1:8080"
+        );
+        assert_eq!(
+            server_base("https://farm.example").unwrap(),
+            "https://farm.example"
+        );
+        assert_eq!(
+            server_base("HTTPS://farm.example").unwrap(),
+            "HTTPS://farm.example"
+        );
     }
 
     #[test]
     fn bad_servers_are_refused() {
-        assert!(server_base("ftp://farm.example").unwrap_err().contains("only http"));
+        assert!(server_base("ftp://farm.example")
+            .unwrap_err()
+            .contains("only http"));
         assert!(server_base("http://").is_err());
         assert!(server_base("127.0.0.1:notaport").is_err());
     }
