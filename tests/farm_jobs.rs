@@ -183,7 +183,9 @@ async fn higher_priority_renders_first_and_preempts_at_bucket_granularity() {
     let low = server.wait_status(s(&low["id"]), "completed").await;
     let high = server.job(s(&high["id"])).await;
     let raised = server.job(s(&raised["id"])).await;
-    let blocker = server.job(&bid).await;
+    // The blocker's last bucket may be done while its image is still being
+    // assembled (off the render threads): wait for it.
+    let blocker = server.wait_status(&bid, "completed").await;
     for j in [&high, &raised, &blocker] {
         assert_eq!(j["status"], "completed", "{j}");
     }
