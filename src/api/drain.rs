@@ -1,12 +1,14 @@
-//! Reading the rest of a refused request's body before answering.
+//! Reading the rest of a request's body before answering.
 //!
 //! A handler or guard that refuses a request (401, 403, 405, 413, 422, …)
-//! usually stops reading its body. hyper then closes the connection with
-//! unread bytes in the socket, which resets it, and a client still writing
-//! the body sees a broken pipe instead of the answer. This layer keeps a
-//! handle on every request body; when the response is an error it reads and
-//! discards what is left, within a byte and a time bound, then answers.
-//! Bodies past the bound are cut off (the connection closes, as before).
+//! usually stops reading its body, and a route that takes no body (a `GET`
+//! of the dashboard sent with one) never reads it. hyper then closes the
+//! connection with unread bytes in the socket, which resets it, and a client
+//! still writing the body sees a broken pipe instead of the answer. This
+//! layer keeps a handle on every request body; when the handler is done and
+//! the body is not, it reads and discards what is left, within a byte and a
+//! time bound, then answers. Bodies past the bound are cut off (the
+//! connection closes, as before).
 use axum::body::{Body, Bytes, HttpBody};
 use axum::extract::Request;
 use axum::middleware::Next;
@@ -17,10 +19,10 @@ use std::sync::{Arc, Mutex};
 use std::task::{Context, Poll};
 use std::time::Duration;
 
-/// How long a refused body may take to arrive in full.
+/// How long the rest of a body may take to arrive.
 const DRAIN_TIME: Duration = Duration::from_secs(10);
 
-/// Bytes read at most after a refusal: the upload limit (a client may have
+/// Bytes read at most after the handler: the upload limit (a client may have
 /// been allowed to send that much anyway), at least 8 MiB.
 pub(super) fn drain_bytes(max_upload_bytes: u64) -> u64 {
     max_upload_bytes.max(8 << 20)
@@ -58,17 +60,17 @@ impl HttpBody for SharedBody {
 }
 
 /// The middleware: `limit` is [`drain_bytes`].
-pub(super) async fn drain_refused(limit: u64, req: Request, next: Next) -> Response {
+pub(super) async fn drain_rest(limit: u64, req: Request, next: Next) -> Response {
     let (parts, body) = req.into_parts();
     let declared = body.size_hint().exact();
     let shared = Arc::new(Mutex::new(Some(body)));
     let req = Request::from_parts(parts, Body::new(SharedBody(shared.clone())));
     let response = next.run(req).await;
-    let status = response.status();
-    if !(status.is_client_error() || status.is_server_error()) {
-        return response;
-    }
-    let rest = shared.lock().unwrap_or_else(|p| p.into_inner()).take();
+    let rest = shared
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .take()
+        .filter(|body| !body.is_end_stream());
     // A declared length past the bound would be cut off anyway: answer now.
     if let Some(body) = rest.filter(|_| declared.is_none_or(|n| n <= limit)) {
         let _ = tokio::time::timeout(DRAIN_TIME, discard(body, limit)).await;

@@ -8,7 +8,7 @@
 //! (the cached, downscaled preview), `events` (SSE), `health` (health,
 //! readiness, metrics, OpenAPI), `model` (the JSON job object), `error` (the
 //! one error type), `guard` (bearer token and Origin checks), `drain` (reading
-//! the rest of a refused request's body so the client sees the answer), `server` (the
+//! the rest of a request's body so the client sees the answer), `server` (the
 //! accept loop with its timeouts and connection cap).
 use crate::farm::{Farm, FarmConfig, FarmError};
 use axum::extract::{DefaultBodyLimit, Request};
@@ -169,7 +169,7 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
             guard::check_origin,
         ))
         .layer(middleware::from_fn(move |req: Request, next| {
-            drain::drain_refused(drain_limit, req, next)
+            drain::drain_rest(drain_limit, req, next)
         }))
         .layer(tower::util::MapRequestLayer::new(move |req: Request| {
             // A body that sends nothing for `body_idle` fails its reader.
