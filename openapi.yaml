@@ -25,7 +25,8 @@ info:
     Every error has the same body: `{"error":{"code","message","file","line","column"}}`
     (`file`/`line`/`column` are set for scene errors, null otherwise).
 servers:
-  - url: http://127.0.0.1:8080
+  # Relative: the server that served this document (whatever it listens on).
+  - url: /
 security:
   - bearer: []
 tags:
@@ -55,7 +56,10 @@ paths:
         most `--max-upload-folders` folders (default 256; 413); a path that
         is both a file and a folder of another part (`a` and `a/b`) is a 400
         naming both. `name` is at most 256 characters without control
-        characters, `priority` an integer 0–100 (422 otherwise).
+        characters, `priority` an integer 0–100 (422 otherwise; a number
+        with no fractional part such as `100.0` counts as an integer). An
+        empty scene (no body, or only white space) is a 400 `bad_scene`
+        saying so, with `line` and `column` null.
       parameters:
         - name: name
           in: query
@@ -117,7 +121,7 @@ paths:
           schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
         - name: cursor
           in: query
-          description: "`next_cursor` of the previous page."
+          description: "`next_cursor` of the previous page; empty means the first page."
           schema: { type: string }
       responses:
         "200":
@@ -148,7 +152,7 @@ paths:
       parameters:
         - name: buckets
           in: query
-          description: Add `stats.bucket_renders`, the render count of every bucket.
+          description: Add `stats.bucket_renders`, the render count of every bucket (`true` or `false`; anything else is a 400).
           schema: { type: boolean, default: false }
       responses:
         "200":
@@ -156,6 +160,7 @@ paths:
           content:
             application/json:
               schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
     patch:
@@ -171,7 +176,11 @@ paths:
               additionalProperties: false
               required: [priority]
               properties:
-                priority: { type: integer, minimum: 0, maximum: 100 }
+                priority:
+                  type: integer
+                  minimum: 0
+                  maximum: 100
+                  description: A JSON number with no fractional part (`100` or `100.0`).
       responses:
         "200":
           description: The job with its new priority.
@@ -294,7 +303,7 @@ paths:
       parameters:
         - name: full
           in: query
-          description: Full size instead of at most 1024 pixels on the long side.
+          description: Full size instead of at most 1024 pixels on the long side (`true` or `false`; anything else is a 400).
           schema: { type: boolean, default: false }
       responses:
         "200":
@@ -306,6 +315,7 @@ paths:
           content:
             image/png:
               schema: { type: string, format: binary }
+        "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
 
@@ -352,15 +362,26 @@ paths:
     get:
       tags: [operations]
       operationId: metrics
-      summary: Prometheus metrics (OpenMetrics text)
+      summary: Prometheus metrics (classic text format, or OpenMetrics on request)
       description: |
-        `sunfarm_jobs{status}`, `sunfarm_queue_depth`, `sunfarm_buckets_in_flight`,
-        `sunfarm_buckets_rendered_total`, `sunfarm_bucket_failures_total`,
-        `sunfarm_rays_total`, `sunfarm_render_seconds_total`.
+        The classic Prometheus text format (`text/plain; version=0.0.4`) by
+        default; OpenMetrics 1.0 when `Accept` lists
+        `application/openmetrics-text` at a quality at least that of
+        `text/plain` (what Prometheus sends). Series: `sunfarm_jobs{status}`,
+        `sunfarm_queue_depth`, `sunfarm_buckets_leased` (rendering now plus
+        leased ahead, up to `sunfarm_render_threads` × 1.25),
+        `sunfarm_render_threads`, `sunfarm_buckets_rendered_total`,
+        `sunfarm_bucket_failures_total`, `sunfarm_rays_total`,
+        `sunfarm_render_seconds_total`.
       responses:
         "200":
           description: Metrics.
+          headers:
+            Vary:
+              schema: { type: string, const: Accept }
           content:
+            text/plain:
+              schema: { type: string }
             application/openmetrics-text:
               schema: { type: string }
         "401": { $ref: "#/components/responses/Unauthorized" }

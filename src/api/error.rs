@@ -132,10 +132,12 @@ impl IntoResponse for AppError {
             tracing::error!(code = self.code(), error = %self, "request failed");
         }
         let (file, line, column, message) = match &self {
+            // Line 0 is "no position" (an empty scene, a missing asset):
+            // null, never `0:0`.
             AppError::BadScene(e) | AppError::OverBudget(e) => (
                 Some(scrub_job_paths(&e.file)),
-                Some(e.line),
-                Some(e.column),
+                (e.line > 0).then_some(e.line),
+                (e.line > 0).then_some(e.column),
                 scrub_job_paths(&e.message),
             ),
             AppError::Internal(_) | AppError::Unavailable(_) => {

@@ -21,12 +21,26 @@ pub struct SubmitQuery {
 
 const DEFAULT_PRIORITY: i64 = 50;
 
+/// A priority from a query parameter or a multipart part: an integer, or a
+/// number with no fractional part (`100.0`, as JSON encoders write floats).
 fn parse_priority(raw: &str) -> Result<i64, AppError> {
-    let p: i64 = raw.trim().parse().map_err(|_| {
+    let raw = raw.trim();
+    let p = raw.parse::<i64>().ok().or_else(|| {
+        raw.parse::<f64>()
+            .ok()
+            .filter(|f| f.is_finite())
+            .and_then(integral)
+    });
+    let p = p.ok_or_else(|| {
         let shown: String = raw.chars().take(32).collect();
         AppError::BadRequest(format!("priority {shown:?} is not an integer"))
     })?;
     check_priority(p)
+}
+
+/// `f` as an integer when it has no fractional part and fits.
+fn integral(f: f64) -> Option<i64> {
+    (f.fract() == 0.0 && f.abs() < 9.0e15).then_some(f as i64)
 }
 
 fn check_priority(p: i64) -> Result<i64, AppError> {
@@ -216,9 +230,12 @@ pub async fn list(
             "limit {limit} is outside 1..=500"
         )));
     }
-    if let Some(c) = &query.cursor {
+    // `cursor=` (empty) is the first page, as if no cursor were given.
+    let cursor = query.cursor.filter(|c| !c.is_empty());
+    if let Some(c) = &cursor {
         if uuid::Uuid::parse_str(c).is_err() {
-            return Err(AppError::BadRequest(format!("invalid cursor {c:?}")));
+            let shown: String = c.chars().take(64).collect();
+            return Err(AppError::BadRequest(format!("invalid cursor {shown:?}")));
         }
     }
     let mut jobs = state
@@ -226,7 +243,7 @@ pub async fn list(
         .store()
         .list_jobs(&ListFilter {
             status,
-            before: query.cursor,
+            before: cursor,
             limit: limit + 1,
         })
         .await?;
@@ -274,7 +291,8 @@ pub async fn get_one(
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JobPatch {
-    priority: Option<i64>,
+    /// A JSON number: `100` and `100.0` are the same priority.
+    priority: Option<serde_json::Number>,
 }
 
 /// `PATCH /v1/jobs/{id}` with `{"priority": N}`.
@@ -288,6 +306,10 @@ pub async fn update(
     let priority = patch
         .priority
         .ok_or_else(|| AppError::BadRequest("nothing to change: send {\"priority\": N}".into()))?;
+    let priority = priority
+        .as_i64()
+        .or_else(|| priority.as_f64().and_then(integral))
+        .ok_or_else(|| AppError::Invalid(format!("priority {priority} is not an integer")))?;
     let priority = check_priority(priority)?;
     let job = state
         .farm

@@ -36,6 +36,7 @@ mod server;
 mod upload;
 
 pub use error::AppError;
+pub use health::probe_router;
 pub use model::JobView;
 
 /// HTTP settings of `sunfarm serve`.

@@ -1,9 +1,10 @@
-//! Command line: `sunfarm serve | render | check | submit`. Each subcommand's flags are
+//! Command line: `sunfarm serve | render | check | worker | submit | healthcheck`. Each subcommand's flags are
 //! declared here (so `--help` documents all of them) and handled in its own file.
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod check;
+mod healthcheck;
 mod render;
 mod render_process;
 mod serve;
@@ -11,6 +12,7 @@ mod submit;
 mod worker;
 
 pub use check::CheckArgs;
+pub use healthcheck::HealthcheckArgs;
 pub use render::RenderArgs;
 pub use render_process::RenderProcessArgs;
 pub use serve::ServeArgs;
@@ -41,6 +43,9 @@ pub enum Command {
     /// Upload a scene and the files it references to a server; print the job
     /// id; with --wait, follow it and download the image.
     Submit(SubmitArgs),
+    /// Probe a URL (default http://127.0.0.1:8080/healthz): exit 0 when it
+    /// answers 2xx within the timeout, 1 otherwise (container health checks).
+    Healthcheck(HealthcheckArgs),
     /// Internal: the render process that `serve` and `worker` start.
     #[command(hide = true)]
     RenderProcess(RenderProcessArgs),
@@ -80,6 +85,29 @@ impl BudgetArgs {
     }
 }
 
+/// How EXR images are written (`render`, and `serve`/`worker` for the
+/// final `image.exr` of each job).
+#[derive(clap::Args, Debug, Clone)]
+pub struct ExrArgs {
+    /// Compression of EXR images: none, rle, zips, zip (16 lines per
+    /// block), piz, pxr24 (lossy for float), b44/b44a (lossy, half only).
+    #[arg(long, env = "SUNFARM_EXR_COMPRESSION", value_enum, default_value = "zip")]
+    pub exr_compression: crate::image_io::ExrCompression,
+    /// Write EXR images as 16-bit half floats instead of 32-bit floats.
+    #[arg(long, env = "SUNFARM_EXR_HALF")]
+    pub exr_half: bool,
+}
+
+impl ExrArgs {
+    pub fn options(&self, parallel: bool) -> crate::image_io::ExrOptions {
+        crate::image_io::ExrOptions {
+            compression: self.exr_compression,
+            half: self.exr_half,
+            parallel,
+        }
+    }
+}
+
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -88,6 +116,7 @@ pub fn main() -> ExitCode {
         Command::Check(args) => check::run(args),
         Command::Worker(args) => worker::run(args),
         Command::Submit(args) => submit::run(args),
+        Command::Healthcheck(args) => healthcheck::run(args),
         Command::RenderProcess(args) => render_process::run(args),
     }
 }

@@ -35,6 +35,8 @@ pub struct RenderArgs {
     pub strict: bool,
     #[command(flatten)]
     pub budget: BudgetArgs,
+    #[command(flatten)]
+    pub exr: super::ExrArgs,
 }
 
 fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
@@ -106,6 +108,11 @@ pub fn run(args: RenderArgs) -> ExitCode {
     {
         eprintln!("warning: {w}");
     }
+    let scene_name = args
+        .scene
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let opts = BuildOptions {
         resolution: args.resolution,
     };
@@ -171,7 +178,14 @@ pub fn run(args: RenderArgs) -> ExitCode {
         film.put(t);
         stats += t.stats;
     }
-    if let Err(e) = image_io::write(&film, &args.output) {
+    let meta = image_io::ExrMetadata {
+        owner: Some(scene_name.clone()),
+        scene: Some(scene_name),
+        render_seconds: Some(built.build_time.as_secs_f64() + secs),
+        finished: Some(std::time::SystemTime::now()),
+        camera: scene.camera.as_ref().map(image_io::ExrCamera::from_desc),
+    };
+    if let Err(e) = image_io::write_with(&film, &args.output, &args.exr.options(true), &meta) {
         eprintln!(
             "sunfarm render: cannot write {}: {e}",
             args.output.display()

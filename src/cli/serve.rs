@@ -39,6 +39,11 @@ pub struct ServeArgs {
     /// Require `Authorization: Bearer <TOKEN>` on /v1/* and /metrics.
     #[arg(long, env = "SUNFARM_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// Listen on a non-loopback address without a token (anyone who can
+    /// reach it may submit and delete jobs). Without it, such a `--listen`
+    /// with no `--token` is refused.
+    #[arg(long, env = "SUNFARM_ALLOW_OPEN")]
+    pub allow_open: bool,
     /// Largest upload (scene plus assets), in MiB.
     #[arg(long, env = "SUNFARM_MAX_UPLOAD_MB", default_value_t = 256)]
     pub max_upload_mb: u64,
@@ -58,6 +63,8 @@ pub struct ServeArgs {
     pub max_bucket_seconds: u64,
     #[command(flatten)]
     pub budget: super::BudgetArgs,
+    #[command(flatten)]
+    pub exr: super::ExrArgs,
     /// Log format.
     #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
@@ -130,7 +137,27 @@ pub(super) async fn shutdown_signal() {
     }
 }
 
+/// Why `serve` will not listen where it was asked to: a non-loopback
+/// address with neither a token nor `--allow-open`.
+pub fn open_listen_refusal(listen: SocketAddr, token: Option<&str>, allow_open: bool) -> Option<String> {
+    let has_token = token.is_some_and(|t| !t.is_empty());
+    if has_token || allow_open || listen.ip().is_loopback() {
+        return None;
+    }
+    Some(format!(
+        "refusing to listen on {listen} without a token: anyone who can reach it could submit, \
+         cancel and delete jobs. Set --token (SUNFARM_TOKEN), listen on a loopback address \
+         (--listen 127.0.0.1:{port}), or pass --allow-open (SUNFARM_ALLOW_OPEN=true) when \
+         something else guards the address",
+        port = listen.port()
+    ))
+}
+
 pub fn run(args: ServeArgs) -> ExitCode {
+    if let Some(why) = open_listen_refusal(args.listen, args.token.as_deref(), args.allow_open) {
+        eprintln!("sunfarm serve: {why}");
+        return ExitCode::from(2);
+    }
     init_logging(args.log_format);
     let mut farm = FarmConfig::new(&args.data);
     farm.database_url = args.database_url.filter(|u| !u.is_empty());
@@ -143,6 +170,7 @@ pub fn run(args: ServeArgs) -> ExitCode {
     farm.shutdown_grace = Duration::from_secs(args.shutdown_grace);
     farm.max_bucket_time = Duration::from_secs(args.max_bucket_seconds);
     farm.budget = args.budget.limits();
+    farm.exr = args.exr.options(false);
     farm.orphans = match (args.adopt_orphans, args.discard_orphans) {
         (true, _) => OrphanPolicy::Adopt,
         (_, true) => OrphanPolicy::Discard,

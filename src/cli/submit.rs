@@ -183,6 +183,7 @@ impl Client {
                 };
                 format!("{place}: {message}")
             }
+            (Some(file), None, _) => format!("{file}: {message}"),
             _ => format!("the server answered {status}: {message}"),
         };
         Err(Failure(text, Some(status)))

@@ -38,9 +38,16 @@ pub struct WorkerArgs {
     pub max_bucket_seconds: u64,
     #[command(flatten)]
     pub budget: super::BudgetArgs,
+    #[command(flatten)]
+    pub exr: super::ExrArgs,
     /// Log format.
     #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
+    /// Serve `GET /healthz` (the process is up) and `GET /readyz` (database
+    /// reachable, cache writable, not shutting down) on this address, for
+    /// container and Kubernetes probes [default: no HTTP at all].
+    #[arg(long, env = "SUNFARM_HEALTH_LISTEN")]
+    pub health_listen: Option<std::net::SocketAddr>,
 }
 
 pub fn run(args: WorkerArgs) -> ExitCode {
@@ -66,6 +73,7 @@ pub fn run(args: WorkerArgs) -> ExitCode {
     config.shutdown_grace = Duration::from_secs(args.shutdown_grace);
     config.max_bucket_time = Duration::from_secs(args.max_bucket_seconds);
     config.budget = args.budget.limits();
+    config.exr = args.exr.options(false);
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .worker_threads(2)
@@ -78,14 +86,36 @@ pub fn run(args: WorkerArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    let health_listen = args.health_listen;
     let result = runtime.block_on(async move {
+        // Bound before the farm starts, so a taken port fails at once.
+        let probes = match health_listen {
+            Some(addr) => Some(
+                tokio::net::TcpListener::bind(addr)
+                    .await
+                    .map_err(|e| format!("cannot listen on {addr} (--health-listen): {e}"))?,
+            ),
+            None => None,
+        };
         let farm = Farm::start(config).await.map_err(|e| e.to_string())?;
+        let stop = farm.shutdown_token();
+        if let Some(listener) = probes {
+            let addr = listener.local_addr().map_err(|e| e.to_string())?;
+            tracing::info!(%addr, "worker probes: GET /healthz, /readyz");
+            let app = crate::api::probe_router(farm.clone());
+            // Answers through the drain (/readyz then says "shutting down")
+            // and ends with the runtime.
+            tokio::spawn(async move {
+                if let Err(e) = axum::serve(listener, app).await {
+                    tracing::error!(error = %e, "worker probe server failed");
+                }
+            });
+        }
         tracing::info!(
             id = %farm.worker_id(),
             threads = farm.threads(),
             "sunfarm worker ready"
         );
-        let stop = farm.shutdown_token();
         tokio::select! {
             _ = shutdown_signal() => {}
             _ = stop.cancelled() => {}

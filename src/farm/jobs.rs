@@ -195,6 +195,13 @@ impl Submission {
         let name = name
             .filter(|n| !n.trim().is_empty())
             .unwrap_or_else(|| scene_file.clone());
+        if let Some(camera) = &checked.camera {
+            let json = serde_json::to_vec(camera)
+                .map_err(|e| SubmitError::Internal(format!("encoding the camera: {e}")))?;
+            // Not synced: losing it in a crash only leaves the camera out
+            // of the EXR header.
+            tokio::fs::write(self.paths.exr_camera(), json).await?;
+        }
         let buckets = checked
             .buckets
             .iter()
@@ -299,6 +306,8 @@ impl Drop for AbandonOnDrop {
 /// What a submission's check found: the job's size, buckets and warnings.
 struct CheckedScene {
     warnings: serde_json::Value,
+    /// The camera for the final EXR's header (none without a camera).
+    camera: Option<crate::image_io::ExrCamera>,
     width: u32,
     height: u32,
     buckets: Vec<crate::render::BucketRect>,
@@ -311,6 +320,18 @@ fn check_scene(
     config: &super::FarmConfig,
     wanted: &Wanted,
 ) -> Result<CheckedScene, SubmitError> {
+    if is_blank(scene_path)? {
+        let file = scene_path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        return Err(SubmitError::BadScene(SceneError {
+            file,
+            line: 0,
+            column: 0,
+            message: "the scene is empty: send the .sc text as the request body or as the 'scene' part".into(),
+        }));
+    }
     let scene = crate::scene::parse_file(scene_path).map_err(SubmitError::BadScene)?;
     wanted.check()?;
     let img = &scene.image;
@@ -360,10 +381,22 @@ fn check_scene(
         serde_json::to_value(&scene.warnings).map_err(|e| SubmitError::Internal(e.to_string()))?;
     Ok(CheckedScene {
         warnings,
+        camera: scene.camera.as_ref().map(crate::image_io::ExrCamera::from_desc),
         width,
         height,
         buckets,
     })
+}
+
+/// Whether an uploaded scene file holds nothing but white space (read only
+/// when it is small; a large file is never blank in practice and the parser
+/// reads it anyway).
+fn is_blank(path: &std::path::Path) -> std::io::Result<bool> {
+    const SMALL: u64 = 64 << 10;
+    if std::fs::metadata(path)?.len() > SMALL {
+        return Ok(false);
+    }
+    Ok(std::fs::read(path)?.iter().all(u8::is_ascii_whitespace))
 }
 
 fn render_error(scene_file: &str, e: RenderError) -> SceneError {

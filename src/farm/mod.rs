@@ -124,6 +124,8 @@ pub struct FarmConfig {
     pub health_probe_interval: Duration,
     /// What start-up does with job folders the database does not list.
     pub orphans: OrphanPolicy,
+    /// How final `image.exr` files are written (compression, half floats).
+    pub exr: crate::image_io::ExrOptions,
 }
 
 /// What start-up recovery does with job folders under `DATA/jobs/` that the
@@ -174,6 +176,7 @@ impl FarmConfig {
             io_faults: None,
             health_probe_interval: Duration::from_secs(5),
             orphans: OrphanPolicy::Keep,
+            exr: crate::image_io::ExrOptions::default(),
         }
     }
 }
@@ -232,6 +235,10 @@ impl JobPaths {
     }
     pub fn image_png(&self) -> PathBuf {
         self.dir.join("image.png")
+    }
+    /// The scene camera for the EXR header, written at submission.
+    pub fn exr_camera(&self) -> PathBuf {
+        self.dir.join("exr-camera.json")
     }
 }
 
@@ -398,6 +405,7 @@ impl Farm {
             config,
         });
         let farm = Farm { shared };
+        farm.shared.metrics.set_render_threads(threads);
         farm.recover(&name).await?;
         if let Some(rx) = outbox_rx {
             tokio::spawn(events::run_notifier(farm.clone(), rx));

@@ -140,7 +140,7 @@ pub(super) async fn run(farm: Farm) {
                         Ok(Some(claim)) => {
                             in_flight += 1;
                             leased.insert((claim.job_id.clone(), claim.idx));
-                            shared.metrics.in_flight.set(in_flight as i64);
+                            shared.metrics.leased.set(in_flight as i64);
                             tokio::spawn(start_bucket(farm.clone(), claim, tx.clone()));
                         }
                         Ok(None) => {
@@ -167,7 +167,7 @@ pub(super) async fn run(farm: Farm) {
             Some(done) = rx.recv() => {
                 in_flight -= 1;
                 leased.remove(&(done.claim.job_id.clone(), done.claim.idx));
-                shared.metrics.in_flight.set(in_flight as i64);
+                shared.metrics.leased.set(in_flight as i64);
                 match farm.record(done).await {
                     Stored::Ok => pacing.success(&farm),
                     Stored::Fault(what) => pacing.fault(&farm, &what),
@@ -554,8 +554,10 @@ impl Farm {
             let paths = self.job_paths(id);
             std::fs::create_dir_all(&paths.dir)?;
             let faults = self.shared.config.io_faults.clone();
+            let meta = self.exr_metadata(&job).await;
+            let exr = self.shared.config.exr;
             self.on_assembly_pool(move || {
-                worker::write_final_images(&paths, &film, faults.as_deref())
+                worker::write_final_images(&paths, &film, (&exr, &meta), faults.as_deref())
             })
             .await
             .map_err(FarmError::Pool)??;

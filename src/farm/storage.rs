@@ -14,7 +14,8 @@ use super::faults::FaultPoint;
 use super::tiles;
 use super::{Farm, FarmError, JobPaths};
 use crate::render::Film;
-use crate::store::blobs::{RESULT_PREFIX, SCENE_PREFIX};
+use crate::image_io::ExrMetadata;
+use crate::store::blobs::{EXR_CAMERA_FILE, RESULT_PREFIX, SCENE_PREFIX};
 use crate::store::{
     BucketClaim, BucketDone, BucketRecord, CompleteOutcome, JobRecord, StoreResult,
 };
@@ -279,7 +280,7 @@ impl Farm {
     }
 
     /// Files to store with a new job (database storage): every file under
-    /// its scene folder.
+    /// its scene folder, and the camera for the EXR header.
     pub(crate) fn files_to_store(&self, id: &str) -> std::io::Result<Vec<(String, PathBuf)>> {
         if self.storage() == Storage::Files {
             return Ok(Vec::new());
@@ -300,7 +301,57 @@ impl Farm {
             }
         }
         out.sort();
+        let camera = self.job_paths(id).exr_camera();
+        if camera.is_file() {
+            out.push((EXR_CAMERA_FILE.to_string(), camera));
+        }
         Ok(out)
+    }
+
+    /// The header of a job's final EXR: its name, scene, camera (from the
+    /// job folder, or the database when this process has no copy; left out
+    /// when neither has it, as for jobs submitted before it was stored),
+    /// the time it rendered (first bucket to now) and now.
+    pub(crate) async fn exr_metadata(&self, job: &JobRecord) -> ExrMetadata {
+        let local = self.job_paths(&job.id).exr_camera();
+        let bytes = match tokio::fs::read(&local).await {
+            Ok(b) => Some(b),
+            Err(_) if self.storage() == Storage::Database => {
+                self.stored_exr_camera(&job.id).await
+            }
+            Err(_) => None,
+        };
+        let camera = bytes.and_then(|b| match serde_json::from_slice(&b) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                tracing::warn!(job = %job.id, error = %e, "unreadable EXR camera; left out of the header");
+                None
+            }
+        });
+        let now = crate::store::now_ms();
+        let render_seconds = match job.started_at {
+            Some(start) => (now - start).max(0) as f64 / 1000.0,
+            None => job.render_ms as f64 / 1000.0,
+        };
+        ExrMetadata {
+            owner: Some(job.name.clone()),
+            scene: Some(job.scene_file.clone()),
+            render_seconds: Some(render_seconds),
+            finished: Some(std::time::SystemTime::now()),
+            camera,
+        }
+    }
+
+    async fn stored_exr_camera(&self, id: &str) -> Option<Vec<u8>> {
+        let store = self.store();
+        match store.job_file_parts(id, EXR_CAMERA_FILE).await {
+            Ok(0) => None,
+            Ok(_) => store.job_file_part(id, EXR_CAMERA_FILE, 0).await.ok(),
+            Err(e) => {
+                tracing::warn!(job = %id, error = %e, "reading the EXR camera failed; left out of the header");
+                None
+            }
+        }
     }
 
     /// With database storage, forgets this process's copy of a job's files.

@@ -4,6 +4,7 @@
 use super::faults::{FaultPoint, IoFaults};
 use super::storage::StagedTile;
 use super::{tiles, Farm, JobPaths};
+use crate::image_io::{ExrMetadata, ExrOptions};
 use crate::render::{Film, Tile};
 use crate::store::BucketRecord;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -75,6 +76,7 @@ pub struct WriteImageError {
 pub(crate) fn write_final_images(
     paths: &JobPaths,
     film: &Film,
+    exr: (&ExrOptions, &ExrMetadata),
     faults: Option<&IoFaults>,
 ) -> Result<(), WriteImageError> {
     for (file, final_path) in [
@@ -84,7 +86,9 @@ pub(crate) fn write_final_images(
         let ext = if file.ends_with("exr") { "exr" } else { "png" };
         let temp = paths.dir.join(format!("image.part.{ext}"));
         let written = super::faults::check(faults, FaultPoint::FinalImage)
-            .and_then(|()| crate::image_io::write(film, &temp).map_err(image_io_to_io))
+            .and_then(|()| {
+                crate::image_io::write_with(film, &temp, exr.0, exr.1).map_err(image_io_to_io)
+            })
             .and_then(|()| std::fs::File::open(&temp)?.sync_all())
             .and_then(|()| std::fs::rename(&temp, &final_path));
         if let Err(source) = written {
@@ -103,8 +107,10 @@ pub(crate) fn write_final_images(
 /// The I/O error inside an image writer's error (so it can be classified),
 /// anything else (an encoder's complaint) as an opaque one.
 fn image_io_to_io(e: crate::image_io::ImageIoError) -> std::io::Error {
+    use crate::image_io::ImageIoError;
     match e {
-        crate::image_io::ImageIoError::Image(image::ImageError::IoError(io)) => io,
+        ImageIoError::Image(image::ImageError::IoError(io)) => io,
+        ImageIoError::Exr(exr::error::Error::Io(io)) => io,
         other => std::io::Error::other(other),
     }
 }

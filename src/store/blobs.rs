@@ -15,6 +15,9 @@ pub const PART_BYTES: usize = 4 << 20;
 pub const SCENE_PREFIX: &str = "scene/";
 /// Prefix of a job's final images in `job_files.path`.
 pub const RESULT_PREFIX: &str = "result/";
+/// The camera of a job's scene as the EXR header describes it (JSON, made
+/// at submission), in `job_files.path`.
+pub const EXR_CAMERA_FILE: &str = "meta/exr-camera.json";
 
 /// Writes the file at `source` as `path` of job `job_id`, part by part, on
 /// `conn` (inside the caller's transaction).

@@ -1,10 +1,14 @@
 //! Image files: the renderer's linear, premultiplied RGBA film to `.exr`
-//! (32-bit float RGBA, premultiplied as OpenEXR expects), `.png` (8-bit sRGB,
+//! (float or half RGBA, premultiplied as OpenEXR expects, compressed and
+//! with header attributes: [`openexr`]), `.png` (8-bit sRGB,
 //! un-premultiplied exactly as Sunflow's PNG writer does) and `.hdr` (Radiance
 //! RGBE of the premultiplied colour, as Sunflow's HDR writer stores it).
 use crate::render::Film;
 use image::{DynamicImage, ImageBuffer, ImageFormat, Rgb, Rgba};
 use std::path::Path;
+
+pub mod openexr;
+pub use openexr::{ExrCamera, ExrCompression, ExrMetadata, ExrOptions};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ImageIoError {
@@ -12,6 +16,20 @@ pub enum ImageIoError {
     Extension(String),
     #[error("{0}")]
     Image(#[from] image::ImageError),
+    #[error("writing OpenEXR: {0}")]
+    Exr(#[from] exr::error::Error),
+}
+
+impl ImageIoError {
+    /// The operating system's error inside, if that is what failed (a full
+    /// disk, a missing folder), so callers can tell it from a broken image.
+    pub fn io_error(&self) -> Option<&std::io::Error> {
+        match self {
+            ImageIoError::Image(image::ImageError::IoError(e)) => Some(e),
+            ImageIoError::Exr(exr::error::Error::Io(e)) => Some(e),
+            _ => None,
+        }
+    }
 }
 
 /// The output formats, picked from a file name's extension.
@@ -74,16 +92,23 @@ pub fn png_pixel(p: [f32; 4]) -> [u8; 4] {
     [q(p[0]), q(p[1]), q(p[2]), alpha]
 }
 
-/// Write the film; the extension picks the format.
+/// Write the film; the extension picks the format. EXR: the default
+/// options (ZIP, 32-bit float) and no metadata beyond `software`.
 pub fn write(film: &Film, path: &Path) -> Result<(), ImageIoError> {
+    write_with(film, path, &ExrOptions::default(), &ExrMetadata::default())
+}
+
+/// Write the film; the extension picks the format, `exr` and `meta` apply
+/// to `.exr` files.
+pub fn write_with(
+    film: &Film,
+    path: &Path,
+    exr: &ExrOptions,
+    meta: &ExrMetadata,
+) -> Result<(), ImageIoError> {
     let (w, h) = (film.width(), film.height());
     match OutputFormat::from_path(path)? {
-        OutputFormat::Exr => {
-            let data: Vec<f32> = film.pixels().iter().flat_map(|p| *p).collect();
-            let img: ImageBuffer<Rgba<f32>, Vec<f32>> =
-                ImageBuffer::from_raw(w, h, data).expect("film size");
-            DynamicImage::ImageRgba32F(img).save_with_format(path, ImageFormat::OpenExr)?;
-        }
+        OutputFormat::Exr => openexr::write(film, path, exr, meta)?,
         OutputFormat::Png => {
             let data: Vec<u8> = film.pixels().iter().flat_map(|p| png_pixel(*p)).collect();
             let img: ImageBuffer<Rgba<u8>, Vec<u8>> =
