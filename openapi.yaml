@@ -63,7 +63,8 @@ paths:
       parameters:
         - name: name
           in: query
-          schema: { type: string, maxLength: 256 }
+          description: Job name (default the scene's file name); no control characters.
+          schema: { $ref: "#/components/schemas/JobName" }
         - name: priority
           in: query
           description: 0–100, higher renders first.
@@ -72,9 +73,42 @@ paths:
         required: true
         content:
           text/plain:
-            schema: { type: string }
+            schema:
+              type: string
+              minLength: 1
+              description: The `.sc` scene text. Text that does not parse is a 400 `bad_scene` with its position.
+            example: |
+              image {
+                resolution 32 24
+                aa 0 0
+              }
+              camera {
+                type pinhole
+                eye 0 0 -5
+                target 0 0 0
+                up 0 1 0
+                fov 45
+                aspect 1.333
+              }
+              light {
+                type point
+                color 1 1 1
+                power 100
+                p 0 3 -3
+              }
+              shader {
+                name grey
+                type diffuse
+                diff 0.7 0.7 0.7
+              }
+              object {
+                shader grey
+                type sphere
+                c 0 0 0
+                r 1
+              }
           application/octet-stream:
-            schema: { type: string, format: binary }
+            schema: { type: string, format: binary, minLength: 1 }
           multipart/form-data:
             schema:
               type: object
@@ -88,7 +122,7 @@ paths:
                   type: array
                   items: { type: string, format: binary }
                   description: Files the scene references; filename = path relative to the scene.
-                name: { type: string, maxLength: 256 }
+                name: { $ref: "#/components/schemas/JobName" }
                 priority: { type: integer, minimum: 0, maximum: 100 }
       responses:
         "201":
@@ -121,8 +155,10 @@ paths:
           schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
         - name: cursor
           in: query
-          description: "`next_cursor` of the previous page; empty means the first page."
-          schema: { type: string }
+          description: "`next_cursor` of the previous page (a job id); empty means the first page. Anything else is a 400."
+          schema:
+            type: string
+            pattern: "^$|^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$"
       responses:
         "200":
           description: One page of jobs.
@@ -239,9 +275,18 @@ paths:
           description: The event stream.
           content:
             text/event-stream:
+              # One event of the stream (the `event:` and `data:` lines).
               schema:
-                type: string
-                description: "`event: status|bucket|deleted` lines followed by `data: <json>`."
+                type: object
+                required: [event, data]
+                properties:
+                  event:
+                    type: string
+                    enum: [status, bucket, deleted]
+                  data:
+                    type: string
+                    contentMediaType: application/json
+                    description: "JSON: a Job (`status`), a BucketEvent (`bucket`) or `{\"id\"}` (`deleted`)."
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
 
@@ -260,7 +305,14 @@ paths:
           content:
             image/x-exr:
               schema: { type: string, format: binary }
-        "206": { $ref: "#/components/responses/PartialContent" }
+        "206":
+          description: The requested range (`Content-Range` says which).
+          headers:
+            Content-Range:
+              schema: { type: string }
+          content:
+            image/x-exr:
+              schema: { type: string, format: binary }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
@@ -281,7 +333,14 @@ paths:
           content:
             image/png:
               schema: { type: string, format: binary }
-        "206": { $ref: "#/components/responses/PartialContent" }
+        "206":
+          description: The requested range (`Content-Range` says which).
+          headers:
+            Content-Range:
+              schema: { type: string }
+          content:
+            image/png:
+              schema: { type: string, format: binary }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
@@ -486,14 +545,6 @@ components:
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
-    PartialContent:
-      description: The requested range (`Content-Range` says which).
-      headers:
-        Content-Range:
-          schema: { type: string }
-      content:
-        application/octet-stream:
-          schema: { type: string, format: binary }
     RangeNotSatisfiable:
       description: "The range lies outside the file (`Content-Range: bytes */LENGTH`)."
       content:
@@ -516,6 +567,12 @@ components:
           schema: { $ref: "#/components/schemas/Error" }
 
   schemas:
+    JobName:
+      type: string
+      maxLength: 256
+      # No control characters (C0, DEL, C1).
+      pattern: "^[^\\x00-\\x1f\\x7f-\\x9f]*$"
+
     JobStatus:
       type: string
       enum: [queued, rendering, completed, failed, canceled]

@@ -21,9 +21,12 @@ pub struct HealthcheckArgs {
 /// Why a probe failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ProbeError {
-    #[error("{url}: {source}")]
+    #[error("GET {url}: {cause}")]
     Request {
         url: String,
+        /// What went wrong underneath (connection refused, timed out):
+        /// reqwest's own message only repeats the URL.
+        cause: String,
         #[source]
         source: reqwest::Error,
     },
@@ -45,6 +48,21 @@ pub fn with_scheme(url: &str) -> String {
     }
 }
 
+/// The sources under a reqwest error, joined (its own message if none).
+fn causes(e: &reqwest::Error) -> String {
+    let mut parts = Vec::new();
+    let mut cause = std::error::Error::source(e);
+    while let Some(c) = cause {
+        parts.push(c.to_string());
+        cause = c.source();
+    }
+    if parts.is_empty() {
+        e.to_string()
+    } else {
+        parts.join(": ")
+    }
+}
+
 /// One GET of `url`; `Ok` with the status when it is 2xx.
 pub fn probe(url: &str, timeout: Duration) -> Result<reqwest::StatusCode, ProbeError> {
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -53,8 +71,9 @@ pub fn probe(url: &str, timeout: Duration) -> Result<reqwest::StatusCode, ProbeE
         .map_err(ProbeError::Runtime)?;
     let url = with_scheme(url);
     runtime.block_on(async {
-        let request = |source| ProbeError::Request {
+        let request = |source: reqwest::Error| ProbeError::Request {
             url: url.clone(),
+            cause: causes(&source),
             source,
         };
         let client = reqwest::Client::builder()
@@ -81,15 +100,7 @@ pub fn run(args: HealthcheckArgs) -> ExitCode {
     match probe(&args.url, Duration::from_secs(args.timeout)) {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {
-            // The whole chain: reqwest's own message leaves out the cause
-            // (connection refused, timed out).
-            let mut text = e.to_string();
-            let mut cause = std::error::Error::source(&e);
-            while let Some(c) = cause {
-                text.push_str(&format!(": {c}"));
-                cause = c.source();
-            }
-            eprintln!("sunfarm healthcheck: {text}");
+            eprintln!("sunfarm healthcheck: {e}");
             ExitCode::FAILURE
         }
     }
