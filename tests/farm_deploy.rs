@@ -1,7 +1,51 @@
 //! deploy/ cannot be built here (no container engine), so these read the
 //! files: the Kubernetes manifests are parsed and cross-checked, the
 //! Dockerfile and compose file are checked for what the service relies on.
+//! Environment variables and subcommands are checked against the built
+//! binary's own `--help`.
 use yaml_rust2::{Yaml, YamlLoader};
+
+/// The environment variables a subcommand reads, from its `--help`
+/// (`[env: NAME=]`).
+fn env_of(subcommand: &str) -> Vec<String> {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sunfarm"))
+        .args([subcommand, "--help"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "sunfarm {subcommand} --help");
+    let help = String::from_utf8(out.stdout).unwrap();
+    let names: Vec<String> = help
+        .split("[env: ")
+        .skip(1)
+        .map(|rest| rest.split(['=', ']']).next().unwrap().to_string())
+        .collect();
+    assert!(names.len() > 3, "no variables in {help}");
+    names
+}
+
+/// The port of an `ADDRESS:PORT` value.
+fn port_of(addr: &str) -> i64 {
+    addr.rsplit(':').next().unwrap().parse().unwrap()
+}
+
+/// An image reference that names a version (a tag other than `latest`, or
+/// a digest), and says it is a placeholder.
+fn assert_pinned_placeholder(manifest: &str, image: &str) {
+    let pinned = image.contains('@')
+        || image
+            .rsplit_once(':')
+            .is_some_and(|(repo, tag)| !repo.is_empty() && !tag.contains('/') && tag != "latest");
+    assert!(pinned, "image {image} is not pinned to a version");
+    let line = manifest
+        .lines()
+        .position(|l| l.contains(&format!("image: {image}")))
+        .unwrap();
+    let before: Vec<&str> = manifest.lines().take(line).collect();
+    assert!(
+        before.iter().rev().take(4).any(|l| l.contains("Placeholder")),
+        "image {image} is not documented as a placeholder"
+    );
+}
 
 fn read(rel: &str) -> String {
     std::fs::read_to_string(format!("{}/{rel}", env!("CARGO_MANIFEST_DIR"))).unwrap()
@@ -113,21 +157,22 @@ fn kubernetes_manifests_are_consistent() {
     assert_eq!(service["spec"]["ports"][0]["targetPort"], port["name"]);
 
     // Every SUNFARM_* variable set is one `sunfarm serve` knows.
-    let known = [
-        "SUNFARM_LISTEN",
-        "SUNFARM_DATA",
-        "SUNFARM_THREADS",
-        "SUNFARM_TOKEN",
-        "SUNFARM_MAX_UPLOAD_MB",
-        "SUNFARM_MAX_PIXELS",
-        "SUNFARM_MAX_SAMPLES",
-        "SUNFARM_SHUTDOWN_GRACE",
-        "SUNFARM_LOG_FORMAT",
-    ];
+    let known = env_of("serve");
     for e in container["env"].as_vec().unwrap() {
         let name = e["name"].as_str().unwrap();
-        assert!(known.contains(&name), "unknown variable {name}");
+        assert!(known.iter().any(|k| k == name), "unknown variable {name}");
     }
+    // It listens on the pod's address, so the token is required.
+    let token = &container["env"]
+        .as_vec()
+        .unwrap()
+        .iter()
+        .find(|e| e["name"].as_str() == Some("SUNFARM_TOKEN"))
+        .expect("no SUNFARM_TOKEN")["valueFrom"]["secretKeyRef"];
+    assert_eq!(token["name"].as_str(), Some("sunfarm"));
+    assert!(token["optional"].is_badvalue(), "the token must not be optional");
+    let text = read("deploy/k8s/sunfarm.yaml");
+    assert_pinned_placeholder(&text, container["image"].as_str().unwrap());
 }
 
 #[test]
@@ -179,30 +224,6 @@ fn compose_runs_the_image_with_a_data_volume() {
         "volume {name} not declared"
     );
 }
-
-/// Flags `sunfarm serve` and `sunfarm worker` read from the environment.
-const SERVE_ENV: &[&str] = &[
-    "SUNFARM_LISTEN",
-    "SUNFARM_DATA",
-    "SUNFARM_DATABASE_URL",
-    "SUNFARM_THREADS",
-    "SUNFARM_LEASE_SECONDS",
-    "SUNFARM_TOKEN",
-    "SUNFARM_MAX_UPLOAD_MB",
-    "SUNFARM_MAX_PIXELS",
-    "SUNFARM_MAX_SAMPLES",
-    "SUNFARM_SHUTDOWN_GRACE",
-    "SUNFARM_LOG_FORMAT",
-];
-const WORKER_ENV: &[&str] = &[
-    "SUNFARM_DATABASE_URL",
-    "SUNFARM_THREADS",
-    "SUNFARM_WORKER_NAME",
-    "SUNFARM_LEASE_SECONDS",
-    "SUNFARM_DATA",
-    "SUNFARM_SHUTDOWN_GRACE",
-    "SUNFARM_LOG_FORMAT",
-];
 
 fn named<'a>(docs: &'a [Yaml], kind: &str, name: &str) -> &'a Yaml {
     docs.iter()
@@ -290,7 +311,8 @@ fn scale_out_kubernetes_manifests_are_consistent() {
     );
     let wc = &worker["spec"]["template"]["spec"]["containers"][0];
     assert_eq!(wc["args"][0].as_str(), Some("worker"));
-    for (container, known) in [(sc, SERVE_ENV), (wc, WORKER_ENV)] {
+    let (serve_env, worker_env) = (env_of("serve"), env_of("worker"));
+    for (container, known) in [(sc, &serve_env), (wc, &worker_env)] {
         let url = env_entry(container, "SUNFARM_DATABASE_URL");
         assert_eq!(
             url["valueFrom"]["secretKeyRef"]["name"].as_str(),
@@ -299,10 +321,14 @@ fn scale_out_kubernetes_manifests_are_consistent() {
         for e in container["env"].as_vec().unwrap() {
             let name = e["name"].as_str().unwrap();
             assert!(
-                known.contains(&name),
+                known.iter().any(|k| k == name),
                 "{name} is not a flag of this command"
             );
         }
+        assert_pinned_placeholder(
+            &read("deploy/k8s/scale.yaml"),
+            container["image"].as_str().unwrap(),
+        );
         // Each pod has its own cache folder.
         let data = env_entry(container, "SUNFARM_DATA")["value"]
             .as_str()
@@ -340,6 +366,10 @@ fn scale_out_kubernetes_manifests_are_consistent() {
                 > grace
         );
     }
+    // The servers listen on their pod addresses: the token is required.
+    let token = &env_entry(sc, "SUNFARM_TOKEN")["valueFrom"]["secretKeyRef"];
+    assert_eq!(token["name"].as_str(), Some("sunfarm"));
+    assert!(token["optional"].is_badvalue(), "the token must not be optional");
     // Worker names come from the pod name (unique, stable across restarts).
     assert_eq!(
         env_entry(wc, "SUNFARM_WORKER_NAME")["valueFrom"]["fieldRef"]["fieldPath"].as_str(),
@@ -376,7 +406,8 @@ fn scale_out_compose_runs_postgres_a_server_and_three_workers() {
     assert_eq!(worker["command"][0].as_str(), Some("worker"));
     assert_eq!(worker["deploy"]["replicas"].as_i64(), Some(3));
     assert_eq!(server["environment"]["SUNFARM_THREADS"].as_str(), Some("0"));
-    for (svc, known) in [(server, SERVE_ENV), (worker, WORKER_ENV)] {
+    let (serve_env, worker_env) = (env_of("serve"), env_of("worker"));
+    for (svc, known) in [(server, &serve_env), (worker, &worker_env)] {
         let url = svc["environment"]["SUNFARM_DATABASE_URL"].as_str().unwrap();
         assert!(
             url.starts_with("postgres://") && url.contains("@postgres:5432/"),
@@ -393,7 +424,7 @@ fn scale_out_compose_runs_postgres_a_server_and_three_workers() {
         for (k, _) in svc["environment"].as_hash().unwrap() {
             let name = k.as_str().unwrap();
             assert!(
-                known.contains(&name),
+                known.iter().any(|k| k == name),
                 "{name} is not a flag of this command"
             );
         }
@@ -413,4 +444,183 @@ fn scale_out_compose_runs_postgres_a_server_and_three_workers() {
         env["SUNFARM_THREADS"].is_badvalue(),
         "0 would mean API only"
     );
+}
+
+/// The runtime stage of the Dockerfile (after its last FROM).
+fn runtime_stage(dockerfile: &str) -> &str {
+    let at = dockerfile.rfind("\nFROM ").expect("no runtime stage");
+    &dockerfile[at..]
+}
+
+/// The JSON array of an exec-form instruction (`CMD [...]`), joined lines.
+fn exec_form(text: &str, instruction: &str) -> Vec<String> {
+    let joined = text.replace("\\\n", " ");
+    let line = joined
+        .lines()
+        .find(|l| l.trim_start().starts_with(instruction))
+        .unwrap_or_else(|| panic!("no {instruction}"));
+    let array = &line[line.find('[').expect("not exec form")..];
+    serde_json::from_str(array).unwrap()
+}
+
+#[test]
+fn dockerfile_has_ca_certificates_a_healthcheck_and_a_dependency_layer() {
+    let text = read("deploy/Dockerfile");
+    let runtime = runtime_stage(&text);
+    assert!(runtime.contains("ca-certificates"), "no CA certificates");
+    assert!(
+        !runtime
+            .lines()
+            .any(|l| !l.trim_start().starts_with('#') && l.contains("curl")),
+        "the runtime image needs no curl"
+    );
+    // HEALTHCHECK runs the image's own binary (the ENTRYPOINT).
+    let entrypoint = exec_form(runtime, "ENTRYPOINT");
+    let check = exec_form(runtime, "HEALTHCHECK");
+    assert_eq!(check[..2], [entrypoint[0].clone(), "healthcheck".into()]);
+    assert!(runtime.contains(&format!("COPY --from=build {} {}", entrypoint[0], entrypoint[0])));
+    // With no URL it probes /healthz on the port the image listens on.
+    let help = std::process::Command::new(env!("CARGO_BIN_EXE_sunfarm"))
+        .args(["healthcheck", "--help"])
+        .output()
+        .unwrap();
+    let help = String::from_utf8(help.stdout).unwrap();
+    let listen = runtime
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("SUNFARM_LISTEN="))
+        .unwrap();
+    let default_url = format!("http://127.0.0.1:{}/healthz", port_of(listen));
+    if check.len() == 2 {
+        assert!(help.contains(&format!("[default: {default_url}]")), "{help}");
+    } else {
+        assert_eq!(check[2], default_url);
+    }
+
+    // Dependencies are fetched and built in a layer of their own, before
+    // the sources are copied, with a stand-in for every bench target
+    // Cargo.toml declares (or cargo refuses the manifest).
+    let build = &text[..text.rfind("\nFROM ").unwrap()];
+    let manifest = build.find("COPY Cargo.toml Cargo.lock").expect("manifest copied alone");
+    let sources = build.find("COPY src ").expect("sources copied");
+    let deps = build[manifest..sources].replace("\\\n", " ");
+    assert!(deps.contains("cargo fetch") && deps.contains("cargo build"), "{deps}");
+    let cargo_toml = read("Cargo.toml");
+    let benches: Vec<&str> = cargo_toml
+        .split("[[bench]]")
+        .skip(1)
+        .filter_map(|b| b.split("name = \"").nth(1))
+        .map(|n| n.split('"').next().unwrap())
+        .collect();
+    assert!(!benches.is_empty());
+    for bench in benches {
+        assert!(deps.contains(bench), "no stand-in for bench {bench}");
+    }
+    // The final build sees the real sources, not the stand-ins' build.
+    assert!(build[sources..].contains("touch src/lib.rs src/main.rs"));
+}
+
+/// (default host address, container port) of a `${VAR:-HOST:PORT}:PORT` mapping.
+fn published(mapping: &str) -> (String, i64) {
+    let default = mapping
+        .split(":-")
+        .nth(1)
+        .and_then(|r| r.split('}').next())
+        .unwrap_or(mapping);
+    let container: i64 = mapping.rsplit(':').next().unwrap().parse().unwrap();
+    (default.to_string(), container)
+}
+
+/// The URL a compose health check probes with `sunfarm healthcheck`.
+fn compose_check_url(svc: &Yaml) -> String {
+    let test: Vec<&str> = svc["healthcheck"]["test"]
+        .as_vec()
+        .expect("no healthcheck")
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(test[..3], ["CMD", "/usr/local/bin/sunfarm", "healthcheck"]);
+    test[3].to_string()
+}
+
+#[test]
+fn compose_publishes_on_loopback_and_checks_the_health_of_every_process() {
+    let single = YamlLoader::load_from_str(&read("deploy/compose.yaml")).unwrap();
+    let scale = YamlLoader::load_from_str(&read("deploy/compose.scale.yaml")).unwrap();
+    let servers = [
+        &single[0]["services"]["sunfarm"],
+        &scale[0]["services"]["server"],
+    ];
+    for svc in servers {
+        let env = &svc["environment"];
+        let listen = env["SUNFARM_LISTEN"].as_str().unwrap();
+        let (host, port) = published(svc["ports"][0].as_str().unwrap());
+        assert!(host.starts_with("127.0.0.1:"), "published on {host}");
+        assert_eq!(port, port_of(listen));
+        // Open inside the container only because the host side is loopback.
+        assert_eq!(env["SUNFARM_ALLOW_OPEN"].as_str(), Some("true"));
+        assert_eq!(
+            compose_check_url(svc),
+            format!("http://127.0.0.1:{}/readyz", port_of(listen))
+        );
+    }
+    let worker = &scale[0]["services"]["worker"];
+    let probes = worker["environment"]["SUNFARM_HEALTH_LISTEN"].as_str().unwrap();
+    assert!(probes.starts_with("127.0.0.1:"), "{probes}");
+    assert_eq!(
+        compose_check_url(worker),
+        format!("http://{probes}/readyz")
+    );
+    assert_eq!(
+        worker["depends_on"]["server"]["condition"].as_str(),
+        Some("service_healthy")
+    );
+}
+
+#[test]
+fn kubernetes_workers_have_probes_and_prometheus_scrapes_with_the_token() {
+    let scale = YamlLoader::load_from_str(&read("deploy/k8s/scale.yaml")).unwrap();
+    let worker = named(&scale, "Deployment", "sunfarm-worker");
+    let wc = &worker["spec"]["template"]["spec"]["containers"][0];
+    let probes = env_entry(wc, "SUNFARM_HEALTH_LISTEN")["value"].as_str().unwrap();
+    // The kubelet probes the pod's address.
+    assert!(probes.starts_with("0.0.0.0:"), "{probes}");
+    let port = wc["ports"]
+        .as_vec()
+        .unwrap()
+        .iter()
+        .find(|p| p["containerPort"].as_i64() == Some(port_of(probes)))
+        .expect("no container port for the probes");
+    for (probe, path) in [
+        ("startupProbe", "/healthz"),
+        ("livenessProbe", "/healthz"),
+        ("readinessProbe", "/readyz"),
+    ] {
+        assert_eq!(wc[probe]["httpGet"]["path"].as_str(), Some(path), "{probe}");
+        assert_eq!(wc[probe]["httpGet"]["port"], port["name"], "{probe}");
+    }
+
+    // The ServiceMonitor scrapes both manifests' API services with the
+    // token the servers require.
+    let single = YamlLoader::load_from_str(&read("deploy/k8s/sunfarm.yaml")).unwrap();
+    let monitoring = YamlLoader::load_from_str(&read("deploy/k8s/monitoring.yaml")).unwrap();
+    let monitor = by_kind(&monitoring, "ServiceMonitor");
+    assert_eq!(monitor["apiVersion"].as_str(), Some("monitoring.coreos.com/v1"));
+    let selected = &monitor["spec"]["selector"]["matchExpressions"][0];
+    let endpoint = &monitor["spec"]["endpoints"][0];
+    assert_eq!(endpoint["path"].as_str(), Some("/metrics"));
+    let credentials = &endpoint["authorization"]["credentials"];
+    for (docs, deployment) in [(&single, "sunfarm"), (&scale, "sunfarm-server")] {
+        let service = named(docs, "Service", "sunfarm");
+        let label = &service["metadata"]["labels"][selected["key"].as_str().unwrap()];
+        assert!(
+            selected["values"].as_vec().unwrap().contains(label),
+            "the ServiceMonitor does not select {label:?}"
+        );
+        assert_eq!(endpoint["port"], service["spec"]["ports"][0]["name"]);
+        let server = named(docs, "Deployment", deployment);
+        let sc = &server["spec"]["template"]["spec"]["containers"][0];
+        let token = &env_entry(sc, "SUNFARM_TOKEN")["valueFrom"]["secretKeyRef"];
+        assert_eq!(credentials["name"], token["name"]);
+        assert_eq!(credentials["key"], token["key"]);
+    }
 }

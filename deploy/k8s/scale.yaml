@@ -4,10 +4,16 @@
 #   kubectl create secret generic sunfarm-db \
 #     --from-literal=password='<password>' \
 #     --from-literal=url='postgres://sunfarm:<password>@sunfarm-postgres:5432/sunfarm'
+#   kubectl create secret generic sunfarm --from-literal=token='<token>'
 #   kubectl apply -f deploy/k8s/scale.yaml
 #
+# The API token is required (the servers listen on their pod addresses and
+# refuse to without one). Prometheus scraping with it: deploy/k8s/monitoring.yaml.
+#
 # With a managed PostgreSQL (12 or newer), leave out the StatefulSet and its
-# Service and put that server's URL into the secret.
+# Service and put that server's URL into the secret, with TLS:
+# `?sslmode=verify-full` checks its certificate against the image's CA
+# certificates (`sslrootcert=/path/in/a/mounted/secret.pem` for a private CA).
 #
 # The worker autoscaler scales on the external metric sunfarm_queue_depth
 # (buckets waiting), scraped from the servers' /metrics; it needs a metrics
@@ -124,10 +130,6 @@ spec:
     metadata:
       labels:
         app.kubernetes.io/name: sunfarm-server
-      annotations:
-        prometheus.io/scrape: "true"
-        prometheus.io/port: "8080"
-        prometheus.io/path: /metrics
     spec:
       terminationGracePeriodSeconds: 30
       securityContext:
@@ -137,7 +139,10 @@ spec:
         fsGroup: 10001
       containers:
         - name: server
-          image: sunfarm:latest
+          # Placeholder: push the image built from deploy/Dockerfile to your
+          # registry and put its reference here, pinned to a version tag (or a
+          # digest), never :latest.
+          image: registry.example.com/sunfarm:0.1.0
           imagePullPolicy: IfNotPresent
           args: ["serve"]
           ports:
@@ -165,7 +170,6 @@ spec:
                 secretKeyRef:
                   name: sunfarm
                   key: token
-                  optional: true
           volumeMounts:
             - name: cache
               mountPath: /data
@@ -250,7 +254,10 @@ spec:
         fsGroup: 10001
       containers:
         - name: worker
-          image: sunfarm:latest
+          # Placeholder: push the image built from deploy/Dockerfile to your
+          # registry and put its reference here, pinned to a version tag (or a
+          # digest), never :latest.
+          image: registry.example.com/sunfarm:0.1.0
           imagePullPolicy: IfNotPresent
           args: ["worker"]
           env:
@@ -277,6 +284,33 @@ spec:
               value: /data
             - name: SUNFARM_LOG_FORMAT
               value: json
+            # /healthz and /readyz for the probes below (nothing else is
+            # served there).
+            - name: SUNFARM_HEALTH_LISTEN
+              value: "0.0.0.0:9090"
+          ports:
+            - name: health
+              containerPort: 9090
+          startupProbe:
+            httpGet:
+              path: /healthz
+              port: health
+            periodSeconds: 2
+            failureThreshold: 30
+          livenessProbe:
+            httpGet:
+              path: /healthz
+              port: health
+            periodSeconds: 10
+            failureThreshold: 3
+          # Not ready while the database is unreachable or the cache is not
+          # writable (the worker then claims nothing).
+          readinessProbe:
+            httpGet:
+              path: /readyz
+              port: health
+            periodSeconds: 10
+            failureThreshold: 3
           volumeMounts:
             - name: cache
               mountPath: /data

@@ -1,4 +1,8 @@
-# kubectl apply -f deploy/k8s/sunfarm.yaml
+#   kubectl create secret generic sunfarm --from-literal=token='<token>'
+#   kubectl apply -f deploy/k8s/sunfarm.yaml
+# The token is required: the server listens on the pod's address and
+# refuses to do so without one. Prometheus scraping with that token:
+# deploy/k8s/monitoring.yaml.
 # One replica: SQLite in the volume has one writer. (Scaling out with
 # PostgreSQL and remote workers: deploy/k8s/scale.yaml, docs/scaling.md.)
 apiVersion: v1
@@ -42,7 +46,10 @@ spec:
         fsGroup: 10001
       containers:
         - name: sunfarm
-          image: sunfarm:latest
+          # Placeholder: push the image built from deploy/Dockerfile to your
+          # registry and put its reference here, pinned to a version tag (or a
+          # digest), never :latest.
+          image: registry.example.com/sunfarm:0.1.0
           imagePullPolicy: IfNotPresent
           args: ["serve"]
           ports:
@@ -62,7 +69,6 @@ spec:
                 secretKeyRef:
                   name: sunfarm
                   key: token
-                  optional: true
           volumeMounts:
             - name: data
               mountPath: /data
