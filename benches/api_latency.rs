@@ -141,7 +141,7 @@ fn main() {
         let metrics = client.get(format!("{base}/metrics")).send().await.unwrap().text().await.unwrap();
         let in_flight = metrics
             .lines()
-            .find(|l| l.starts_with("sunfarm_buckets_in_flight"))
+            .find(|l| l.starts_with("sunfarm_buckets_leased"))
             .unwrap_or("?")
             .to_string();
         samples.sort();

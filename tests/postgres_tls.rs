@@ -9,7 +9,8 @@
 //! server without TLS fails the test; elsewhere it is skipped loudly.
 mod common;
 
-use common::{tiny_scene, TestServer};
+use common::{sunfarm_bin, tiny_scene, TestServer};
+use sunfarm::farm::{Farm, FarmConfig, ProcessKind};
 use sqlx::postgres::PgConnection;
 use sqlx::{Connection, Row};
 use sunfarm::store::temp_db::{server_url, TempDatabase};
@@ -87,23 +88,39 @@ async fn the_farm_renders_over_a_tls_connection_with_sslmode_require() {
     let db = TempDatabase::create().await.unwrap();
     let app = format!("sunfarm-tls-{}", std::process::id());
     let url = with_params(db.url(), None, &[("sslmode", "require"), ("application_name", &app)]);
+    // An API-only server and a worker, both over TLS: the worker renders
+    // and assembles a job whose upload it never saw.
     let server = TestServer::start_with(
-        |farm| farm.database_url = Some(url.clone()),
+        |farm| {
+            farm.database_url = Some(url.clone());
+            farm.threads = 0;
+        },
         Default::default(),
     )
     .await;
+    let worker_dir = tempfile::tempdir().unwrap();
+    let mut config = FarmConfig::new(worker_dir.path());
+    config.database_url = Some(url.clone());
+    config.kind = ProcessKind::Worker;
+    config.threads = 2;
+    config.render_exe = Some(sunfarm_bin());
+    let worker = Farm::start(config).await.expect("worker over TLS");
     let job = server.submit_ok(&tiny_scene(), "?name=tls").await;
-    server
-        .wait_status(job["id"].as_str().unwrap(), "completed")
-        .await;
+    let id = job["id"].as_str().unwrap();
+    server.wait_status(id, "completed").await;
     let (tls, all) = connections_of(&app).await;
     assert!(all > 0, "no connections named {app}");
     assert_eq!(tls, all, "{all} connections, {tls} over TLS");
-    let (status, exr) = server
-        .get_bytes(&format!("/v1/jobs/{}/image.exr", job["id"].as_str().unwrap()))
-        .await;
+    let (status, exr) = server.get_bytes(&format!("/v1/jobs/{id}/image.exr")).await;
     assert_eq!(status, 200);
-    assert!(exr.starts_with(&[0x76, 0x2f, 0x31, 0x01]), "an EXR file");
+    // The worker's EXR header has the camera stored with the job at submit.
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&exr), false)
+        .expect("an EXR file");
+    let attrs = &meta.headers[0].own_attributes;
+    assert_eq!(attrs.owner.as_ref().map(|t| t.to_string()).as_deref(), Some("tls"));
+    assert!(attrs.world_to_camera.is_some(), "no camera in the worker's EXR");
+    worker.shutdown().await;
+    worker.close().await;
     server.stop().await;
 }
 
