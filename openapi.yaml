@@ -431,7 +431,8 @@ paths:
         leased ahead, up to `sunfarm_render_threads` × 1.25),
         `sunfarm_render_threads`, `sunfarm_buckets_rendered_total`,
         `sunfarm_bucket_failures_total`, `sunfarm_rays_total`,
-        `sunfarm_render_seconds_total`.
+        `sunfarm_render_seconds_total`, `sunfarm_submissions_checking`,
+        `sunfarm_submissions_abandoned_total`.
       responses:
         "200":
           description: Metrics.
