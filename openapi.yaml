@@ -58,8 +58,8 @@ paths:
         naming both. `name` is at most 256 characters without control
         characters, `priority` an integer 0–100 (422 otherwise; a number
         with no fractional part such as `100.0` counts as an integer). An
-        empty scene (no body, or only white space) is a 400 `bad_scene`
-        saying so, with `line` and `column` null.
+        empty scene (no body, or only white space and comments) is a 400
+        `bad_scene` saying so, with `line` and `column` null.
       parameters:
         - name: name
           in: query

@@ -41,10 +41,12 @@ fn healthcheck_exits_zero_only_for_a_2xx_answer_in_time() {
     // A server that accepts and never answers: the timeout ends it.
     let silent = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let url = format!("http://{}/healthz", silent.local_addr().unwrap());
-    let held = std::thread::spawn(move || silent.accept().map(|(conn, _)| {
-        std::thread::sleep(Duration::from_secs(4));
-        drop(conn);
-    }));
+    let held = std::thread::spawn(move || {
+        silent.accept().map(|(conn, _)| {
+            std::thread::sleep(Duration::from_secs(4));
+            drop(conn);
+        })
+    });
     let (code, err, took) = healthcheck(&["--timeout", "1", &url]);
     assert_eq!(code, Some(1));
     assert!(err.contains("timed out"), "{err}");

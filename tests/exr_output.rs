@@ -55,7 +55,11 @@ fn assert_sunfarm_header(h: &Header, owner: &str, scene: &str) {
         format!("sunfarm {}", env!("CARGO_PKG_VERSION"))
     );
     assert_eq!(text(&attrs.owner), owner);
-    assert!(text(&attrs.comments).contains(scene), "{:?}", attrs.comments);
+    assert!(
+        text(&attrs.comments).contains(scene),
+        "{:?}",
+        attrs.comments
+    );
     // capDate is `YYYY:MM:DD hh:mm:ss`.
     let date = text(&attrs.capture_date);
     let shape: String = date
@@ -86,7 +90,9 @@ fn pixels(path: &Path) -> (usize, usize, Vec<[f32; 4]>) {
     let image = read_first_rgba_layer_from_file(
         path,
         |size: Vec2<usize>, _| (size.0, vec![[0f32; 4]; size.0 * size.1]),
-        |(w, px): &mut (usize, Vec<[f32; 4]>), pos: Vec2<usize>, (r, g, b, a): (f32, f32, f32, f32)| {
+        |(w, px): &mut (usize, Vec<[f32; 4]>),
+         pos: Vec2<usize>,
+         (r, g, b, a): (f32, f32, f32, f32)| {
             px[pos.1 * *w + pos.0] = [r, g, b, a];
         },
     )
@@ -141,8 +147,7 @@ fn render_writes_zip_float_exr_with_header_attributes_and_the_rendered_pixels() 
 
     // The pixels are the library's render, exactly (ZIP is lossless).
     let parsed = sunfarm::scene::parse_file(&dir.path().join("tiny.sc")).unwrap();
-    let built =
-        sunfarm::render::build(&parsed, &sunfarm::render::BuildOptions::default()).unwrap();
+    let built = sunfarm::render::build(&parsed, &sunfarm::render::BuildOptions::default()).unwrap();
     let mut film = sunfarm::render::Film::new(built.width(), built.height());
     for k in 0..built.buckets().len() {
         film.put(&built.render_bucket(k));
@@ -157,7 +162,12 @@ fn render_writes_zip_float_exr_with_header_attributes_and_the_rendered_pixels() 
     assert_eq!(header_of(&raw).compression, Compression::Uncompressed);
     assert_eq!(pixels(&raw).2, px);
     let size = |p: &Path| std::fs::metadata(p).unwrap().len();
-    assert!(size(&file) < size(&raw), "{} vs {}", size(&file), size(&raw));
+    assert!(
+        size(&file) < size(&raw),
+        "{} vs {}",
+        size(&file),
+        size(&raw)
+    );
 }
 
 #[test]
@@ -176,7 +186,10 @@ fn render_writes_half_float_piz_on_request() {
     // Half precision: about three significant digits.
     for (a, b) in pixels(&full).2.iter().zip(pixels(&half).2) {
         for c in 0..4 {
-            assert!((a[c] - b[c]).abs() <= a[c].abs() / 1000.0 + 1e-4, "{a:?} vs {b:?}");
+            assert!(
+                (a[c] - b[c]).abs() <= a[c].abs() / 1000.0 + 1e-4,
+                "{a:?} vs {b:?}"
+            );
         }
     }
     // An unknown compression is refused before anything renders.
@@ -200,7 +213,12 @@ fn oiiotool_reads_the_header_of_render_output() {
     let dir = tempfile::tempdir().unwrap();
     for (name, flags, kind, compression) in [
         ("zip.exr", &[][..], "float", "zip"),
-        ("half.exr", &["--exr-half", "--exr-compression", "piz"][..], "half", "piz"),
+        (
+            "half.exr",
+            &["--exr-half", "--exr-compression", "piz"][..],
+            "half",
+            "piz",
+        ),
     ] {
         let file = render(dir.path(), name, flags);
         let info = oiio_info(&oiiotool, &file);

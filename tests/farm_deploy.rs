@@ -42,7 +42,11 @@ fn assert_pinned_placeholder(manifest: &str, image: &str) {
         .unwrap();
     let before: Vec<&str> = manifest.lines().take(line).collect();
     assert!(
-        before.iter().rev().take(4).any(|l| l.contains("Placeholder")),
+        before
+            .iter()
+            .rev()
+            .take(4)
+            .any(|l| l.contains("Placeholder")),
         "image {image} is not documented as a placeholder"
     );
 }
@@ -170,7 +174,10 @@ fn kubernetes_manifests_are_consistent() {
         .find(|e| e["name"].as_str() == Some("SUNFARM_TOKEN"))
         .expect("no SUNFARM_TOKEN")["valueFrom"]["secretKeyRef"];
     assert_eq!(token["name"].as_str(), Some("sunfarm"));
-    assert!(token["optional"].is_badvalue(), "the token must not be optional");
+    assert!(
+        token["optional"].is_badvalue(),
+        "the token must not be optional"
+    );
     let text = read("deploy/k8s/sunfarm.yaml");
     assert_pinned_placeholder(&text, container["image"].as_str().unwrap());
 }
@@ -369,7 +376,10 @@ fn scale_out_kubernetes_manifests_are_consistent() {
     // The servers listen on their pod addresses: the token is required.
     let token = &env_entry(sc, "SUNFARM_TOKEN")["valueFrom"]["secretKeyRef"];
     assert_eq!(token["name"].as_str(), Some("sunfarm"));
-    assert!(token["optional"].is_badvalue(), "the token must not be optional");
+    assert!(
+        token["optional"].is_badvalue(),
+        "the token must not be optional"
+    );
     // Worker names come from the pod name (unique, stable across restarts).
     assert_eq!(
         env_entry(wc, "SUNFARM_WORKER_NAME")["valueFrom"]["fieldRef"]["fieldPath"].as_str(),
@@ -478,7 +488,10 @@ fn dockerfile_has_ca_certificates_a_healthcheck_and_a_dependency_layer() {
     let entrypoint = exec_form(runtime, "ENTRYPOINT");
     let check = exec_form(runtime, "HEALTHCHECK");
     assert_eq!(check[..2], [entrypoint[0].clone(), "healthcheck".into()]);
-    assert!(runtime.contains(&format!("COPY --from=build {} {}", entrypoint[0], entrypoint[0])));
+    assert!(runtime.contains(&format!(
+        "COPY --from=build {} {}",
+        entrypoint[0], entrypoint[0]
+    )));
     // With no URL it probes /healthz on the port the image listens on.
     let help = std::process::Command::new(env!("CARGO_BIN_EXE_sunfarm"))
         .args(["healthcheck", "--help"])
@@ -491,7 +504,10 @@ fn dockerfile_has_ca_certificates_a_healthcheck_and_a_dependency_layer() {
         .unwrap();
     let default_url = format!("http://127.0.0.1:{}/healthz", port_of(listen));
     if check.len() == 2 {
-        assert!(help.contains(&format!("[default: {default_url}]")), "{help}");
+        assert!(
+            help.contains(&format!("[default: {default_url}]")),
+            "{help}"
+        );
     } else {
         assert_eq!(check[2], default_url);
     }
@@ -500,10 +516,15 @@ fn dockerfile_has_ca_certificates_a_healthcheck_and_a_dependency_layer() {
     // the sources are copied, with a stand-in for every bench target
     // Cargo.toml declares (or cargo refuses the manifest).
     let build = &text[..text.rfind("\nFROM ").unwrap()];
-    let manifest = build.find("COPY Cargo.toml Cargo.lock").expect("manifest copied alone");
+    let manifest = build
+        .find("COPY Cargo.toml Cargo.lock")
+        .expect("manifest copied alone");
     let sources = build.find("COPY src ").expect("sources copied");
     let deps = build[manifest..sources].replace("\\\n", " ");
-    assert!(deps.contains("cargo fetch") && deps.contains("cargo build"), "{deps}");
+    assert!(
+        deps.contains("cargo fetch") && deps.contains("cargo build"),
+        "{deps}"
+    );
     let cargo_toml = read("Cargo.toml");
     let benches: Vec<&str> = cargo_toml
         .split("[[bench]]")
@@ -564,12 +585,11 @@ fn compose_publishes_on_loopback_and_checks_the_health_of_every_process() {
         );
     }
     let worker = &scale[0]["services"]["worker"];
-    let probes = worker["environment"]["SUNFARM_HEALTH_LISTEN"].as_str().unwrap();
+    let probes = worker["environment"]["SUNFARM_HEALTH_LISTEN"]
+        .as_str()
+        .unwrap();
     assert!(probes.starts_with("127.0.0.1:"), "{probes}");
-    assert_eq!(
-        compose_check_url(worker),
-        format!("http://{probes}/readyz")
-    );
+    assert_eq!(compose_check_url(worker), format!("http://{probes}/readyz"));
     assert_eq!(
         worker["depends_on"]["server"]["condition"].as_str(),
         Some("service_healthy")
@@ -581,7 +601,9 @@ fn kubernetes_workers_have_probes_and_prometheus_scrapes_with_the_token() {
     let scale = YamlLoader::load_from_str(&read("deploy/k8s/scale.yaml")).unwrap();
     let worker = named(&scale, "Deployment", "sunfarm-worker");
     let wc = &worker["spec"]["template"]["spec"]["containers"][0];
-    let probes = env_entry(wc, "SUNFARM_HEALTH_LISTEN")["value"].as_str().unwrap();
+    let probes = env_entry(wc, "SUNFARM_HEALTH_LISTEN")["value"]
+        .as_str()
+        .unwrap();
     // The kubelet probes the pod's address.
     assert!(probes.starts_with("0.0.0.0:"), "{probes}");
     let port = wc["ports"]
@@ -604,7 +626,10 @@ fn kubernetes_workers_have_probes_and_prometheus_scrapes_with_the_token() {
     let single = YamlLoader::load_from_str(&read("deploy/k8s/sunfarm.yaml")).unwrap();
     let monitoring = YamlLoader::load_from_str(&read("deploy/k8s/monitoring.yaml")).unwrap();
     let monitor = by_kind(&monitoring, "ServiceMonitor");
-    assert_eq!(monitor["apiVersion"].as_str(), Some("monitoring.coreos.com/v1"));
+    assert_eq!(
+        monitor["apiVersion"].as_str(),
+        Some("monitoring.coreos.com/v1")
+    );
     let selected = &monitor["spec"]["selector"]["matchExpressions"][0];
     let endpoint = &monitor["spec"]["endpoints"][0];
     assert_eq!(endpoint["path"].as_str(), Some("/metrics"));

@@ -10,9 +10,9 @@
 mod common;
 
 use common::{sunfarm_bin, tiny_scene, TestServer};
-use sunfarm::farm::{Farm, FarmConfig, ProcessKind};
 use sqlx::postgres::PgConnection;
 use sqlx::{Connection, Row};
+use sunfarm::farm::{Farm, FarmConfig, ProcessKind};
 use sunfarm::store::temp_db::{server_url, TempDatabase};
 use sunfarm::store::Store;
 
@@ -40,7 +40,9 @@ async fn tls_server() -> Option<()> {
     match show("ssl").await.as_deref() {
         Some("on") => Some(()),
         Some(other) => {
-            skip_or_fail(&format!("PostgreSQL at SUNFARM_TEST_POSTGRES_URL has ssl = {other}"));
+            skip_or_fail(&format!(
+                "PostgreSQL at SUNFARM_TEST_POSTGRES_URL has ssl = {other}"
+            ));
             None
         }
         None => {
@@ -87,7 +89,11 @@ async fn the_farm_renders_over_a_tls_connection_with_sslmode_require() {
     }
     let db = TempDatabase::create().await.unwrap();
     let app = format!("sunfarm-tls-{}", std::process::id());
-    let url = with_params(db.url(), None, &[("sslmode", "require"), ("application_name", &app)]);
+    let url = with_params(
+        db.url(),
+        None,
+        &[("sslmode", "require"), ("application_name", &app)],
+    );
     // An API-only server and a worker, both over TLS: the worker renders
     // and assembles a job whose upload it never saw.
     let server = TestServer::start_with(
@@ -117,8 +123,14 @@ async fn the_farm_renders_over_a_tls_connection_with_sslmode_require() {
     let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&exr), false)
         .expect("an EXR file");
     let attrs = &meta.headers[0].own_attributes;
-    assert_eq!(attrs.owner.as_ref().map(|t| t.to_string()).as_deref(), Some("tls"));
-    assert!(attrs.world_to_camera.is_some(), "no camera in the worker's EXR");
+    assert_eq!(
+        attrs.owner.as_ref().map(|t| t.to_string()).as_deref(),
+        Some("tls")
+    );
+    assert!(
+        attrs.world_to_camera.is_some(),
+        "no camera in the worker's EXR"
+    );
     worker.shutdown().await;
     worker.close().await;
     server.stop().await;

@@ -83,7 +83,10 @@ async fn promtool_accepts_the_metrics_and_openmetrics_is_negotiated() {
             assert!(text.contains(&format!("# HELP {family} ")), "{text}");
             assert!(text.contains(&format!("# TYPE {family} counter")), "{text}");
         }
-        assert!(text.contains("sunfarm_jobs{status=\"completed\"} 1"), "{text}");
+        assert!(
+            text.contains("sunfarm_jobs{status=\"completed\"} 1"),
+            "{text}"
+        );
         assert!(!text.contains("# EOF"), "{text}");
         // Leased buckets say in their HELP that they include those leased ahead.
         let help = text
@@ -147,8 +150,7 @@ fn schemathesis_finds_no_failure_in_a_bounded_run() {
     let server = ServeProcess::start(&[]);
     // A fixed seed keeps CI reproducible; set one to explore further.
     let seed = std::env::var("SUNFARM_SCHEMATHESIS_SEED").unwrap_or_else(|_| "17".into());
-    let examples =
-        std::env::var("SUNFARM_SCHEMATHESIS_EXAMPLES").unwrap_or_else(|_| "50".into());
+    let examples = std::env::var("SUNFARM_SCHEMATHESIS_EXAMPLES").unwrap_or_else(|_| "50".into());
     // Hypothesis keeps its example database in the working folder.
     let work = tempfile::tempdir().unwrap();
     let mut command = Command::new(schemathesis);
@@ -174,4 +176,109 @@ fn schemathesis_finds_no_failure_in_a_bounded_run() {
     );
     // It did test the API (and was not, say, refused the schema).
     assert!(stdout.contains("passed"), "{stdout}");
+}
+
+/// What schemathesis found before, checked directly (so no seed can miss it).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_findings_of_earlier_schemathesis_runs_stay_fixed() {
+    // Nothing renders (no render threads, SQLite): jobs stay queued, so
+    // their priority can always change.
+    let server = ServeProcess::start(&["--threads", "0"]);
+    let client = reqwest::Client::new();
+    let send = |method: reqwest::Method, path: &str| {
+        client
+            .request(method, server.url(path))
+            .header("authorization", server.auth())
+    };
+    // The document names no host: clients use the server that served it.
+    let spec = client
+        .get(server.url("/openapi.yaml"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    let servers: Vec<&str> = spec
+        .lines()
+        .skip_while(|l| *l != "servers:")
+        .skip(1)
+        .take_while(|l| l.starts_with(' '))
+        .filter_map(|l| l.trim().strip_prefix("- url: "))
+        .collect();
+    assert_eq!(servers, ["/"]);
+
+    // An empty body is an empty scene: a 400 that says so, with no position.
+    for body in ["", " \n\t\n", "% only a comment\n"] {
+        let r = send(reqwest::Method::POST, "/v1/jobs")
+            .header("content-type", "text/plain")
+            .body(body)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 400, "{body:?}");
+        let e: serde_json::Value = r.json().await.unwrap();
+        let e = &e["error"];
+        assert_eq!(e["code"], "bad_scene", "{e}");
+        assert!(
+            e["message"].as_str().unwrap().contains("empty scene"),
+            "{e}"
+        );
+        assert!(e["line"].is_null() && e["column"].is_null(), "{e}");
+    }
+
+    // An empty cursor is the first page.
+    let r = send(reqwest::Method::GET, "/v1/jobs?cursor=")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+
+    // A float with no fractional part is an integer priority, in JSON and in the query.
+    let r = send(reqwest::Method::POST, "/v1/jobs?priority=100.0&name=float")
+        .header("content-type", "text/plain")
+        .body(tiny_scene())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let job: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(job["priority"], 100);
+    let id = job["id"].as_str().unwrap().to_string();
+    for (body, status) in [
+        (r#"{"priority": 7.0}"#, 200u16),
+        (r#"{"priority": 7.5}"#, 422),
+    ] {
+        let r = send(reqwest::Method::PATCH, &format!("/v1/jobs/{id}"))
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+            .await
+            .unwrap();
+        let code = r.status().as_u16();
+        let text = r.text().await.unwrap();
+        assert_eq!(code, status, "{body}: {text}");
+        if code == 200 {
+            let job: serde_json::Value = serde_json::from_str(&text).unwrap();
+            assert_eq!(job["priority"], 7, "{text}");
+        }
+    }
+
+    // Booleans that are not booleans: the 400 the document lists.
+    for path in [
+        format!("/v1/jobs/{id}?buckets=null"),
+        format!("/v1/jobs/{id}/preview.png?full=maybe"),
+    ] {
+        let r = send(reqwest::Method::GET, &path).send().await.unwrap();
+        assert_eq!(r.status(), 400, "{path}");
+    }
+    let get_job = spec
+        .split("\n  /v1/jobs/{id}:\n")
+        .nth(1)
+        .and_then(|s| s.split("\n    patch:").next())
+        .unwrap();
+    assert!(
+        get_job.contains("\"400\":"),
+        "GET /v1/jobs/{{id}} documents no 400"
+    );
 }

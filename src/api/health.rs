@@ -1,14 +1,14 @@
 //! Probes, metrics and the API description.
 use super::{AppError, AppState};
+use crate::farm::metrics::Exposition;
 use crate::farm::Farm;
 use axum::extract::Request;
-use axum::routing::get;
-use axum::Router;
 use axum::extract::State;
-use crate::farm::metrics::Exposition;
 use axum::http::{header, HeaderMap};
 use axum::response::IntoResponse;
+use axum::routing::get;
 use axum::Json;
+use axum::Router;
 
 /// The OpenAPI document, as committed at the repository root.
 pub const OPENAPI_YAML: &str = include_str!("../../openapi.yaml");
@@ -62,7 +62,11 @@ pub async fn metrics(
 ) -> Result<impl IntoResponse, AppError> {
     let accept = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok());
     let format = Exposition::negotiate(accept);
-    let text = state.farm.metrics().render(state.farm.store(), format).await?;
+    let text = state
+        .farm
+        .metrics()
+        .render(state.farm.store(), format)
+        .await?;
     Ok((
         [
             (header::CONTENT_TYPE, format.content_type()),

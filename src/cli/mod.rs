@@ -91,7 +91,12 @@ impl BudgetArgs {
 pub struct ExrArgs {
     /// Compression of EXR images: none, rle, zips, zip (16 lines per
     /// block), piz, pxr24 (lossy for float), b44/b44a (lossy, half only).
-    #[arg(long, env = "SUNFARM_EXR_COMPRESSION", value_enum, default_value = "zip")]
+    #[arg(
+        long,
+        env = "SUNFARM_EXR_COMPRESSION",
+        value_enum,
+        default_value = "zip"
+    )]
     pub exr_compression: crate::image_io::ExrCompression,
     /// Write EXR images as 16-bit half floats instead of 32-bit floats.
     #[arg(long, env = "SUNFARM_EXR_HALF")]

@@ -139,7 +139,11 @@ pub(super) async fn shutdown_signal() {
 
 /// Why `serve` will not listen where it was asked to: a non-loopback
 /// address with neither a token nor `--allow-open`.
-pub fn open_listen_refusal(listen: SocketAddr, token: Option<&str>, allow_open: bool) -> Option<String> {
+pub fn open_listen_refusal(
+    listen: SocketAddr,
+    token: Option<&str>,
+    allow_open: bool,
+) -> Option<String> {
     let has_token = token.is_some_and(|t| !t.is_empty());
     if has_token || allow_open || listen.ip().is_loopback() {
         return None;

@@ -320,18 +320,6 @@ fn check_scene(
     config: &super::FarmConfig,
     wanted: &Wanted,
 ) -> Result<CheckedScene, SubmitError> {
-    if is_blank(scene_path)? {
-        let file = scene_path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        return Err(SubmitError::BadScene(SceneError {
-            file,
-            line: 0,
-            column: 0,
-            message: "the scene is empty: send the .sc text as the request body or as the 'scene' part".into(),
-        }));
-    }
     let scene = crate::scene::parse_file(scene_path).map_err(SubmitError::BadScene)?;
     wanted.check()?;
     let img = &scene.image;
@@ -381,22 +369,14 @@ fn check_scene(
         serde_json::to_value(&scene.warnings).map_err(|e| SubmitError::Internal(e.to_string()))?;
     Ok(CheckedScene {
         warnings,
-        camera: scene.camera.as_ref().map(crate::image_io::ExrCamera::from_desc),
+        camera: scene
+            .camera
+            .as_ref()
+            .map(crate::image_io::ExrCamera::from_desc),
         width,
         height,
         buckets,
     })
-}
-
-/// Whether an uploaded scene file holds nothing but white space (read only
-/// when it is small; a large file is never blank in practice and the parser
-/// reads it anyway).
-fn is_blank(path: &std::path::Path) -> std::io::Result<bool> {
-    const SMALL: u64 = 64 << 10;
-    if std::fs::metadata(path)?.len() > SMALL {
-        return Ok(false);
-    }
-    Ok(std::fs::read(path)?.iter().all(u8::is_ascii_whitespace))
 }
 
 fn render_error(scene_file: &str, e: RenderError) -> SceneError {

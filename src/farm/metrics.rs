@@ -187,9 +187,7 @@ impl Exposition {
     pub fn content_type(self) -> &'static str {
         match self {
             Exposition::Classic => "text/plain; version=0.0.4; charset=utf-8",
-            Exposition::OpenMetrics => {
-                "application/openmetrics-text; version=1.0.0; charset=utf-8"
-            }
+            Exposition::OpenMetrics => "application/openmetrics-text; version=1.0.0; charset=utf-8",
         }
     }
 }

@@ -13,8 +13,8 @@
 use super::faults::FaultPoint;
 use super::tiles;
 use super::{Farm, FarmError, JobPaths};
-use crate::render::Film;
 use crate::image_io::ExrMetadata;
+use crate::render::Film;
 use crate::store::blobs::{EXR_CAMERA_FILE, RESULT_PREFIX, SCENE_PREFIX};
 use crate::store::{
     BucketClaim, BucketDone, BucketRecord, CompleteOutcome, JobRecord, StoreResult,
@@ -316,9 +316,7 @@ impl Farm {
         let local = self.job_paths(&job.id).exr_camera();
         let bytes = match tokio::fs::read(&local).await {
             Ok(b) => Some(b),
-            Err(_) if self.storage() == Storage::Database => {
-                self.stored_exr_camera(&job.id).await
-            }
+            Err(_) if self.storage() == Storage::Database => self.stored_exr_camera(&job.id).await,
             Err(_) => None,
         };
         let camera = bytes.and_then(|b| match serde_json::from_slice(&b) {

@@ -13,11 +13,11 @@
 //! cameras `worldToCamera` and `screenWindowWidth`/`screenWindowCenter`.
 use crate::render::Film;
 use crate::scene::{CameraDesc, Lens};
-use exr::prelude::{
-    AttributeValue, Blocks, Encoding, Image, ImageAttributes, IntegerBounds,
-    Layer, LayerAttributes, LineOrder, SpecificChannels, Text, Vec2, WritableImage,
-};
 use exr::meta::attribute::Chromaticities;
+use exr::prelude::{
+    AttributeValue, Blocks, Encoding, Image, ImageAttributes, IntegerBounds, Layer,
+    LayerAttributes, LineOrder, SpecificChannels, Text, Vec2, WritableImage,
+};
 use glam::{Mat4, Vec3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -198,7 +198,12 @@ pub fn write(
         ($convert:expr) => {{
             let channels = SpecificChannels::rgba(|v: Vec2<usize>| {
                 let p = at(v);
-                ($convert(p[0]), $convert(p[1]), $convert(p[2]), $convert(p[3]))
+                (
+                    $convert(p[0]),
+                    $convert(p[1]),
+                    $convert(p[2]),
+                    $convert(p[3]),
+                )
             });
             let image = Image::new(shared, Layer::new((w, h), attrs, encoding, channels));
             let writer = image.write();

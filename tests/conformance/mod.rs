@@ -55,12 +55,19 @@ pub struct ServeProcess {
 
 impl ServeProcess {
     /// Starts `sunfarm serve --listen 127.0.0.1:0 --token …` with `extra`
-    /// flags and waits for its "ready" log line, which names the address.
+    /// flags (and `--threads 2` unless they set it) and waits for its "ready" log line, which names the address.
     pub fn start(extra: &[&str]) -> ServeProcess {
         let data = tempfile::tempdir().unwrap();
         let token = format!("t-{}", std::process::id());
+        // Two render threads unless `extra` says otherwise.
+        let threads: &[&str] = if extra.contains(&"--threads") {
+            &[]
+        } else {
+            &["--threads", "2"]
+        };
         let mut child = Command::new(sunfarm_bin())
-            .args(["serve", "--listen", "127.0.0.1:0", "--threads", "2"])
+            .args(["serve", "--listen", "127.0.0.1:0"])
+            .args(threads)
             .arg("--data")
             .arg(data.path())
             .args(["--token", &token, "--log-format", "json"])
