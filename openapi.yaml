@@ -25,7 +25,8 @@ info:
     Every error has the same body: `{"error":{"code","message","file","line","column"}}`
     (`file`/`line`/`column` are set for scene errors, null otherwise).
 servers:
-  - url: http://127.0.0.1:8080
+  # Relative: the server that served this document (whatever it listens on).
+  - url: /
 security:
   - bearer: []
 tags:
@@ -55,11 +56,15 @@ paths:
         most `--max-upload-folders` folders (default 256; 413); a path that
         is both a file and a folder of another part (`a` and `a/b`) is a 400
         naming both. `name` is at most 256 characters without control
-        characters, `priority` an integer 0–100 (422 otherwise).
+        characters, `priority` an integer 0–100 (422 otherwise; a number
+        with no fractional part such as `100.0` counts as an integer). An
+        empty scene (no body, or only white space and comments) is a 400
+        `bad_scene` saying so, with `line` and `column` null.
       parameters:
         - name: name
           in: query
-          schema: { type: string, maxLength: 256 }
+          description: Job name (default the scene's file name); no control characters.
+          schema: { $ref: "#/components/schemas/JobName" }
         - name: priority
           in: query
           description: 0–100, higher renders first.
@@ -68,9 +73,42 @@ paths:
         required: true
         content:
           text/plain:
-            schema: { type: string }
+            schema:
+              type: string
+              minLength: 1
+              description: The `.sc` scene text. Text that does not parse is a 400 `bad_scene` with its position.
+            example: |
+              image {
+                resolution 32 24
+                aa 0 0
+              }
+              camera {
+                type pinhole
+                eye 0 0 -5
+                target 0 0 0
+                up 0 1 0
+                fov 45
+                aspect 1.333
+              }
+              light {
+                type point
+                color 1 1 1
+                power 100
+                p 0 3 -3
+              }
+              shader {
+                name grey
+                type diffuse
+                diff 0.7 0.7 0.7
+              }
+              object {
+                shader grey
+                type sphere
+                c 0 0 0
+                r 1
+              }
           application/octet-stream:
-            schema: { type: string, format: binary }
+            schema: { type: string, format: binary, minLength: 1 }
           multipart/form-data:
             schema:
               type: object
@@ -84,7 +122,7 @@ paths:
                   type: array
                   items: { type: string, format: binary }
                   description: Files the scene references; filename = path relative to the scene.
-                name: { type: string, maxLength: 256 }
+                name: { $ref: "#/components/schemas/JobName" }
                 priority: { type: integer, minimum: 0, maximum: 100 }
       responses:
         "201":
@@ -117,8 +155,10 @@ paths:
           schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
         - name: cursor
           in: query
-          description: "`next_cursor` of the previous page."
-          schema: { type: string }
+          description: "`next_cursor` of the previous page (a job id); empty means the first page. Anything else is a 400."
+          schema:
+            type: string
+            pattern: "^$|^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$"
       responses:
         "200":
           description: One page of jobs.
@@ -148,7 +188,7 @@ paths:
       parameters:
         - name: buckets
           in: query
-          description: Add `stats.bucket_renders`, the render count of every bucket.
+          description: Add `stats.bucket_renders`, the render count of every bucket (`true` or `false`; anything else is a 400).
           schema: { type: boolean, default: false }
       responses:
         "200":
@@ -156,6 +196,7 @@ paths:
           content:
             application/json:
               schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
     patch:
@@ -171,7 +212,11 @@ paths:
               additionalProperties: false
               required: [priority]
               properties:
-                priority: { type: integer, minimum: 0, maximum: 100 }
+                priority:
+                  type: integer
+                  minimum: 0
+                  maximum: 100
+                  description: A JSON number with no fractional part (`100` or `100.0`).
       responses:
         "200":
           description: The job with its new priority.
@@ -230,9 +275,18 @@ paths:
           description: The event stream.
           content:
             text/event-stream:
+              # One event of the stream (the `event:` and `data:` lines).
               schema:
-                type: string
-                description: "`event: status|bucket|deleted` lines followed by `data: <json>`."
+                type: object
+                required: [event, data]
+                properties:
+                  event:
+                    type: string
+                    enum: [status, bucket, deleted]
+                  data:
+                    type: string
+                    contentMediaType: application/json
+                    description: "JSON: a Job (`status`), a BucketEvent (`bucket`) or `{\"id\"}` (`deleted`)."
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
 
@@ -251,7 +305,14 @@ paths:
           content:
             image/x-exr:
               schema: { type: string, format: binary }
-        "206": { $ref: "#/components/responses/PartialContent" }
+        "206":
+          description: The requested range (`Content-Range` says which).
+          headers:
+            Content-Range:
+              schema: { type: string }
+          content:
+            image/x-exr:
+              schema: { type: string, format: binary }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
@@ -272,7 +333,14 @@ paths:
           content:
             image/png:
               schema: { type: string, format: binary }
-        "206": { $ref: "#/components/responses/PartialContent" }
+        "206":
+          description: The requested range (`Content-Range` says which).
+          headers:
+            Content-Range:
+              schema: { type: string }
+          content:
+            image/png:
+              schema: { type: string, format: binary }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
@@ -294,7 +362,7 @@ paths:
       parameters:
         - name: full
           in: query
-          description: Full size instead of at most 1024 pixels on the long side.
+          description: Full size instead of at most 1024 pixels on the long side (`true` or `false`; anything else is a 400).
           schema: { type: boolean, default: false }
       responses:
         "200":
@@ -306,6 +374,7 @@ paths:
           content:
             image/png:
               schema: { type: string, format: binary }
+        "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
 
@@ -352,15 +421,27 @@ paths:
     get:
       tags: [operations]
       operationId: metrics
-      summary: Prometheus metrics (OpenMetrics text)
+      summary: Prometheus metrics (classic text format, or OpenMetrics on request)
       description: |
-        `sunfarm_jobs{status}`, `sunfarm_queue_depth`, `sunfarm_buckets_in_flight`,
-        `sunfarm_buckets_rendered_total`, `sunfarm_bucket_failures_total`,
-        `sunfarm_rays_total`, `sunfarm_render_seconds_total`.
+        The classic Prometheus text format (`text/plain; version=0.0.4`) by
+        default; OpenMetrics 1.0 when `Accept` lists
+        `application/openmetrics-text` at a quality at least that of
+        `text/plain` (what Prometheus sends). Series: `sunfarm_jobs{status}`,
+        `sunfarm_queue_depth`, `sunfarm_buckets_leased` (rendering now plus
+        leased ahead, up to `sunfarm_render_threads` × 1.25),
+        `sunfarm_render_threads`, `sunfarm_buckets_rendered_total`,
+        `sunfarm_bucket_failures_total`, `sunfarm_rays_total`,
+        `sunfarm_render_seconds_total`, `sunfarm_submissions_checking`,
+        `sunfarm_submissions_abandoned_total`.
       responses:
         "200":
           description: Metrics.
+          headers:
+            Vary:
+              schema: { type: string, const: Accept }
           content:
+            text/plain:
+              schema: { type: string }
             application/openmetrics-text:
               schema: { type: string }
         "401": { $ref: "#/components/responses/Unauthorized" }
@@ -465,14 +546,6 @@ components:
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
-    PartialContent:
-      description: The requested range (`Content-Range` says which).
-      headers:
-        Content-Range:
-          schema: { type: string }
-      content:
-        application/octet-stream:
-          schema: { type: string, format: binary }
     RangeNotSatisfiable:
       description: "The range lies outside the file (`Content-Range: bytes */LENGTH`)."
       content:
@@ -495,6 +568,12 @@ components:
           schema: { $ref: "#/components/schemas/Error" }
 
   schemas:
+    JobName:
+      type: string
+      maxLength: 256
+      # No control characters (C0, DEL, C1).
+      pattern: "^[^\\x00-\\x1f\\x7f-\\x9f]*$"
+
     JobStatus:
       type: string
       enum: [queued, rendering, completed, failed, canceled]

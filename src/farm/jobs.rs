@@ -195,6 +195,13 @@ impl Submission {
         let name = name
             .filter(|n| !n.trim().is_empty())
             .unwrap_or_else(|| scene_file.clone());
+        if let Some(camera) = &checked.camera {
+            let json = serde_json::to_vec(camera)
+                .map_err(|e| SubmitError::Internal(format!("encoding the camera: {e}")))?;
+            // Not synced: losing it in a crash only leaves the camera out
+            // of the EXR header.
+            tokio::fs::write(self.paths.exr_camera(), json).await?;
+        }
         let buckets = checked
             .buckets
             .iter()
@@ -299,6 +306,8 @@ impl Drop for AbandonOnDrop {
 /// What a submission's check found: the job's size, buckets and warnings.
 struct CheckedScene {
     warnings: serde_json::Value,
+    /// The camera for the final EXR's header (none without a camera).
+    camera: Option<crate::image_io::ExrCamera>,
     width: u32,
     height: u32,
     buckets: Vec<crate::render::BucketRect>,
@@ -360,6 +369,10 @@ fn check_scene(
         serde_json::to_value(&scene.warnings).map_err(|e| SubmitError::Internal(e.to_string()))?;
     Ok(CheckedScene {
         warnings,
+        camera: scene
+            .camera
+            .as_ref()
+            .map(crate::image_io::ExrCamera::from_desc),
         width,
         height,
         buckets,
