@@ -57,6 +57,7 @@ async fn claim_throughput(workers: usize, processes: usize, connections: u32, bu
             })
             .collect(),
         files: Vec::new(),
+        sequence: None,
     };
     setup.insert_job(&job).await.unwrap();
     setup.mark_rendering("bench", 0).await.unwrap();

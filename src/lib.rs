@@ -12,4 +12,5 @@ pub mod farm;
 pub mod image_io;
 pub mod render;
 pub mod scene;
+pub mod sequence;
 pub mod store;

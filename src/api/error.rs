@@ -197,6 +197,20 @@ impl From<SubmitError> for AppError {
                 column: b.column,
                 message: b.message,
             }),
+            SubmitError::BadFrame { frame, source } => AppError::BadScene(SceneError {
+                message: format!("frame {frame}: {}", source.message),
+                ..source
+            }),
+            SubmitError::FrameOverBudget { frame, source } => AppError::OverBudget(SceneError {
+                file: source.file,
+                line: source.line,
+                column: source.column,
+                message: format!("frame {frame}: {}", source.message),
+            }),
+            SubmitError::BadPattern(_) | SubmitError::BadFrameSpec(_) => {
+                AppError::BadRequest(e.to_string())
+            }
+            SubmitError::TooManyFrames(_) => AppError::OverLimits(e.to_string()),
             SubmitError::Busy(m) => AppError::Unavailable(m),
             // Nobody reads this answer; a 400 keeps it out of the 5xx counts.
             SubmitError::Abandoned => AppError::BadRequest(e.to_string()),

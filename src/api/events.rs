@@ -67,13 +67,23 @@ pub async fn stream(
             };
             let resync = match received {
                 Ok(event) if event.job_id() != id => continue,
-                Ok(FarmEvent::Bucket { index, x, y, w, h, buckets_done, buckets_total, progress, .. }) => {
-                    let data = serde_json::json!({
+                Ok(FarmEvent::Bucket { index, x, y, w, h, buckets_done, buckets_total, progress, frame, .. }) => {
+                    let mut data = serde_json::json!({
                         "index": index, "x": x, "y": y, "w": w, "h": h,
                         "buckets_done": buckets_done, "buckets_total": buckets_total,
                         "progress": progress,
                     });
+                    if let Some(frame) = frame {
+                        data["frame"] = frame.into();
+                    }
                     yield Ok(Event::default().event("bucket").data(data.to_string()));
+                    continue;
+                }
+                Ok(FarmEvent::Frame { frame, frames_done, frames_total, .. }) => {
+                    let data = serde_json::json!({
+                        "frame": frame, "frames_done": frames_done, "frames_total": frames_total,
+                    });
+                    yield Ok(Event::default().event("frame").data(data.to_string()));
                     continue;
                 }
                 Ok(FarmEvent::Deleted { .. }) => {

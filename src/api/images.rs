@@ -20,6 +20,12 @@ pub(super) async fn completed_job(state: &AppState, id: &str) -> Result<JobRecor
         .job(id)
         .await?
         .ok_or_else(|| AppError::job_not_found(id))?;
+    if job.frames.is_some() {
+        return Err(AppError::Conflict(format!(
+            "job {id} is a sequence: its images are per frame, at /v1/jobs/{id}/frames/{{n}}/image.exr \
+             (list them at /v1/jobs/{id}/frames)"
+        )));
+    }
     if job.status != JobStatus::Completed {
         return Err(AppError::Conflict(format!(
             "job is {}; the image exists once it is completed (see preview.png meanwhile)",
@@ -111,12 +117,18 @@ enum Stored {
 async fn open_stored(
     state: &AppState,
     id: &str,
+    frame: Option<i64>,
     image: ResultImage,
 ) -> Result<(Stored, u64), AppError> {
     let name = file_name(image);
     match state.farm.storage() {
         Storage::Files => {
-            let path = state.farm.job_paths(id).dir.join(name);
+            let paths = state.farm.job_paths(id);
+            let dir = match frame {
+                Some(n) => paths.frame(n).dir,
+                None => paths.dir,
+            };
+            let path = dir.join(name);
             let file = tokio::fs::File::open(&path)
                 .await
                 .map_err(|e| AppError::Internal(format!("opening the job's {name}: {e}")))?;
@@ -129,7 +141,10 @@ async fn open_stored(
         }
         Storage::Database => {
             let store = state.farm.store().clone();
-            let path = format!("{RESULT_PREFIX}{name}");
+            let path = match frame {
+                Some(n) => crate::farm::frame_result_path(n, name),
+                None => format!("{RESULT_PREFIX}{name}"),
+            };
             let len = store
                 .job_files(id, &path)
                 .await?
@@ -204,12 +219,13 @@ async fn body_of(stored: Stored, start: u64, count: u64) -> Result<Body, AppErro
 pub(super) async fn send_stored(
     state: &AppState,
     job: &JobRecord,
+    frame: Option<i64>,
     image: ResultImage,
     method: &Method,
     headers: &HeaderMap,
     download: String,
 ) -> Result<Response, AppError> {
-    let (stored, len) = open_stored(state, &job.id, image).await?;
+    let (stored, len) = open_stored(state, &job.id, frame, image).await?;
     let content_type = match image {
         ResultImage::Exr => "image/x-exr",
         ResultImage::Png => "image/png",
@@ -257,7 +273,7 @@ pub async fn exr(
 ) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
     let name = format!("{}.exr", job.id);
-    send_stored(&state, &job, ResultImage::Exr, &method, &headers, name).await
+    send_stored(&state, &job, None, ResultImage::Exr, &method, &headers, name).await
 }
 
 /// `GET /v1/jobs/{id}/image.png` — 409 until completed.
@@ -269,7 +285,7 @@ pub async fn png(
 ) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
     let name = format!("{}.png", job.id);
-    send_stored(&state, &job, ResultImage::Png, &method, &headers, name).await
+    send_stored(&state, &job, None, ResultImage::Png, &method, &headers, name).await
 }
 
 #[cfg(test)]

@@ -112,6 +112,7 @@ async fn submit_inner(
     };
     let media = media_type(req.headers());
     let mut submission = Submission::begin(&state.farm)?;
+    let (mut scene_pattern, mut frames) = (None::<String>, None::<String>);
     match media.as_deref() {
         Some("multipart/form-data") => {
             let mut multipart = Multipart::from_request(req, &state)
@@ -128,6 +129,10 @@ async fn submit_inner(
                         priority =
                             parse_priority(&upload::read_priority(&mut field, &limits).await?)?
                     }
+                    "scene_pattern" => {
+                        scene_pattern = Some(upload::read_scene_pattern(&mut field, &limits).await?)
+                    }
+                    "frames" => frames = Some(upload::read_frames(&mut field, &limits).await?),
                     "scene" | "asset" => {
                         let is_scene = part == "scene";
                         let rel = match (field.file_name(), is_scene) {
@@ -155,7 +160,7 @@ async fn submit_inner(
                     other => {
                         let shown: String = other.chars().take(64).collect();
                         return Err(AppError::BadRequest(format!(
-                            "unknown part {shown:?} (expected scene, asset, name, priority)"
+                            "unknown part {shown:?} (expected scene, asset, name, priority, scene_pattern, frames)"
                         )));
                     }
                 }
@@ -180,6 +185,15 @@ async fn submit_inner(
             return Err(AppError::UnsupportedMediaType(format!(
                 "content type {shown:?}: send text/plain, application/octet-stream or multipart/form-data"
             )));
+        }
+    }
+    match (scene_pattern, frames) {
+        (Some(pattern), Some(frames)) => submission.set_sequence(&pattern, &frames)?,
+        (None, None) => {}
+        _ => {
+            return Err(AppError::BadRequest(
+                "a sequence needs both 'scene_pattern' and 'frames'".into(),
+            ))
         }
     }
     // Every uploaded file on disk before the job can exist.

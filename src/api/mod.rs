@@ -28,6 +28,7 @@ mod error;
 mod events;
 mod guard;
 mod health;
+mod frames;
 mod images;
 mod jobs;
 mod model;
@@ -138,6 +139,16 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
     .add("GET", "/v1/jobs/{id}/events", true, get(events::stream))
     .add("GET", "/v1/jobs/{id}/image.exr", true, get(images::exr))
     .add("GET", "/v1/jobs/{id}/image.png", true, get(images::png))
+    .add("GET", "/v1/jobs/{id}/frames", true, get(frames::list))
+    .add("GET", "/v1/jobs/{id}/frames/{n}", true, get(frames::get_one))
+    .add("GET", "/v1/jobs/{id}/frames/{n}/image.exr", true, get(frames::exr))
+    .add("GET", "/v1/jobs/{id}/frames/{n}/image.png", true, get(frames::png))
+    .add(
+        "GET",
+        "/v1/jobs/{id}/frames/{n}/preview.png",
+        true,
+        get(frames::preview),
+    )
     .add(
         "GET",
         "/v1/jobs/{id}/preview.png",

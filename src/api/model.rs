@@ -24,6 +24,19 @@ pub struct JobView {
     pub warnings: serde_json::Value,
     pub stats: JobStats,
     pub links: JobLinks,
+    /// A sequence job's frames; absent for a one-image job.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<FramesView>,
+}
+
+/// `frames` on a sequence job: its pattern and frame set as submitted, how
+/// many frames it has and how many are done (their images downloadable).
+#[derive(Clone, Debug, Serialize)]
+pub struct FramesView {
+    pub pattern: String,
+    pub spec: String,
+    pub count: i64,
+    pub done: i64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -60,6 +73,9 @@ pub struct JobLinks {
     pub image_exr: String,
     pub image_png: String,
     pub preview_png: String,
+    /// A sequence's frame list (`GET /v1/jobs/{id}/frames`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<String>,
 }
 
 pub fn rfc3339(ms: i64) -> String {
@@ -114,8 +130,15 @@ impl JobView {
                 image_exr: format!("{base}/image.exr"),
                 image_png: format!("{base}/image.png"),
                 preview_png: format!("{base}/preview.png"),
+                frames: job.frames.as_ref().map(|_| format!("{base}/frames")),
                 this: base,
             },
+            frames: job.frames.as_ref().map(|f| FramesView {
+                pattern: f.pattern.clone(),
+                spec: f.spec.clone(),
+                count: f.count,
+                done: f.done,
+            }),
         }
     }
 }

@@ -137,12 +137,17 @@ pub async fn preview(
         .job(&id)
         .await?
         .ok_or_else(|| AppError::job_not_found(&id))?;
+    if job.frames.is_some() {
+        return Err(AppError::Conflict(format!(
+            "job {id} is a sequence: see each frame's preview at /v1/jobs/{id}/frames/{{n}}/preview.png"
+        )));
+    }
     let (w, h) = job_size(&job)?;
     let scale = if query.full { 1 } else { scale_for(w, h) };
     if job.status == JobStatus::Completed && scale == 1 {
         // The stored PNG is exactly this preview.
         let name = format!("{}-preview.png", job.id);
-        return super::images::send_stored(&state, &job, ResultImage::Png, &method, &headers, name)
+        return super::images::send_stored(&state, &job, None, ResultImage::Png, &method, &headers, name)
             .await;
     }
     let size = format!("{}x{}", w.div_ceil(scale), h.div_ceil(scale));

@@ -129,6 +129,22 @@ pub(super) async fn read_priority(
     read_text(field, "priority", MAX_PRIORITY_BYTES, limits).await
 }
 
+/// The `scene_pattern` part of a sequence (`shot.####.sc`).
+pub(super) async fn read_scene_pattern(
+    field: &mut Field<'_>,
+    limits: &UploadLimits,
+) -> Result<String, AppError> {
+    read_text(field, "scene_pattern", 1024, limits).await
+}
+
+/// The `frames` part of a sequence (`1-240x2`).
+pub(super) async fn read_frames(
+    field: &mut Field<'_>,
+    limits: &UploadLimits,
+) -> Result<String, AppError> {
+    read_text(field, "frames", crate::sequence::MAX_SPEC_BYTES, limits).await
+}
+
 /// A job name: at most [`MAX_NAME_CHARS`] characters, no control characters
 /// (it is shown in listings, logs and the dashboard).
 pub(super) fn check_name(name: String) -> Result<String, AppError> {

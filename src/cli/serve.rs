@@ -53,6 +53,9 @@ pub struct ServeArgs {
     /// Largest samples per pixel accepted (4^aa_max × samples).
     #[arg(long, env = "SUNFARM_MAX_SAMPLES", default_value_t = 65_536)]
     pub max_samples: u64,
+    /// Most frames of one sequence job; a larger frame set is refused (422).
+    #[arg(long, env = "SUNFARM_MAX_FRAMES", default_value_t = 10_000)]
+    pub max_frames: u64,
     /// Seconds to let in-flight buckets finish on SIGTERM/SIGINT before
     /// releasing their leases.
     #[arg(long, env = "SUNFARM_SHUTDOWN_GRACE", default_value_t = 20)]
@@ -171,6 +174,7 @@ pub fn run(args: ServeArgs) -> ExitCode {
     farm.lease = Duration::from_secs(args.lease_seconds);
     farm.max_pixels = args.max_pixels;
     farm.max_samples_per_pixel = args.max_samples;
+    farm.max_frames = args.max_frames;
     farm.shutdown_grace = Duration::from_secs(args.shutdown_grace);
     farm.max_bucket_time = Duration::from_secs(args.max_bucket_seconds);
     farm.budget = args.budget.limits();

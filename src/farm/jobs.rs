@@ -33,6 +33,28 @@ pub enum SubmitError {
     Abandoned,
     #[error("{0}")]
     Internal(String),
+    /// A frame of a sequence is missing or does not parse (400).
+    #[error("frame {frame}: {source}")]
+    BadFrame {
+        frame: i64,
+        #[source]
+        source: SceneError,
+    },
+    /// A frame of a sequence is over the scene budget (422).
+    #[error("frame {frame}: {source}")]
+    FrameOverBudget {
+        frame: i64,
+        #[source]
+        source: crate::render::budget::BudgetError,
+    },
+    #[error(transparent)]
+    BadPattern(#[from] crate::sequence::FramePatternError),
+    /// A malformed frame set (400).
+    #[error(transparent)]
+    BadFrameSpec(crate::sequence::FrameSpecError),
+    /// More frames than `--max-frames` (422).
+    #[error(transparent)]
+    TooManyFrames(crate::sequence::FrameSpecError),
 }
 
 impl From<std::io::Error> for SubmitError {
@@ -81,6 +103,8 @@ pub struct Submission {
     /// Every folder the written files need, with the first file under it
     /// (to name both paths of a file/folder clash).
     folders: HashMap<String, String>,
+    /// Set for a sequence job (`scene_pattern` and `frames`).
+    sequence: Option<super::sequence_check::SequenceRequest>,
     done: bool,
 }
 
@@ -100,12 +124,24 @@ impl Submission {
             scene_file: None,
             written: HashSet::new(),
             folders: HashMap::new(),
+            sequence: None,
             done: false,
         })
     }
 
     pub fn id(&self) -> &str {
         &self.id
+    }
+
+    /// Makes this submission a sequence: `pattern` names each frame's scene
+    /// file, `spec` the frames. Refuses a bad pattern or frame set (400) and
+    /// more frames than `--max-frames` (422).
+    pub fn set_sequence(&mut self, pattern: &str, spec: &str) -> Result<(), SubmitError> {
+        let max = self.farm.config().max_frames;
+        self.sequence = Some(super::sequence_check::SequenceRequest::parse(
+            pattern, spec, max,
+        )?);
+        Ok(())
     }
 
     /// Creates the file for an uploaded part at `rel` (already sanitized)
@@ -178,10 +214,13 @@ impl Submission {
 
     /// Parses, validates and builds the uploaded scene, then records the job.
     pub async fn finish(
-        mut self,
+        self,
         name: Option<String>,
         priority: i64,
     ) -> Result<JobRecord, SubmitError> {
+        if self.sequence.is_some() {
+            return self.finish_sequence(name, priority).await;
+        }
         let scene_file = self
             .scene_file
             .clone()
@@ -223,7 +262,55 @@ impl Submission {
             created_at: now_ms(),
             buckets,
             files: farm.files_to_store(&self.id)?,
+            sequence: None,
         };
+        self.record(new_job).await
+    }
+
+    /// [`Submission::finish`] of a sequence: every frame checked.
+    async fn finish_sequence(
+        self,
+        name: Option<String>,
+        priority: i64,
+    ) -> Result<JobRecord, SubmitError> {
+        let request = self.sequence.clone().expect("a sequence");
+        if self.scene_file.is_some() {
+            return Err(SubmitError::BadRequest(
+                "a sequence has no 'scene' part: send every frame as an 'asset' part".into(),
+            ));
+        }
+        let farm = self.farm.clone();
+        let config = farm.config().clone();
+        let scene_dir = self.paths.scene_dir();
+        let uploaded = self.written.clone();
+        let checked = farm
+            .on_submit_pool(move |wanted| {
+                super::sequence_check::check_sequence(
+                    &scene_dir, &request, &uploaded, &config, wanted,
+                )
+            })
+            .await?;
+        let name = name
+            .filter(|n| !n.trim().is_empty())
+            .unwrap_or_else(|| checked.sequence.pattern.clone());
+        let new_job = NewJob {
+            id: self.id.clone(),
+            name,
+            priority,
+            scene_file: checked.first_file,
+            width: checked.width as i64,
+            height: checked.height as i64,
+            warnings: checked.warnings,
+            created_at: now_ms(),
+            buckets: checked.buckets,
+            files: farm.files_to_store(&self.id)?,
+            sequence: Some(checked.sequence),
+        };
+        self.record(new_job).await
+    }
+
+    async fn record(mut self, new_job: NewJob) -> Result<JobRecord, SubmitError> {
+        let farm = self.farm.clone();
         let job = farm
             .store()
             .insert_job(&new_job)
@@ -280,7 +367,7 @@ impl Wanted {
     }
 
     /// `Err(Abandoned)` once the client hung up.
-    fn check(&self) -> Result<(), SubmitError> {
+    pub(super) fn check(&self) -> Result<(), SubmitError> {
         if self.still() {
             Ok(())
         } else {
@@ -304,18 +391,18 @@ impl Drop for AbandonOnDrop {
 }
 
 /// What a submission's check found: the job's size, buckets and warnings.
-struct CheckedScene {
-    warnings: serde_json::Value,
+pub(super) struct CheckedScene {
+    pub warnings: serde_json::Value,
     /// The camera for the final EXR's header (none without a camera).
-    camera: Option<crate::image_io::ExrCamera>,
-    width: u32,
-    height: u32,
-    buckets: Vec<crate::render::BucketRect>,
+    pub camera: Option<crate::image_io::ExrCamera>,
+    pub width: u32,
+    pub height: u32,
+    pub buckets: Vec<crate::render::BucketRect>,
 }
 
 /// Parses the scene and applies the limits and the scene budget, without
 /// building anything. Runs on the submit pool.
-fn check_scene(
+pub(super) fn check_scene(
     scene_path: &std::path::Path,
     config: &super::FarmConfig,
     wanted: &Wanted,

@@ -28,6 +28,8 @@ mod events;
 pub mod faults;
 pub mod health;
 pub mod jobs;
+mod sequence_check;
+mod frame_assembly;
 pub mod metrics;
 mod recovery;
 mod render_host;
@@ -42,7 +44,7 @@ pub use faults::{is_transient_io, FaultPoint, IoFaults};
 pub use health::Health;
 pub use jobs::{sanitize_asset_path, Submission, SubmitError};
 pub use metrics::Metrics;
-pub use storage::{ResultImage, Storage};
+pub use storage::{frame_result_path, ResultImage, Storage};
 pub use worker::{encode_png, film_from_tiles};
 
 /// Submissions checked or waiting to be checked at once; more get 503.
@@ -87,6 +89,8 @@ pub struct FarmConfig {
     pub max_pixels: u64,
     /// Largest accepted samples per pixel (`4^aa_max × samples`).
     pub max_samples_per_pixel: u64,
+    /// Most frames of one sequence job (`--max-frames`).
+    pub max_frames: u64,
     /// Lease owner id of this process; default `KIND:NAME` (see `name`),
     /// stable across restarts of a single SQLite server or a container (its
     /// process id is 1), so a restarted process takes its own stale leases
@@ -163,6 +167,7 @@ impl FarmConfig {
             name: None,
             max_pixels: 67_108_864,
             max_samples_per_pixel: 65_536,
+            max_frames: 10_000,
             worker_id: None,
             lease: Duration::from_secs(30),
             shutdown_grace: Duration::from_secs(20),
@@ -196,6 +201,16 @@ pub enum FarmEvent {
         buckets_done: i64,
         buckets_total: i64,
         progress: f64,
+        /// The bucket's frame (sequences only).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        frame: Option<i64>,
+    },
+    /// A frame of a sequence is assembled: its images can be downloaded.
+    Frame {
+        job_id: String,
+        frame: i64,
+        frames_done: i64,
+        frames_total: i64,
     },
     /// The job moved to `status`.
     Status { job_id: String, status: JobStatus },
@@ -207,6 +222,7 @@ impl FarmEvent {
     pub fn job_id(&self) -> &str {
         match self {
             FarmEvent::Bucket { job_id, .. }
+            | FarmEvent::Frame { job_id, .. }
             | FarmEvent::Status { job_id, .. }
             | FarmEvent::Deleted { job_id } => job_id,
         }
@@ -240,12 +256,35 @@ impl JobPaths {
     pub fn exr_camera(&self) -> PathBuf {
         self.dir.join("exr-camera.json")
     }
+    /// The folder of one frame of a sequence: its `image.exr` and `image.png`.
+    pub fn frame(&self, frame: i64) -> JobPaths {
+        JobPaths {
+            dir: self.dir.join("frames").join(format!("{frame:09}")),
+        }
+    }
+}
+
+/// How a job's buckets map to scenes, looked up once per job.
+pub(crate) struct JobLayout {
+    /// A one-image job's scene file; a sequence's scene folder.
+    pub scene: PathBuf,
+    pub buckets_total: i64,
+    /// A sequence's frames in frame order; empty for a one-image job.
+    pub frames: Vec<crate::store::FrameRecord>,
+}
+
+impl JobLayout {
+    /// The frame holding bucket `idx` of a sequence.
+    pub fn frame_of(&self, idx: i64) -> Option<&crate::store::FrameRecord> {
+        let at = self.frames.partition_point(|f| f.first_idx + f.buckets <= idx);
+        self.frames.get(at).filter(|f| f.holds(idx))
+    }
 }
 
 /// What the farm keeps in memory for a job while it renders.
 pub(crate) struct JobSlot {
-    /// The job's local scene path and bucket count, looked up once.
-    pub scene: OnceCell<(PathBuf, i64)>,
+    /// The job's local scene path, bucket count and frames, looked up once.
+    pub scene: OnceCell<Arc<JobLayout>>,
     /// Set by cancel/delete: renders not yet started are skipped.
     pub canceled: AtomicBool,
     /// `queued → rendering` already recorded by this process.

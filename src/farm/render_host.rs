@@ -52,6 +52,9 @@ pub(crate) struct RenderOrder {
     pub scene: PathBuf,
     pub buckets_total: u64,
     pub bucket: u64,
+    /// A sequence's bucket: its frame and its index in that frame's scene
+    /// (`bucket` stays the job-wide index that names it here).
+    pub frame: Option<(i64, u64)>,
     pub tile: PathBuf,
     pub limit: Duration,
     pub inject_panic: bool,
@@ -209,6 +212,8 @@ impl RenderHost {
             scene: order.scene,
             buckets_total: order.buckets_total,
             bucket: order.bucket,
+            frame: order.frame.map(|(f, _)| f),
+            frame_bucket: order.frame.map(|(_, b)| b),
             tile: order.tile,
             limit_ms: order.limit.as_millis().min(u64::MAX as u128) as u64,
             inject_panic: order.inject_panic,

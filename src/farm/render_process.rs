@@ -36,10 +36,37 @@ enum BuildFailure {
     Failed(String),
 }
 
-/// A job this process renders: its stop flag and its built scene.
+/// Built scenes kept per job: a one-image job's one, or the most recently
+/// used frames of a sequence (the frame rendering now, the next one whose
+/// buckets start while the last ones finish, and one more). Each build is
+/// held to the scene budget, so a job holds at most this many budgets of
+/// memory; an evicted frame is freed when its last render ends.
+const FRAMES_KEPT: usize = 3;
+
+type BuildSlot = Arc<OnceLock<BuildResult>>;
+
+/// A job this process renders: its stop flag and its built scenes, least
+/// recently used first (`None`: a one-image job's scene).
 struct JobEntry {
     control: RenderControl,
-    built: OnceLock<BuildResult>,
+    built: Mutex<std::collections::VecDeque<(Option<i64>, BuildSlot)>>,
+}
+
+impl JobEntry {
+    /// The build slot of `frame`, marked most recently used; evicts the
+    /// least recently used beyond [`FRAMES_KEPT`].
+    fn slot(&self, frame: Option<i64>) -> BuildSlot {
+        let mut built = self.built.lock().unwrap_or_else(|p| p.into_inner());
+        let slot = match built.iter().position(|(f, _)| *f == frame) {
+            Some(at) => built.remove(at).expect("found above").1,
+            None => Arc::new(OnceLock::new()),
+        };
+        built.push_back((frame, slot.clone()));
+        while built.len() > FRAMES_KEPT {
+            built.pop_front();
+        }
+        slot
+    }
 }
 
 struct Process {
@@ -97,15 +124,22 @@ impl Process {
             .or_insert_with(|| {
                 Arc::new(JobEntry {
                     control: RenderControl::new(),
-                    built: OnceLock::new(),
+                    built: Mutex::new(std::collections::VecDeque::new()),
                 })
             })
             .clone()
     }
 
-    fn built(&self, job: &str, entry: &JobEntry, scene: &Path, buckets_total: u64) -> BuildResult {
+    fn built(
+        &self,
+        job: &str,
+        entry: &JobEntry,
+        frame: Option<i64>,
+        scene: &Path,
+        buckets_total: u64,
+    ) -> BuildResult {
         entry
-            .built
+            .slot(frame)
             .get_or_init(|| {
                 self.send(&Reply::Building {
                     job: job.to_string(),
@@ -145,6 +179,8 @@ impl Process {
             scene,
             buckets_total,
             bucket,
+            frame,
+            frame_bucket,
             tile,
             limit,
             inject_panic,
@@ -153,18 +189,27 @@ impl Process {
             return Reply::Canceled { id };
         }
         let entry = self.entry(&job);
-        let built = match self.built(&job, &entry, &scene, buckets_total) {
+        let built = match self.built(&job, &entry, frame, &scene, buckets_total) {
             Ok(built) => built,
             Err(BuildFailure::Canceled) => return Reply::Canceled { id },
             Err(BuildFailure::Failed(message)) => return Reply::BuildFailed { id, message },
         };
+        // The bucket's index in its scene (a sequence's frame), which must
+        // be one of the scene's buckets.
+        let local = frame_bucket.unwrap_or(bucket);
+        if local as usize >= built.buckets().len() {
+            return Reply::Failed {
+                id,
+                message: format!("bucket {bucket} is not in the scene's {} buckets", built.buckets().len()),
+            };
+        }
         let start = Instant::now();
         let control = entry.control.with_deadline(start + limit);
         let rendered = catch_unwind(AssertUnwindSafe(|| {
             if inject_panic {
                 panic!("injected render failure (test hook)");
             }
-            built.render_bucket_with(bucket as usize, &control)
+            built.render_bucket_with(local as usize, &control)
         }));
         let millis = start.elapsed().as_millis() as u64;
         let tile_data = match rendered {
@@ -186,7 +231,7 @@ impl Process {
                 }
             }
         };
-        let expect = built.buckets()[bucket as usize];
+        let expect = built.buckets()[local as usize];
         if tile_data.rect != expect {
             return Reply::Failed {
                 id,
@@ -217,6 +262,8 @@ struct RenderJob {
     scene: std::path::PathBuf,
     buckets_total: u64,
     bucket: u64,
+    frame: Option<i64>,
+    frame_bucket: Option<u64>,
     tile: std::path::PathBuf,
     limit: Duration,
     inject_panic: bool,
@@ -306,6 +353,8 @@ pub fn run(options: ProcessOptions) -> ExitCode {
                 scene,
                 buckets_total,
                 bucket,
+                frame,
+                frame_bucket,
                 tile,
                 limit_ms,
                 inject_panic,
@@ -322,6 +371,8 @@ pub fn run(options: ProcessOptions) -> ExitCode {
                     scene,
                     buckets_total,
                     bucket,
+                    frame,
+                    frame_bucket,
                     tile,
                     limit: Duration::from_millis(limit_ms),
                     inject_panic,

@@ -15,6 +15,13 @@ pub enum Request {
         scene: PathBuf,
         buckets_total: u64,
         bucket: u64,
+        /// A sequence's bucket: the frame whose scene `scene` is (built and
+        /// cached per frame), and the bucket's index in it; `bucket` is then
+        /// the job-wide index, used in messages.
+        #[serde(default)]
+        frame: Option<i64>,
+        #[serde(default)]
+        frame_bucket: Option<u64>,
         tile: PathBuf,
         /// The bucket's time limit.
         limit_ms: u64,

@@ -233,7 +233,7 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
         return RenderOutcome::Skipped;
     };
     // A failed lookup is not kept: the next bucket tries again.
-    let scene = slot
+    let layout = slot
         .scene
         .get_or_try_init(|| async {
             let job = match farm.store().job(&id).await {
@@ -243,14 +243,46 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
                 Err(e) => return Err(Some(format!("database: {e}"))),
             };
             let scene = farm.local_scene(&id, &job.scene_file).await.map_err(Some)?;
-            Ok((scene, job.buckets_total))
+            if job.frames.is_none() {
+                return Ok(std::sync::Arc::new(super::JobLayout {
+                    scene,
+                    buckets_total: job.buckets_total,
+                    frames: Vec::new(),
+                }));
+            }
+            let frames = match farm.store().frames_of(&id).await {
+                Ok(frames) => frames,
+                Err(e) => return Err(Some(format!("database: {e}"))),
+            };
+            Ok(std::sync::Arc::new(super::JobLayout {
+                scene: farm.job_paths(&id).scene_dir(),
+                buckets_total: job.buckets_total,
+                frames,
+            }))
         })
         .await
         .cloned();
-    let (scene, buckets_total) = match scene {
+    let layout = match layout {
         Ok(found) => found,
         Err(Some(message)) => return RenderOutcome::Transient(message),
         Err(None) => return RenderOutcome::Skipped,
+    };
+    // A sequence's bucket renders bucket `idx - first_idx` of its frame's scene.
+    let (scene, buckets_total, frame_bucket) = match claim.frame {
+        None => (layout.scene.clone(), layout.buckets_total, None),
+        Some(n) => match layout.frame_of(claim.idx).filter(|f| f.frame == n) {
+            Some(f) => (
+                layout.scene.join(&f.scene_file),
+                f.buckets,
+                Some((n, (claim.idx - f.first_idx) as u64)),
+            ),
+            None => {
+                return RenderOutcome::Failed(format!(
+                    "bucket {} is not in frame {n} of the job",
+                    claim.idx
+                ))
+            }
+        },
     };
     let hooked = |hooks: &[super::PanicInjection]| {
         hooks
@@ -293,6 +325,7 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
             scene,
             buckets_total: buckets_total as u64,
             bucket: claim.idx as u64,
+            frame: frame_bucket,
             tile: temp.clone(),
             limit: config.max_bucket_time,
             inject_panic,
@@ -365,7 +398,11 @@ impl Farm {
                             buckets_done: done,
                             buckets_total: total,
                             progress: done as f64 / total.max(1) as f64,
+                            frame: claim.frame,
                         });
+                        if let Some(frame) = claim.frame {
+                            self.frame_bucket_done(id, frame, claim.idx).await;
+                        }
                         if done == total && status == JobStatus::Rendering {
                             self.spawn_assembly(id.to_string());
                         }
@@ -488,6 +525,7 @@ impl Farm {
     /// Assembles jobs whose buckets are all done but whose image is missing
     /// (a crash between the last bucket and the final image).
     async fn resume_assemblies(&self) {
+        self.resume_frame_assemblies().await;
         match self
             .store()
             .jobs_awaiting_assembly(&self.shared.worker_id, now_ms())
@@ -498,7 +536,7 @@ impl Farm {
         }
     }
 
-    fn spawn_assembly(&self, id: String) {
+    pub(super) fn spawn_assembly(&self, id: String) {
         if !self.shared.assembling.lock().unwrap().insert(id.clone()) {
             return;
         }
@@ -545,10 +583,16 @@ impl Farm {
                 return Ok(());
             }
         }
+        let mut is_sequence = false;
         let written: Result<(), FarmError> = async {
             let Some(job) = store.job(id).await? else {
                 return Ok(());
             };
+            if job.frames.is_some() {
+                // Every frame's images are written already.
+                is_sequence = true;
+                return Ok(());
+            }
             let buckets = store.buckets_of(id).await?;
             let film = self.film_from_storage(&job, &buckets).await?;
             let paths = self.job_paths(id);
@@ -565,7 +609,7 @@ impl Farm {
         }
         .await;
         match written {
-            Ok(()) => match self.store_results(id, &me).await {
+            Ok(()) => match self.store_results(id, &me, is_sequence).await {
                 Ok(true) => {
                     self.health().clear(Concern::Work);
                     self.job_changed(id, Some(JobStatus::Rendering), JobStatus::Completed);

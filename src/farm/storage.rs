@@ -125,10 +125,22 @@ impl Farm {
         buckets: &[BucketRecord],
     ) -> Result<Film, FarmError> {
         let (w, h) = (job.width as u32, job.height as u32);
+        self.film_of_buckets(&job.id, w, h, buckets).await
+    }
+
+    /// A `w`×`h` film of the finished ones of `buckets` (a whole job, or one
+    /// frame of a sequence).
+    pub(crate) async fn film_of_buckets(
+        &self,
+        id: &str,
+        w: u32,
+        h: u32,
+        buckets: &[BucketRecord],
+    ) -> Result<Film, FarmError> {
         let pool_gone = |e: tokio::task::JoinError| FarmError::Pool(e.to_string());
         match self.storage() {
             Storage::Files => {
-                let paths = self.job_paths(&job.id);
+                let paths = self.job_paths(id);
                 let buckets = buckets.to_vec();
                 let film = tokio::task::spawn_blocking(move || {
                     super::film_from_tiles(&paths, w, h, &buckets)
@@ -138,7 +150,9 @@ impl Farm {
                 Ok(film)
             }
             Storage::Database => {
-                let stored = self.store().tiles_of(&job.id).await?;
+                let from = buckets.iter().map(|b| b.idx).min().unwrap_or(0);
+                let to = buckets.iter().map(|b| b.idx + 1).max().unwrap_or(0);
+                let stored = self.store().tiles_between(id, from, to).await?;
                 let done: std::collections::HashSet<i64> = buckets
                     .iter()
                     .filter(|b| b.is_done())
@@ -166,10 +180,17 @@ impl Farm {
     /// Marks a job completed after its images were written to its folder,
     /// storing them first with database storage. False: this process no
     /// longer holds the assembly claim.
-    pub(crate) async fn store_results(&self, id: &str, owner: &str) -> StoreResult<bool> {
+    /// A sequence's images are stored frame by frame ([`Farm::store_frame`]).
+    pub(crate) async fn store_results(
+        &self,
+        id: &str,
+        owner: &str,
+        sequence: bool,
+    ) -> StoreResult<bool> {
         let now = crate::store::now_ms();
         match self.storage() {
             Storage::Files => self.store().complete_job(id, owner, now).await,
+            Storage::Database if sequence => self.store().complete_job(id, owner, now).await,
             Storage::Database => {
                 let paths = self.job_paths(id);
                 let (exr, png) = (paths.image_exr(), paths.image_png());
@@ -182,6 +203,27 @@ impl Farm {
                     .await
             }
         }
+    }
+
+    /// Marks an assembled frame done after its images were written to its
+    /// folder, storing them first with database storage. False: this
+    /// process no longer holds the frame's assembly claim.
+    pub(crate) async fn store_frame(&self, id: &str, frame: i64, owner: &str) -> StoreResult<bool> {
+        let now = crate::store::now_ms();
+        let paths = self.job_paths(id).frame(frame);
+        let (exr, png) = (paths.image_exr(), paths.image_png());
+        let stored;
+        let files: &[(String, &Path)] = match self.storage() {
+            Storage::Files => &[],
+            Storage::Database => {
+                stored = [
+                    (frame_result_path(frame, "image.exr"), exr.as_path()),
+                    (frame_result_path(frame, "image.png"), png.as_path()),
+                ];
+                &stored
+            }
+        };
+        self.store().complete_frame(id, frame, owner, now, files).await
     }
 
     /// Opens a completed job's result image.
@@ -358,6 +400,11 @@ impl Farm {
             let _ = std::fs::remove_dir_all(self.job_paths(id).dir);
         }
     }
+}
+
+/// Where a frame's result image is stored in `job_files`.
+pub fn frame_result_path(frame: i64, name: &str) -> String {
+    format!("{RESULT_PREFIX}frames/{frame:09}/{name}")
 }
 
 fn relative_slash_path(root: &Path, path: &Path) -> String {

@@ -22,6 +22,8 @@ pub struct BucketClaim {
     pub h: i64,
     /// Times this bucket has been claimed, this claim included.
     pub attempts: i64,
+    /// The frame of a sequence's bucket; `None` for a one-image job.
+    pub frame: Option<i64>,
 }
 
 /// A bucket as stored (for stats, previews and assembly).
@@ -130,7 +132,7 @@ impl Store {
                      LIMIT 1)
                  ORDER BY b.idx
                  LIMIT 1{lock})
-             RETURNING job_id, idx, x, y, w, h, attempts"
+             RETURNING job_id, idx, x, y, w, h, attempts, frame"
         );
         let row = sqlx::query(&sql)
             .bind(owner)
@@ -146,6 +148,7 @@ impl Store {
             w: row.try_get("w")?,
             h: row.try_get("h")?,
             attempts: row.try_get("attempts")?,
+            frame: row.try_get("frame")?,
         }))
     }
 
@@ -441,13 +444,34 @@ impl Store {
 
     /// All buckets of a job in bucket order.
     pub async fn buckets_of(&self, job_id: &str) -> StoreResult<Vec<BucketRecord>> {
-        let rows = sqlx::query(
-            "SELECT idx, x, y, w, h, state, attempts, failures, renders, rays, render_ms
-             FROM buckets WHERE job_id = $1 ORDER BY idx",
-        )
-        .bind(job_id)
-        .fetch_all(self.pool())
-        .await?;
+        self.buckets_where(job_id, None).await
+    }
+
+    /// The buckets of a job, or those of indexes `from..to` (one frame of a
+    /// sequence), in bucket order.
+    pub(super) async fn buckets_where(
+        &self,
+        job_id: &str,
+        range: Option<(i64, i64)>,
+    ) -> StoreResult<Vec<BucketRecord>> {
+        let columns = "SELECT idx, x, y, w, h, state, attempts, failures, renders, rays, render_ms
+             FROM buckets WHERE job_id = $1";
+        let rows = match range {
+            None => {
+                sqlx::query(&format!("{columns} ORDER BY idx"))
+                    .bind(job_id)
+                    .fetch_all(self.pool())
+                    .await?
+            }
+            Some((from, to)) => {
+                sqlx::query(&format!("{columns} AND idx >= $2 AND idx < $3 ORDER BY idx"))
+                    .bind(job_id)
+                    .bind(from)
+                    .bind(to)
+                    .fetch_all(self.pool())
+                    .await?
+            }
+        };
         rows.iter()
             .map(|row| {
                 Ok(BucketRecord {

@@ -1,4 +1,5 @@
 //! Job rows: create, read, list, change priority, cancel, delete, finish.
+use super::frames::ALL_FRAMES_DONE;
 use super::{JobStatus, Store, StoreError, StoreResult};
 use sqlx::any::AnyRow;
 use sqlx::Row;
@@ -23,6 +24,8 @@ pub struct JobRecord {
     pub created_at: i64,
     pub started_at: Option<i64>,
     pub finished_at: Option<i64>,
+    /// A sequence job's frames; `None` for a one-image job.
+    pub frames: Option<super::FramesSummary>,
 }
 
 /// One bucket rectangle of a new job, in the scene's bucket order.
@@ -48,6 +51,8 @@ pub struct NewJob {
     /// Files stored with the job in `job_files` (database storage): path
     /// there (`scene/…`) and the local file to read. Empty with file storage.
     pub files: Vec<(String, std::path::PathBuf)>,
+    /// A sequence: its frames, whose buckets `buckets` holds frame after frame.
+    pub sequence: Option<super::NewSequence>,
 }
 
 /// `GET /v1/jobs` query: newest first, optionally one status, keyset-paginated
@@ -64,6 +69,11 @@ pub struct ListFilter {
 /// of the job's per-owner counters (see the scale-out migration).
 pub(super) const JOB_COLUMNS: &str = "id, name, status, priority, scene_file, width, height, \
      buckets_total, warnings, error, created_at, started_at, finished_at, \
+     frame_pattern, frame_spec, \
+     (SELECT CAST(COUNT(*) AS BIGINT) FROM job_frames f WHERE f.job_id = jobs.id) \
+        AS frames_count, \
+     (SELECT CAST(COUNT(*) AS BIGINT) FROM job_frames f WHERE f.job_id = jobs.id \
+        AND f.status = 'done') AS frames_done, \
      (SELECT CAST(COALESCE(SUM(p.buckets_done), 0) AS BIGINT) FROM job_progress p \
         WHERE p.job_id = jobs.id) AS buckets_done, \
      (SELECT CAST(COALESCE(SUM(p.rays), 0) AS BIGINT) FROM job_progress p \
@@ -96,6 +106,18 @@ fn job_from_row(row: &AnyRow) -> StoreResult<JobRecord> {
         created_at: row.try_get("created_at")?,
         started_at: row.try_get("started_at")?,
         finished_at: row.try_get("finished_at")?,
+        frames: match (
+            row.try_get::<Option<String>, _>("frame_pattern")?,
+            row.try_get::<Option<String>, _>("frame_spec")?,
+        ) {
+            (Some(pattern), Some(spec)) => Some(super::FramesSummary {
+                pattern,
+                spec,
+                count: row.try_get("frames_count")?,
+                done: row.try_get("frames_done")?,
+            }),
+            _ => None,
+        },
     })
 }
 
@@ -109,8 +131,8 @@ impl Store {
         let warnings = job.warnings.to_string();
         sqlx::query(
             "INSERT INTO jobs (id, name, status, priority, scene_file, width, height,
-                 buckets_total, warnings, created_at)
-             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9)",
+                 buckets_total, warnings, created_at, frame_pattern, frame_spec)
+             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11)",
         )
         .bind(&job.id)
         .bind(&job.name)
@@ -121,24 +143,39 @@ impl Store {
         .bind(job.buckets.len() as i64)
         .bind(&warnings)
         .bind(job.created_at)
+        .bind(job.sequence.as_ref().map(|q| q.pattern.clone()))
+        .bind(job.sequence.as_ref().map(|q| q.spec.clone()))
         .execute(&mut *tx)
         .await?;
+        let frames = job
+            .sequence
+            .as_ref()
+            .map(|q| super::frames::bucket_frames(&q.frames));
+        if let Some(q) = &job.sequence {
+            if frames.as_ref().map(Vec::len) != Some(job.buckets.len()) {
+                return Err(StoreError::Corrupt(
+                    "a sequence's frames do not add up to its buckets".into(),
+                ));
+            }
+            super::frames::insert_frames(&mut tx, &job.id, &q.frames).await?;
+        }
         for (chunk_no, chunk) in job.buckets.chunks(BUCKET_INSERT_CHUNK).enumerate() {
             let mut sql =
-                String::from("INSERT INTO buckets (job_id, idx, x, y, w, h, state) VALUES ");
+                String::from("INSERT INTO buckets (job_id, idx, x, y, w, h, frame, state) VALUES ");
             for i in 0..chunk.len() {
-                let p = i * 6;
+                let p = i * 7;
                 if i > 0 {
                     sql.push(',');
                 }
                 sql.push_str(&format!(
-                    "(${}, ${}, ${}, ${}, ${}, ${}, 'queued')",
+                    "(${}, ${}, ${}, ${}, ${}, ${}, ${}, 'queued')",
                     p + 1,
                     p + 2,
                     p + 3,
                     p + 4,
                     p + 5,
-                    p + 6
+                    p + 6,
+                    p + 7
                 ));
             }
             let mut query = sqlx::query(&sql);
@@ -150,7 +187,8 @@ impl Store {
                     .bind(b.x)
                     .bind(b.y)
                     .bind(b.w)
-                    .bind(b.h);
+                    .bind(b.h)
+                    .bind(frames.as_ref().map(|f| f[idx as usize]));
             }
             query.execute(&mut *tx).await?;
         }
@@ -229,7 +267,7 @@ impl Store {
     pub async fn delete_job(&self, id: &str) -> StoreResult<bool> {
         let mut tx = self.pool().begin().await?;
         // Explicit, so it does not depend on the backend enforcing the cascade.
-        for table in ["tiles", "job_files", "job_progress", "buckets"] {
+        for table in ["tiles", "job_files", "job_progress", "job_frames", "buckets"] {
             sqlx::query(&format!("DELETE FROM {table} WHERE job_id = $1"))
                 .bind(id)
                 .execute(&mut *tx)
@@ -329,6 +367,7 @@ impl Store {
         Ok(sqlx::query(&format!(
             "UPDATE jobs SET assembler = $2, assemble_expires = $3
                  WHERE id = $1 AND status = 'rendering' AND {ALL_BUCKETS_DONE}
+                   AND {ALL_FRAMES_DONE}
                    AND (assembler IS NULL OR assembler = $2 OR assemble_expires < $4)"
         ))
         .bind(id)
@@ -362,6 +401,7 @@ impl Store {
     pub async fn jobs_awaiting_assembly(&self, owner: &str, now: i64) -> StoreResult<Vec<String>> {
         let rows = sqlx::query(&format!(
             "SELECT id FROM jobs WHERE status = 'rendering' AND {ALL_BUCKETS_DONE}
+                   AND {ALL_FRAMES_DONE}
                    AND (assembler IS NULL OR assembler = $1 OR assemble_expires < $2)
                  ORDER BY priority DESC, created_at, id"
         ))

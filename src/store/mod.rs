@@ -23,6 +23,7 @@ use std::time::Duration;
 
 pub mod blobs;
 mod buckets;
+mod frames;
 mod jobs;
 mod notify;
 pub mod temp_db;
@@ -31,6 +32,7 @@ mod transient;
 pub use buckets::{
     BucketClaim, BucketDone, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome,
 };
+pub use frames::{FrameRecord, FramesSummary, NewFrame, NewSequence};
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
 pub use notify::Listener;
 pub use transient::is_transient_io;

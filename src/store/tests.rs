@@ -91,6 +91,7 @@ fn new_job(id: &str, priority: i64, created_at: i64, buckets: usize) -> NewJob {
             })
             .collect(),
         files: Vec::new(),
+        sequence: None,
     }
 }
 
