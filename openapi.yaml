@@ -60,7 +60,48 @@ paths:
         with no fractional part such as `100.0` counts as an integer). An
         empty scene (no body, or only white space and comments) is a 400
         `bad_scene` saying so, with `line` and `column` null.
+
+        **Sequences** (one scene file per frame, one job): multipart with a
+        `scene_pattern` part (`shot.####.sc` or `frames/f_%04d.sc`: one run
+        of `#`, or `%d`/`%0Nd`, padding at most 9) and a `frames` part
+        (`1-240`, `1-240x2` for every second frame, `1,5,10-20`; frame
+        numbers 0–999999999, duplicates merged, rendered in ascending
+        order; at most 4096 bytes), every frame file and shared file as
+        `asset` parts, and no `scene` part. Every frame is parsed and
+        checked at submit: a missing or broken frame is a 400 whose message
+        starts `frame N:` and whose `file`/`line`/`column` locate the
+        problem (the frame file, or an include it uses); a frame over the
+        scene budget is a 422 the same way; more frames than `--max-frames`
+        (default 10,000) is a 422, answered before anything is expanded. A
+        bad pattern or frame set is a 400. Without `frames` a job is one
+        image as before.
+
+        **Tar bodies** (`application/x-tar`, also gzip-compressed, detected
+        by its magic; `application/gzip` is accepted as the type): a whole
+        folder in one request, e.g. `tar c -C shot . | curl --data-binary @-
+        -H 'Content-Type: application/x-tar'
+        '…/v1/jobs?scene_pattern=shot.%23%23%23%23.sc&frames=1-240'`. Name
+        the scene with the `scene` query parameter (one image) or give
+        `scene_pattern` and `frames` (a sequence). Only regular files and
+        folders are accepted (a link, device or other entry type is a 400),
+        as are clean relative paths (absolute paths and `..` are a 400). The
+        limits of multipart uploads apply: `--max-upload-mb` to the body and
+        again to the unpacked size (413), `--max-upload-parts` to the
+        entries (413), 16 path components (400), `--max-upload-folders`
+        (413). A damaged or truncated archive is a 400.
       parameters:
+        - name: scene
+          in: query
+          description: Tar bodies only. The top-level scene's path in the archive.
+          schema: { type: string }
+        - name: scene_pattern
+          in: query
+          description: A sequence's frame file pattern (tar bodies, or instead of the multipart part).
+          schema: { type: string, maxLength: 1024 }
+        - name: frames
+          in: query
+          description: A sequence's frame set (tar bodies, or instead of the multipart part).
+          schema: { type: string, maxLength: 4096 }
         - name: name
           in: query
           description: Job name (default the scene's file name); no control characters.
@@ -109,6 +150,10 @@ paths:
               }
           application/octet-stream:
             schema: { type: string, format: binary, minLength: 1 }
+          application/x-tar:
+            schema: { type: string, format: binary }
+          application/gzip:
+            schema: { type: string, format: binary }
           multipart/form-data:
             schema:
               type: object
@@ -124,6 +169,14 @@ paths:
                   description: Files the scene references; filename = path relative to the scene.
                 name: { $ref: "#/components/schemas/JobName" }
                 priority: { type: integer, minimum: 0, maximum: 100 }
+                scene_pattern:
+                  type: string
+                  maxLength: 1024
+                  description: A sequence's frame file pattern (`shot.####.sc`, `f_%04d.sc`); needs `frames`.
+                frames:
+                  type: string
+                  maxLength: 4096
+                  description: A sequence's frame set (`1-240`, `1-240x2`, `1,5,10-20`); needs `scene_pattern`.
       responses:
         "201":
           description: Job created (queued).
@@ -267,7 +320,8 @@ paths:
       description: |
         Opens with a `status` event (data: the Job object). Then one `bucket`
         event per stored bucket (data: BucketEvent) and one `status` event per
-        state change. Ends after a final status (`completed`, `failed`,
+        state change; a sequence's bucket events carry their `frame`, and
+        each assembled frame sends a `frame` event (data: FrameEvent). Ends after a final status (`completed`, `failed`,
         `canceled`), or with a `deleted` event. Comment lines keep the
         connection alive. Works with `curl -N`.
       responses:
@@ -282,11 +336,11 @@ paths:
                 properties:
                   event:
                     type: string
-                    enum: [status, bucket, deleted]
+                    enum: [status, bucket, frame, deleted]
                   data:
                     type: string
                     contentMediaType: application/json
-                    description: "JSON: a Job (`status`), a BucketEvent (`bucket`) or `{\"id\"}` (`deleted`)."
+                    description: "JSON: a Job (`status`), a BucketEvent (`bucket`), a FrameEvent (`frame`) or `{\"id\"}` (`deleted`)."
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
 
@@ -341,6 +395,172 @@ paths:
           content:
             image/png:
               schema: { type: string, format: binary }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
+
+  /v1/jobs/{id}/frames:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    get:
+      tags: [results]
+      operationId: listFrames
+      summary: The frames of a sequence job, in frame order, in pages
+      description: 409 for a one-image job.
+      parameters:
+        - name: limit
+          in: query
+          schema: { type: integer, minimum: 1, maximum: 1000, default: 100 }
+        - name: cursor
+          in: query
+          description: Position of the page's first frame (0-based); `next_cursor` of the previous page.
+          schema: { type: integer, minimum: 0, default: 0 }
+      responses:
+        "200":
+          description: One page of frames.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [frames, next_cursor]
+                properties:
+                  frames:
+                    type: array
+                    items: { $ref: "#/components/schemas/Frame" }
+                  next_cursor: { type: [integer, "null"] }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+
+  /v1/jobs/{id}/images.tar:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    get:
+      tags: [results]
+      operationId: sequenceImagesTar
+      summary: Every finished frame of a sequence in one tar stream
+      description: |
+        An uncompressed ustar archive, streamed (never built in memory),
+        with one entry per done frame in frame order, named by the pattern
+        without its folders (`shot.0001.exr` for `shot.####.sc`; a name
+        over 100 bytes becomes `000000001.exr`). Frames not done yet are
+        left out; `X-Frames-Included` gives the count. 409 for a one-image
+        job.
+      parameters:
+        - name: format
+          in: query
+          schema: { type: string, enum: [exr, png], default: exr }
+      responses:
+        "200":
+          description: The archive.
+          headers:
+            X-Frames-Included:
+              schema: { type: integer }
+          content:
+            application/x-tar:
+              schema: { type: string, format: binary }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/jobs/{id}/frames/{n}:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+      - $ref: "#/components/parameters/FrameNumber"
+    get:
+      tags: [results]
+      operationId: getFrame
+      summary: One frame of a sequence job
+      responses:
+        "200":
+          description: The frame.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Frame" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/jobs/{id}/frames/{n}/image.exr:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+      - $ref: "#/components/parameters/FrameNumber"
+    get:
+      tags: [results]
+      operationId: frameImageExr
+      summary: "A frame's image as OpenEXR (as `image.exr`); 409 until the frame is done"
+      description: |
+        `Content-Disposition` names the file by the pattern (`shot.0007.exr`
+        for `shot.####.sc`, without the pattern's folders). Ranges as for
+        the job's images.
+      parameters:
+        - $ref: "#/components/parameters/Range"
+      responses:
+        "200":
+          description: The image.
+          content:
+            image/x-exr:
+              schema: { type: string, format: binary }
+        "206": { $ref: "#/components/responses/PartialContent" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
+
+  /v1/jobs/{id}/frames/{n}/image.png:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+      - $ref: "#/components/parameters/FrameNumber"
+    get:
+      tags: [results]
+      operationId: frameImagePng
+      summary: "A frame's image as PNG (as `image.png`); 409 until the frame is done"
+      description: |
+        `Content-Disposition` names the file by the pattern (`shot.0007.exr`
+        for `shot.####.sc`, without the pattern's folders). Ranges as for
+        the job's images.
+      parameters:
+        - $ref: "#/components/parameters/Range"
+      responses:
+        "200":
+          description: The image.
+          content:
+            image/png:
+              schema: { type: string, format: binary }
+        "206": { $ref: "#/components/responses/PartialContent" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+        "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
+
+  /v1/jobs/{id}/frames/{n}/preview.png:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+      - $ref: "#/components/parameters/FrameNumber"
+    get:
+      tags: [results]
+      operationId: framePreviewPng
+      summary: "A frame's PNG once it is done (409 before); the download name ends `-preview.png`"
+      description: |
+        `Content-Disposition` names the file by the pattern (`shot.0007.exr`
+        for `shot.####.sc`, without the pattern's folders). Ranges as for
+        the job's images.
+      parameters:
+        - $ref: "#/components/parameters/Range"
+      responses:
+        "200":
+          description: The image.
+          content:
+            image/png:
+              schema: { type: string, format: binary }
+        "206": { $ref: "#/components/responses/PartialContent" }
+        "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
@@ -514,6 +734,12 @@ components:
       in: path
       required: true
       schema: { type: string }
+    FrameNumber:
+      name: n
+      in: path
+      required: true
+      description: A frame number of the sequence (digits only, at most nine).
+      schema: { type: integer, minimum: 0, maximum: 999999999 }
     Range:
       name: Range
       in: header
@@ -667,6 +893,52 @@ components:
             image_exr: { type: string }
             image_png: { type: string }
             preview_png: { type: string }
+            frames: { type: string, description: "Sequences only: the frame list." }
+        frames:
+          type: object
+          description: |
+            Sequences only (absent for a one-image job). `buckets_done`,
+            `buckets_total` and `progress` of the job cover every frame; the
+            job's `image.*` and `preview.png` answer 409 pointing to the
+            frames; `width`/`height` are the first frame's.
+          required: [pattern, spec, count, done]
+          properties:
+            pattern: { type: string, description: "The `scene_pattern` as submitted." }
+            spec: { type: string, description: "The `frames` set as submitted." }
+            count: { type: integer }
+            done: { type: integer, description: Frames whose images are assembled. }
+
+    Frame:
+      type: object
+      required: [frame, scene_file, status, width, height, buckets_done, buckets_total,
+                 progress, finished_at, links]
+      properties:
+        frame: { type: integer }
+        scene_file: { type: string, description: The frame's scene file in the upload. }
+        status:
+          type: string
+          enum: [queued, rendering, done]
+          description: "`done`: its images can be downloaded."
+        width: { type: integer }
+        height: { type: integer }
+        buckets_done: { type: integer }
+        buckets_total: { type: integer }
+        progress: { type: number, minimum: 0, maximum: 1 }
+        finished_at: { type: [string, "null"], format: date-time }
+        links:
+          type: object
+          properties:
+            self: { type: string }
+            image_exr: { type: string }
+            image_png: { type: string }
+            preview_png: { type: string }
+
+    FrameEvent:
+      type: object
+      properties:
+        frame: { type: integer }
+        frames_done: { type: integer }
+        frames_total: { type: integer }
 
     BucketEvent:
       type: object
@@ -679,3 +951,4 @@ components:
         buckets_done: { type: integer }
         buckets_total: { type: integer }
         progress: { type: number }
+        frame: { type: integer, description: "Sequences only: the bucket's frame." }

@@ -105,7 +105,7 @@ pub(super) fn wanted_range(headers: &HeaderMap, len: u64) -> Wanted {
 }
 
 /// A stored result image: its size and where its bytes are.
-enum Stored {
+pub(super) enum Stored {
     File(tokio::fs::File),
     Parts {
         store: Store,
@@ -114,7 +114,7 @@ enum Stored {
     },
 }
 
-async fn open_stored(
+pub(super) async fn open_stored(
     state: &AppState,
     id: &str,
     frame: Option<i64>,
@@ -166,7 +166,7 @@ fn file_name(image: ResultImage) -> &'static str {
 }
 
 /// The bytes `start..start + count` of a stored image as a body.
-async fn body_of(stored: Stored, start: u64, count: u64) -> Result<Body, AppError> {
+pub(super) async fn body_of(stored: Stored, start: u64, count: u64) -> Result<Body, AppError> {
     match stored {
         Stored::File(mut file) => {
             file.seek(std::io::SeekFrom::Start(start))

@@ -17,6 +17,11 @@ use tokio::io::AsyncWriteExt;
 pub struct SubmitQuery {
     name: Option<String>,
     priority: Option<String>,
+    /// Tar bodies: the top-level scene's path in the archive.
+    scene: Option<String>,
+    /// A sequence (tar or multipart): see [`crate::sequence`].
+    scene_pattern: Option<String>,
+    frames: Option<String>,
 }
 
 const DEFAULT_PRIORITY: i64 = 50;
@@ -112,7 +117,18 @@ async fn submit_inner(
     };
     let media = media_type(req.headers());
     let mut submission = Submission::begin(&state.farm)?;
-    let (mut scene_pattern, mut frames) = (None::<String>, None::<String>);
+    let (mut scene_pattern, mut frames) = (query.scene_pattern.clone(), query.frames.clone());
+    let is_tar = matches!(
+        media.as_deref(),
+        Some("application/x-tar" | "application/tar" | "application/x-gtar")
+            | Some("application/gzip" | "application/x-gzip")
+    );
+    if query.scene.is_some() && !is_tar {
+        return Err(AppError::BadRequest(
+            "the 'scene' query parameter names the scene inside a tar body (Content-Type: application/x-tar)"
+                .into(),
+        ));
+    }
     match media.as_deref() {
         Some("multipart/form-data") => {
             let mut multipart = Multipart::from_request(req, &state)
@@ -166,6 +182,31 @@ async fn submit_inner(
                 }
             }
         }
+        _ if is_tar => {
+            let spool = submission.spool_path();
+            let mut file = tokio::fs::File::create(&spool).await.map_err(store_io)?;
+            let mut body = req.into_body().into_data_stream();
+            let mut total = 0u64;
+            while let Some(chunk) = body.next().await {
+                let chunk = chunk.map_err(|e| upload::body_error(e, &limits))?;
+                total = total.saturating_add(chunk.len() as u64);
+                if total > limit {
+                    return Err(too_large(limit));
+                }
+                file.write_all(&chunk).await.map_err(store_io)?;
+            }
+            file.flush().await.map_err(store_io)?;
+            drop(file);
+            let plan = super::tar_upload::TarPlan {
+                scene: query.scene.clone(),
+                limits,
+            };
+            submission = tokio::task::spawn_blocking(move || {
+                super::tar_upload::unpack(submission, spool, plan)
+            })
+            .await
+            .map_err(|e| AppError::Internal(format!("unpacking the upload: {e}")))??;
+        }
         None | Some("text/plain") | Some("application/octet-stream") => {
             let mut file = submission.create_file("scene.sc", true).await?;
             let mut body = req.into_body().into_data_stream();
@@ -183,7 +224,7 @@ async fn submit_inner(
         Some(other) => {
             let shown: String = other.chars().take(64).collect();
             return Err(AppError::UnsupportedMediaType(format!(
-                "content type {shown:?}: send text/plain, application/octet-stream or multipart/form-data"
+                "content type {shown:?}: send text/plain, application/octet-stream, multipart/form-data or application/x-tar"
             )));
         }
     }

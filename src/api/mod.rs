@@ -34,6 +34,8 @@ mod jobs;
 mod model;
 mod preview;
 mod server;
+mod tar_download;
+mod tar_upload;
 mod upload;
 
 pub use error::AppError;
@@ -140,6 +142,12 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
     .add("GET", "/v1/jobs/{id}/image.exr", true, get(images::exr))
     .add("GET", "/v1/jobs/{id}/image.png", true, get(images::png))
     .add("GET", "/v1/jobs/{id}/frames", true, get(frames::list))
+    .add(
+        "GET",
+        "/v1/jobs/{id}/images.tar",
+        true,
+        get(tar_download::images_tar),
+    )
     .add("GET", "/v1/jobs/{id}/frames/{n}", true, get(frames::get_one))
     .add("GET", "/v1/jobs/{id}/frames/{n}/image.exr", true, get(frames::exr))
     .add("GET", "/v1/jobs/{id}/frames/{n}/image.png", true, get(frames::png))

@@ -9,6 +9,7 @@ mod render;
 mod render_process;
 mod serve;
 mod submit;
+mod submit_sequence;
 mod worker;
 
 pub use check::CheckArgs;

@@ -1,4 +1,7 @@
-//! `sunfarm render SCENE -o OUT [--threads N] [--resolution WxH] [--quiet]`.
+//! `sunfarm render SCENE -o OUT [--threads N] [--resolution WxH] [--quiet]`,
+//! and for a sequence `sunfarm render 'shot.####.sc' --frames 1-24 -o
+//! 'out/shot.####.exr'` (one frame after the other, the same pattern rules
+//! as the farm's).
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -14,11 +17,17 @@ use crate::scene;
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// Scene file (.sc or .sca).
+    /// Scene file (.sc or .sca); with `--frames`, a frame pattern
+    /// (`shot.####.sc`, `f_%04d.sc`).
     pub scene: PathBuf,
     /// Output image; the extension picks the format: .exr, .png or .hdr.
+    /// With `--frames`, a pattern too (`out/shot.####.exr`).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Render a sequence: the frames (`1-24`, `1-24x2`, `1,5,10-20`) of the
+    /// scene pattern, each to the output pattern.
+    #[arg(long)]
+    pub frames: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -87,16 +96,66 @@ pub(crate) fn stretch_warning(scene: (u32, u32), wanted: (u32, u32)) -> Option<S
     ))
 }
 
+/// Most frames one `sunfarm render --frames` renders (the farm's default).
+const MAX_FRAMES: u64 = 10_000;
+
 pub fn run(args: RenderArgs) -> ExitCode {
-    if let Err(e) = image_io::OutputFormat::from_path(&args.output) {
-        eprintln!("sunfarm render: {e}");
-        return ExitCode::from(2);
+    let Some(spec) = &args.frames else {
+        return match render_one(&args, &args.scene, &args.output) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(code) => ExitCode::from(code),
+        };
+    };
+    let patterns = (
+        crate::sequence::FramePattern::parse(&args.scene.to_string_lossy()),
+        crate::sequence::FramePattern::parse(&args.output.to_string_lossy()),
+    );
+    let (scenes, outputs) = match patterns {
+        (Ok(s), Ok(o)) => (s, o),
+        (Err(e), _) | (_, Err(e)) => {
+            eprintln!("sunfarm render: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let frames = match crate::sequence::parse_frames(spec, MAX_FRAMES) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("sunfarm render: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    for frame in frames {
+        let (scene, output) = (PathBuf::from(scenes.file(frame)), PathBuf::from(outputs.file(frame)));
+        if !args.quiet {
+            eprintln!("frame {frame}: {} -> {}", scene.display(), output.display());
+        }
+        if let Err(code) = render_one(&args, &scene, &output) {
+            eprintln!("sunfarm render: frame {frame} failed");
+            return ExitCode::from(code);
+        }
     }
-    let scene = match scene::parse_file(&args.scene) {
+    ExitCode::SUCCESS
+}
+
+/// Renders `scene_path` to `output` with the options of `args`.
+fn render_one(args: &RenderArgs, scene_path: &std::path::Path, output: &std::path::Path) -> Result<(), u8> {
+    if let Err(e) = image_io::OutputFormat::from_path(output) {
+        eprintln!("sunfarm render: {e}");
+        return Err(2);
+    }
+    if let Some(parent) = output.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if args.frames.is_some() {
+            if let Err(e) = std::fs::create_dir_all(parent) {
+                eprintln!("sunfarm render: cannot create {}: {e}", parent.display());
+                return Err(1);
+            }
+        }
+    }
+    let scene = match scene::parse_file(scene_path) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("{e}");
-            return ExitCode::from(1);
+            return Err(1);
         }
     };
     for w in &scene.warnings {
@@ -108,8 +167,7 @@ pub fn run(args: RenderArgs) -> ExitCode {
     {
         eprintln!("warning: {w}");
     }
-    let scene_name = args
-        .scene
+    let scene_name = scene_path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
@@ -119,14 +177,14 @@ pub fn run(args: RenderArgs) -> ExitCode {
     if let Err(e) = budget::check_with(&scene, &opts, &args.budget.limits()) {
         report_budget(&e, args.strict);
         if args.strict {
-            return ExitCode::from(1);
+            return Err(1);
         }
     }
     let built = match build(&scene, &opts) {
         Ok(b) => b,
         Err(e) => {
             eprintln!("sunfarm render: {e}");
-            return ExitCode::from(1);
+            return Err(1);
         }
     };
     for w in built.warnings() {
@@ -139,7 +197,7 @@ pub fn run(args: RenderArgs) -> ExitCode {
         Ok(p) => p,
         Err(e) => {
             eprintln!("sunfarm render: cannot start threads: {e}");
-            return ExitCode::from(1);
+            return Err(1);
         }
     };
     let n = built.buckets().len();
@@ -185,12 +243,12 @@ pub fn run(args: RenderArgs) -> ExitCode {
         finished: Some(std::time::SystemTime::now()),
         camera: scene.camera.as_ref().map(image_io::ExrCamera::from_desc),
     };
-    if let Err(e) = image_io::write_with(&film, &args.output, &args.exr.options(true), &meta) {
+    if let Err(e) = image_io::write_with(&film, output, &args.exr.options(true), &meta) {
         eprintln!(
             "sunfarm render: cannot write {}: {e}",
-            args.output.display()
+            output.display()
         );
-        return ExitCode::from(1);
+        return Err(1);
     }
     println!(
         "rays {} (eye {}, shadow {}) in {:.3} s render ({:.3} s build): {:.2} Mrays/s",
@@ -201,7 +259,7 @@ pub fn run(args: RenderArgs) -> ExitCode {
         built.build_time.as_secs_f64(),
         stats.rays as f64 / secs.max(1e-9) / 1e6
     );
-    ExitCode::SUCCESS
+    Ok(())
 }
 
 #[cfg(test)]

@@ -40,22 +40,40 @@ pub struct SubmitArgs {
     pub wait: bool,
     /// Where to save the result: `.exr` (float RGBA) or `.png` (sRGB).
     /// Implies `--wait`. Default with `--wait`: SCENE_NAME.exr here.
+    /// With `--frames`, a pattern (`out/shot.####.exr`): each frame is
+    /// downloaded as soon as it is done.
     #[arg(short = 'o', long)]
     pub output: Option<PathBuf>,
+    /// Submit a sequence: SCENE is then a frame pattern (`shot.####.sc`,
+    /// `f_%04d.sc`) and this the frames (`1-240`, `1-240x2`, `1,5,10-20`).
+    /// Every frame is parsed here and the files they use are sent once.
+    #[arg(long)]
+    pub frames: Option<String>,
 }
 
 /// The fields of the server's job object this client reads.
 #[derive(Debug, Deserialize)]
-struct Job {
-    id: String,
-    name: String,
-    status: String,
-    buckets_done: u64,
-    buckets_total: u64,
-    error: Option<String>,
+pub(super) struct Job {
+    pub(super) id: String,
+    pub(super) name: String,
+    pub(super) status: String,
+    pub(super) buckets_done: u64,
+    pub(super) buckets_total: u64,
+    pub(super) error: Option<String>,
     #[serde(default)]
     warnings: serde_json::Value,
     stats: Option<Stats>,
+}
+
+impl Job {
+    /// Wall time as ` in 1.2 s`, or nothing.
+    pub(super) fn wall(&self) -> String {
+        self.stats
+            .as_ref()
+            .and_then(|s| s.wall_seconds)
+            .map(|s| format!(" in {s:.1} s"))
+            .unwrap_or_default()
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -69,13 +87,13 @@ struct BucketEvent {
     buckets_total: u64,
 }
 
-fn is_final(status: &str) -> bool {
+pub(super) fn is_final(status: &str) -> bool {
     matches!(status, "completed" | "failed" | "canceled")
 }
 
 /// A failure, already worded for the user; `status` when the server
 /// answered with an error status.
-struct Failure(String, Option<reqwest::StatusCode>);
+pub(super) struct Failure(pub(super) String, Option<reqwest::StatusCode>);
 
 impl<E: std::fmt::Display> From<E> for Failure {
     fn from(e: E) -> Self {
@@ -84,7 +102,7 @@ impl<E: std::fmt::Display> From<E> for Failure {
 }
 
 impl Failure {
-    fn new(message: String) -> Failure {
+    pub(super) fn new(message: String) -> Failure {
         Failure(message, None)
     }
 
@@ -95,7 +113,7 @@ impl Failure {
 }
 
 /// Which result route serves the file `output` names.
-fn result_kind(output: &Path) -> Result<&'static str, Failure> {
+pub(super) fn result_kind(output: &Path) -> Result<&'static str, Failure> {
     match output
         .extension()
         .and_then(|e| e.to_str())
@@ -111,7 +129,7 @@ fn result_kind(output: &Path) -> Result<&'static str, Failure> {
     }
 }
 
-struct Client {
+pub(super) struct Client {
     http: reqwest::Client,
     base: String,
     token: Option<String>,
@@ -141,7 +159,7 @@ pub(crate) fn server_base(server: &str) -> Result<String, String> {
 }
 
 impl Client {
-    fn new(server: &str, token: Option<String>) -> Result<Client, Failure> {
+    pub(super) fn new(server: &str, token: Option<String>) -> Result<Client, Failure> {
         let base = server_base(server).map_err(Failure::new)?;
         let http = reqwest::Client::builder()
             .connect_timeout(Duration::from_secs(10))
@@ -154,7 +172,7 @@ impl Client {
         })
     }
 
-    fn request(&self, method: reqwest::Method, path: &str) -> reqwest::RequestBuilder {
+    pub(super) fn request(&self, method: reqwest::Method, path: &str) -> reqwest::RequestBuilder {
         let r = self.http.request(method, format!("{}{path}", self.base));
         match &self.token {
             Some(t) => r.bearer_auth(t),
@@ -163,7 +181,7 @@ impl Client {
     }
 
     /// Sends, and turns any non-2xx answer into the server's error message.
-    async fn send(&self, req: reqwest::RequestBuilder) -> Result<reqwest::Response, Failure> {
+    pub(super) async fn send(&self, req: reqwest::RequestBuilder) -> Result<reqwest::Response, Failure> {
         let res = req.send().await.map_err(|e| {
             Failure::new(format!("cannot reach {}: {}", self.base, error_chain(&e)))
         })?;
@@ -189,7 +207,7 @@ impl Client {
         Err(Failure(text, Some(status)))
     }
 
-    async fn job(&self, id: &str) -> Result<Job, Failure> {
+    pub(super) async fn job(&self, id: &str) -> Result<Job, Failure> {
         let res = self
             .send(self.request(reqwest::Method::GET, &format!("/v1/jobs/{id}")))
             .await?;
@@ -210,7 +228,7 @@ fn error_chain(e: &dyn std::error::Error) -> String {
 }
 
 /// A streamed multipart part for one file on disk.
-async fn file_part(path: &Path, name: &str) -> Result<Part, Failure> {
+pub(super) async fn file_part(path: &Path, name: &str) -> Result<Part, Failure> {
     let file = tokio::fs::File::open(path)
         .await
         .map_err(|e| Failure::new(format!("{}: {e}", path.display())))?;
@@ -244,7 +262,7 @@ async fn upload_form(args: &SubmitArgs) -> Result<(Form, usize), Failure> {
     Ok((form, scene.files.len()))
 }
 
-fn print_warnings(job: &Job) {
+pub(super) fn print_warnings(job: &Job) {
     for w in job.warnings.as_array().into_iter().flatten() {
         let message = w["message"].as_str().unwrap_or("");
         match (w["file"].as_str(), w["line"].as_u64(), w["column"].as_u64()) {
@@ -255,7 +273,7 @@ fn print_warnings(job: &Job) {
     }
 }
 
-fn progress_bar(job: &Job) -> ProgressBar {
+pub(super) fn progress_bar(job: &Job) -> ProgressBar {
     let bar = ProgressBar::new(job.buckets_total.max(1));
     bar.set_style(
         ProgressStyle::with_template(
@@ -346,8 +364,13 @@ async fn follow(client: &Client, job: Job) -> Result<Job, Failure> {
 /// Streams the result into `output` (through a temporary file beside it).
 async fn download(client: &Client, id: &str, output: &Path) -> Result<u64, Failure> {
     let kind = result_kind(output)?;
+    download_from(client, &format!("/v1/jobs/{id}/{kind}"), output).await
+}
+
+/// Streams the file at `route` into `output` (through a temporary file).
+pub(super) async fn download_from(client: &Client, route: &str, output: &Path) -> Result<u64, Failure> {
     let res = client
-        .send(client.request(reqwest::Method::GET, &format!("/v1/jobs/{id}/{kind}")))
+        .send(client.request(reqwest::Method::GET, route))
         .await?;
     let mut tmp_name = output.as_os_str().to_owned();
     tmp_name.push(".part");
@@ -371,6 +394,9 @@ async fn download(client: &Client, id: &str, output: &Path) -> Result<u64, Failu
 }
 
 async fn submit(args: SubmitArgs) -> Result<bool, Failure> {
+    if let Some(frames) = args.frames.clone() {
+        return super::submit_sequence::submit(args, &frames).await;
+    }
     let output = match (&args.output, args.wait) {
         (Some(o), _) => Some(o.clone()),
         (None, true) => {
@@ -405,12 +431,7 @@ async fn submit(args: SubmitArgs) -> Result<bool, Failure> {
         return Ok(true);
     };
     let job = follow(&client, job).await?;
-    let wall = job
-        .stats
-        .as_ref()
-        .and_then(|s| s.wall_seconds)
-        .map(|s| format!(" in {s:.1} s"))
-        .unwrap_or_default();
+    let wall = job.wall();
     match job.status.as_str() {
         "completed" => {
             let bytes = download(&client, &job.id, &output).await?;

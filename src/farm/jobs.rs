@@ -133,6 +133,11 @@ impl Submission {
         &self.id
     }
 
+    /// Whether the top-level scene file was uploaded.
+    pub fn has_scene(&self) -> bool {
+        self.scene_file.is_some()
+    }
+
     /// Makes this submission a sequence: `pattern` names each frame's scene
     /// file, `spec` the frames. Refuses a bad pattern or frame set (400) and
     /// more frames than `--max-frames` (422).
@@ -155,6 +160,35 @@ impl Submission {
         rel: &str,
         is_scene: bool,
     ) -> Result<tokio::fs::File, SubmitError> {
+        let path = self.claim_path(rel, is_scene)?;
+        if let Some(parent) = path.parent() {
+            tokio::fs::create_dir_all(parent).await?;
+        }
+        Ok(tokio::fs::File::create(path).await?)
+    }
+
+    /// [`Submission::create_file`] for blocking code (unpacking a tar body).
+    pub fn create_file_blocking(
+        &mut self,
+        rel: &str,
+        is_scene: bool,
+    ) -> Result<std::fs::File, SubmitError> {
+        let path = self.claim_path(rel, is_scene)?;
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent)?;
+        }
+        Ok(std::fs::File::create(path)?)
+    }
+
+    /// Where an uploaded body may be kept while it is unpacked (beside the
+    /// scene folder, removed with the submission's folder).
+    pub fn spool_path(&self) -> PathBuf {
+        self.paths.dir.join("upload.part")
+    }
+
+    /// Records the file at `rel` and returns its path; refuses the clashes
+    /// described at [`Submission::create_file`].
+    fn claim_path(&mut self, rel: &str, is_scene: bool) -> Result<PathBuf, SubmitError> {
         if self.written.contains(rel) {
             return Err(SubmitError::BadRequest(format!(
                 "file {rel:?} uploaded twice"
@@ -191,11 +225,7 @@ impl Submission {
         if is_scene {
             self.scene_file = Some(rel.to_string());
         }
-        let path = self.paths.scene_dir().join(rel);
-        if let Some(parent) = path.parent() {
-            tokio::fs::create_dir_all(parent).await?;
-        }
-        Ok(tokio::fs::File::create(path).await?)
+        Ok(self.paths.scene_dir().join(rel))
     }
 
     /// Makes every uploaded file and folder durable in one step, before the
