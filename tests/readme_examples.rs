@@ -8,8 +8,10 @@
 //! the only thing substituted. The commands run from a scratch folder where
 //! `tests/` leads to the repository's, so the README's relative paths
 //! resolve and nothing is written into the checkout; `sunfarm` is the binary
-//! under test. `$ID` is a completed job, or, for a block that cancels or
-//! deletes, a job still waiting to render; `$NEXT_CURSOR` is a real cursor;
+//! under test. `$ID` is a completed job; for a block that reads a
+//! sequence's frames (`/frames`, `images.tar`), a completed sequence of
+//! `tests/scenes/sequence`; for a block that cancels or deletes, a job still
+//! waiting to render; `$NEXT_CURSOR` is a real cursor;
 //! `$SUNFARM_TOKEN` is set (the server has no token, so it is ignored).
 //! The blocks of `sunfarm check` commands run too (they are cheap).
 //!
@@ -199,6 +201,39 @@ async fn drop_unfinished_jobs(server: &TestServer) {
     }
 }
 
+/// Submits the example sequence (`tests/scenes/sequence`, frames 1-12) and
+/// waits for it; returns its id.
+async fn submit_sequence(server: &TestServer) -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/sequence");
+    let mut form = reqwest::multipart::Form::new()
+        .text("scene_pattern", "shot.####.sc")
+        .text("frames", "1-12");
+    let mut stack = vec![root.clone()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+                continue;
+            }
+            let rel = path.strip_prefix(&root).unwrap().to_str().unwrap().to_string();
+            let part = reqwest::multipart::Part::bytes(std::fs::read(&path).unwrap()).file_name(rel);
+            form = form.part("asset", part);
+        }
+    }
+    let r = server
+        .req(reqwest::Method::POST, "/v1/jobs")
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let job: Value = r.json().await.unwrap();
+    let id = shown(&job["id"]);
+    server.wait_status(&id, "completed").await;
+    id
+}
+
 #[test]
 fn readme_blocks_are_found_and_split() {
     let b = blocks("x\n<!-- readme-test: skip -->\n```sh\ncurl a \\\n  b\n# c\n\ncurl d\n```\n```json\n{}\n```\n");
@@ -245,6 +280,7 @@ async fn readme_server_examples_run_as_written() {
             .await;
     }
     let done_id = done["id"].as_str().unwrap().to_string();
+    let sequence_id = submit_sequence(&server).await;
     let page: Value = server
         .req(reqwest::Method::GET, "/v1/jobs?limit=1")
         .send()
@@ -269,6 +305,8 @@ async fn readme_server_examples_run_as_written() {
                 .submit_ok(&slow_scene(640, 480), "?name=waiting&priority=0")
                 .await;
             shown(&job["id"])
+        } else if block.text.contains("/frames") || block.text.contains("images.tar") {
+            sequence_id.clone()
         } else {
             done_id.clone()
         };

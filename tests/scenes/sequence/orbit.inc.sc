@@ -1,5 +1,6 @@
 % Shared by every frame of the example sequence: shaders (one textured),
-% a light, a ground plane, three spheres.
+% a light, a ground plane and three spheres. textures/brick.jpg is a copy of
+% the Sunflow examples' textures/brick_color.jpg (see tests/scenes/sunflow).
 light {
    type point
    color 1 1 1
