@@ -238,13 +238,26 @@ mod tests {
         assert_eq!(parse_frames("0", 100).unwrap(), vec![0]);
         assert_eq!(parse_frames("7-7", 100).unwrap(), vec![7]);
         for bad in [
-            "", " ", ",", "1,", "a", "1-", "-1", "5-1", "1-5x0", "1x2", "1-5x", "1--5",
-            "1-5x2x3", "+1", "1.5", "1e3", "1000000000", "99999999999999999999",
+            "",
+            " ",
+            ",",
+            "1,",
+            "a",
+            "1-",
+            "-1",
+            "5-1",
+            "1-5x0",
+            "1x2",
+            "1-5x",
+            "1--5",
+            "1-5x2x3",
+            "+1",
+            "1.5",
+            "1e3",
+            "1000000000",
+            "99999999999999999999",
         ] {
-            assert!(
-                !matches!(parse_frames(bad, 100), Ok(_)),
-                "{bad:?} accepted"
-            );
+            assert!(!matches!(parse_frames(bad, 100), Ok(_)), "{bad:?} accepted");
         }
         assert_eq!(
             parse_frames("1-10001", 10_000),
@@ -279,8 +292,17 @@ mod tests {
         assert_eq!(FramePattern::parse("a%d.sc").unwrap().file(42), "a42.sc");
         assert_eq!(FramePattern::parse("#.sc").unwrap().file(5), "5.sc");
         for bad in [
-            "", "shot.sc", "a##b##.sc", "a%04d%d.sc", "a#%d", "a%4d.sc", "a%0d.sc", "a%s.sc",
-            "a%", "##########.sc", "a%010d.sc",
+            "",
+            "shot.sc",
+            "a##b##.sc",
+            "a%04d%d.sc",
+            "a#%d",
+            "a%4d.sc",
+            "a%0d.sc",
+            "a%s.sc",
+            "a%",
+            "##########.sc",
+            "a%010d.sc",
         ] {
             assert!(FramePattern::parse(bad).is_err(), "{bad:?} accepted");
         }

@@ -43,7 +43,11 @@ fn files_under(root: &Path) -> Vec<(String, Vec<u8>)> {
     out
 }
 
-fn sequence_form(files: &[(String, Vec<u8>)], pattern: &str, frames: &str) -> reqwest::multipart::Form {
+fn sequence_form(
+    files: &[(String, Vec<u8>)],
+    pattern: &str,
+    frames: &str,
+) -> reqwest::multipart::Form {
     let mut form = reqwest::multipart::Form::new()
         .text("scene_pattern", pattern.to_string())
         .text("frames", frames.to_string());
@@ -56,7 +60,11 @@ fn sequence_form(files: &[(String, Vec<u8>)], pattern: &str, frames: &str) -> re
     form
 }
 
-async fn post_form(client: &reqwest::Client, base: &str, form: reqwest::multipart::Form) -> (u16, Value) {
+async fn post_form(
+    client: &reqwest::Client,
+    base: &str,
+    form: reqwest::multipart::Form,
+) -> (u16, Value) {
     let r = client
         .post(format!("{base}/v1/jobs"))
         .multipart(form)
@@ -82,7 +90,10 @@ async fn multipart_sequence_renders_every_frame_like_the_library() {
     assert_eq!(job["frames"]["spec"], "1-12");
     assert_eq!(job["frames"]["count"], 12);
     let id = job["id"].as_str().unwrap().to_string();
-    assert!(job["links"]["frames"].as_str().unwrap().ends_with("/frames"));
+    assert!(job["links"]["frames"]
+        .as_str()
+        .unwrap()
+        .ends_with("/frames"));
 
     server.wait_status(&id, "completed").await;
     let done = server.job(&id).await;
@@ -91,7 +102,9 @@ async fn multipart_sequence_renders_every_frame_like_the_library() {
     assert_each_bucket_rendered_once(&done);
 
     // The frame list, in frame order, in pages.
-    let page = server.get_json(&format!("/v1/jobs/{id}/frames?limit=5")).await;
+    let page = server
+        .get_json(&format!("/v1/jobs/{id}/frames?limit=5"))
+        .await;
     let frames = page["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 5);
     assert_eq!(page["next_cursor"], 5);
@@ -114,20 +127,34 @@ async fn multipart_sequence_renders_every_frame_like_the_library() {
     let mut distinct_frames = std::collections::BTreeSet::new();
     for n in 1..=12 {
         let r = server
-            .req(reqwest::Method::GET, &format!("/v1/jobs/{id}/frames/{n}/image.exr"))
+            .req(
+                reqwest::Method::GET,
+                &format!("/v1/jobs/{id}/frames/{n}/image.exr"),
+            )
             .send()
             .await
             .unwrap();
         assert_eq!(r.status(), 200);
-        let disposition = r.headers()["content-disposition"].to_str().unwrap().to_string();
-        assert!(disposition.contains(&format!("shot.{n:04}.exr")), "{disposition}");
+        let disposition = r.headers()["content-disposition"]
+            .to_str()
+            .unwrap()
+            .to_string();
+        assert!(
+            disposition.contains(&format!("shot.{n:04}.exr")),
+            "{disposition}"
+        );
         let exr = r.bytes().await.unwrap();
         let (w, h, pixels) = decode_exr(&exr);
         let reference = reference_render(&example_dir().join(format!("shot.{n:04}.sc")));
         assert_eq!((w, h), (reference.0, reference.1));
-        assert!(pixels == reference.2, "frame {n} differs from the library render");
+        assert!(
+            pixels == reference.2,
+            "frame {n} differs from the library render"
+        );
         distinct_frames.insert(pixels.iter().map(|p| p[0].to_bits() as u64).sum::<u64>());
-        let (status, png) = server.get_bytes(&format!("/v1/jobs/{id}/frames/{n}/image.png")).await;
+        let (status, png) = server
+            .get_bytes(&format!("/v1/jobs/{id}/frames/{n}/image.png"))
+            .await;
         assert_eq!(status, 200);
         assert!(png.starts_with(b"\x89PNG"));
         let f = server.get_json(&format!("/v1/jobs/{id}/frames/{n}")).await;
@@ -152,13 +179,23 @@ async fn multipart_sequence_renders_every_frame_like_the_library() {
     let names: Vec<&str> = entries.iter().map(|(n, _)| n.as_str()).collect();
     let expected: Vec<String> = (1..=12).map(|n| format!("shot.{n:04}.exr")).collect();
     assert_eq!(names, expected);
-    let (_, exr7) = server.get_bytes(&format!("/v1/jobs/{id}/frames/7/image.exr")).await;
+    let (_, exr7) = server
+        .get_bytes(&format!("/v1/jobs/{id}/frames/7/image.exr"))
+        .await;
     assert!(entries[6].1 == exr7, "entry 7 is not frame 7's EXR");
-    let (status, png_tar) = server.get_bytes(&format!("/v1/jobs/{id}/images.tar?format=png")).await;
+    let (status, png_tar) = server
+        .get_bytes(&format!("/v1/jobs/{id}/images.tar?format=png"))
+        .await;
     assert_eq!(status, 200);
     let png_names: Vec<String> = read_tar(&png_tar).into_iter().map(|(n, _)| n).collect();
     assert_eq!(png_names[0], "shot.0001.png");
-    assert_eq!(server.get_bytes(&format!("/v1/jobs/{id}/images.tar?format=gif")).await.0, 400);
+    assert_eq!(
+        server
+            .get_bytes(&format!("/v1/jobs/{id}/images.tar?format=gif"))
+            .await
+            .0,
+        400
+    );
 
     // One-image routes point to the frames; unknown frames are 404/400.
     for path in ["image.exr", "image.png", "preview.png"] {
@@ -169,12 +206,33 @@ async fn multipart_sequence_renders_every_frame_like_the_library() {
             .unwrap();
         assert_eq!(r.status(), 409, "{path}");
         let body: Value = r.json().await.unwrap();
-        assert!(body["error"]["message"].as_str().unwrap().contains("frames"), "{body}");
+        assert!(
+            body["error"]["message"]
+                .as_str()
+                .unwrap()
+                .contains("frames"),
+            "{body}"
+        );
     }
-    assert_eq!(server.get_bytes(&format!("/v1/jobs/{id}/frames/13")).await.0, 404);
-    assert_eq!(server.get_bytes(&format!("/v1/jobs/{id}/frames/x1")).await.0, 400);
     assert_eq!(
-        server.get_bytes(&format!("/v1/jobs/{id}/frames/99999999999999")).await.0,
+        server
+            .get_bytes(&format!("/v1/jobs/{id}/frames/13"))
+            .await
+            .0,
+        404
+    );
+    assert_eq!(
+        server
+            .get_bytes(&format!("/v1/jobs/{id}/frames/x1"))
+            .await
+            .0,
+        400
+    );
+    assert_eq!(
+        server
+            .get_bytes(&format!("/v1/jobs/{id}/frames/99999999999999"))
+            .await
+            .0,
         400
     );
 
@@ -182,8 +240,17 @@ async fn multipart_sequence_renders_every_frame_like_the_library() {
     let still = server.submit_ok(&tiny_scene(), "").await;
     let sid = still["id"].as_str().unwrap();
     assert!(still.get("frames").is_none(), "{still}");
-    assert_eq!(server.get_bytes(&format!("/v1/jobs/{sid}/frames")).await.0, 409);
-    assert_eq!(server.get_bytes(&format!("/v1/jobs/{sid}/images.tar")).await.0, 409);
+    assert_eq!(
+        server.get_bytes(&format!("/v1/jobs/{sid}/frames")).await.0,
+        409
+    );
+    assert_eq!(
+        server
+            .get_bytes(&format!("/v1/jobs/{sid}/images.tar"))
+            .await
+            .0,
+        409
+    );
 
     // Deleting the sequence removes its frames' files.
     let r = server
@@ -201,7 +268,11 @@ async fn missing_and_broken_frames_are_refused_naming_them() {
     let server = TestServer::start_with(|f| f.max_frames = 20, Default::default()).await;
     let all = files_under(&example_dir());
 
-    let without_5: Vec<_> = all.iter().filter(|(p, _)| p != "shot.0005.sc").cloned().collect();
+    let without_5: Vec<_> = all
+        .iter()
+        .filter(|(p, _)| p != "shot.0005.sc")
+        .cloned()
+        .collect();
     let (status, body) = post_form(
         &server.client,
         &server.base,
@@ -217,7 +288,10 @@ async fn missing_and_broken_frames_are_refused_naming_them() {
         .iter()
         .map(|(p, b)| {
             if p == "shot.0007.sc" {
-                (p.clone(), b"image {\n   resolution 64 48\n}\ncamera {\n   type nosuch\n}\n".to_vec())
+                (
+                    p.clone(),
+                    b"image {\n   resolution 64 48\n}\ncamera {\n   type nosuch\n}\n".to_vec(),
+                )
             } else {
                 (p.clone(), b.clone())
             }
@@ -230,7 +304,13 @@ async fn missing_and_broken_frames_are_refused_naming_them() {
     )
     .await;
     assert_eq!(status, 400, "{body}");
-    assert!(body["error"]["message"].as_str().unwrap().contains("frame 7"), "{body}");
+    assert!(
+        body["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("frame 7"),
+        "{body}"
+    );
     assert_eq!(body["error"]["file"], "shot.0007.sc", "{body}");
     assert!(body["error"]["line"].as_u64().unwrap() >= 4, "{body}");
 
@@ -252,7 +332,13 @@ async fn missing_and_broken_frames_are_refused_naming_them() {
     )
     .await;
     assert_eq!(status, 400, "{body}");
-    assert!(body["error"]["message"].as_str().unwrap().contains("frame 1"), "{body}");
+    assert!(
+        body["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("frame 1"),
+        "{body}"
+    );
     assert_eq!(body["error"]["file"], "orbit.inc.sc", "{body}");
 
     // Bad frame sets and patterns: 400; too many frames: 422, at once.
@@ -277,11 +363,19 @@ async fn missing_and_broken_frames_are_refused_naming_them() {
         )
         .await;
         assert_eq!(status, want, "{pattern} {frames}: {body}");
-        assert!(started.elapsed() < Duration::from_secs(5), "{pattern} {frames} was slow");
+        assert!(
+            started.elapsed() < Duration::from_secs(5),
+            "{pattern} {frames} was slow"
+        );
     }
     // A frame set over 4 KiB is refused before it is parsed.
     let long = vec!["1"; 5000].join(",");
-    let (status, _) = post_form(&server.client, &server.base, sequence_form(&all, "shot.####.sc", &long)).await;
+    let (status, _) = post_form(
+        &server.client,
+        &server.base,
+        sequence_form(&all, "shot.####.sc", &long),
+    )
+    .await;
     assert_eq!(status, 422);
     // A pattern without frames (or the reverse) is a bad request.
     let form = reqwest::multipart::Form::new().text("scene_pattern", "shot.####.sc");
@@ -309,7 +403,15 @@ fn spawn_server(data: &Path, threads: usize) -> Binary {
     let threads = threads.to_string();
     let data = data.to_str().unwrap();
     spawn(
-        &["serve", "--listen", "127.0.0.1:0", "--threads", &threads, "--data", data],
+        &[
+            "serve",
+            "--listen",
+            "127.0.0.1:0",
+            "--threads",
+            &threads,
+            "--data",
+            data,
+        ],
         "sunfarm serve ready",
     )
 }
@@ -362,7 +464,12 @@ fn spawn(args: &[&str], ready: &str) -> Binary {
     }
 }
 
-async fn wait_for(client: &reqwest::Client, base: &str, id: &str, pred: impl Fn(&Value) -> bool) -> Value {
+async fn wait_for(
+    client: &reqwest::Client,
+    base: &str,
+    id: &str,
+    pred: impl Fn(&Value) -> bool,
+) -> Value {
     let deadline = Instant::now() + Duration::from_secs(180);
     loop {
         let job: Value = client
@@ -395,15 +502,26 @@ async fn sigkill_mid_sequence_then_restart_renders_every_bucket_once() {
         .collect();
 
     let mut first = spawn_server(&data, 1);
-    let (status, job) = post_form(&client, &first.base, sequence_form(&files, "frames/f_%03d.sc", "1-12")).await;
+    let (status, job) = post_form(
+        &client,
+        &first.base,
+        sequence_form(&files, "frames/f_%03d.sc", "1-12"),
+    )
+    .await;
     assert_eq!(status, 201, "{job}");
     let id = job["id"].as_str().unwrap().to_string();
     let total = job["buckets_total"].as_i64().unwrap();
-    let before = wait_for(&client, &first.base, &id, |j| j["frames"]["done"].as_i64().unwrap() >= 2).await;
+    let before = wait_for(&client, &first.base, &id, |j| {
+        j["frames"]["done"].as_i64().unwrap() >= 2
+    })
+    .await;
     // SIGKILL: no shutdown, no lease release.
     first.child.kill().unwrap();
     first.child.wait().unwrap();
-    assert_ne!(before["status"], "completed", "finished before the kill; make frames slower");
+    assert_ne!(
+        before["status"], "completed",
+        "finished before the kill; make frames slower"
+    );
 
     let second = spawn_server(&data, 1);
     let done = wait_for(&client, &second.base, &id, |j| j["status"] == "completed").await;
@@ -426,8 +544,14 @@ async fn sigkill_mid_sequence_then_restart_renders_every_bucket_once() {
             .await
             .unwrap();
         assert_eq!(r.status(), 200, "frame {n}");
-        let disposition = r.headers()["content-disposition"].to_str().unwrap().to_string();
-        assert!(disposition.contains(&format!("f_{n:03}.exr")), "{disposition}");
+        let disposition = r.headers()["content-disposition"]
+            .to_str()
+            .unwrap()
+            .to_string();
+        assert!(
+            disposition.contains(&format!("f_{n:03}.exr")),
+            "{disposition}"
+        );
         let (w, h, _) = decode_exr(&r.bytes().await.unwrap());
         assert_eq!((w, h), (160, 112));
     }
@@ -445,8 +569,15 @@ async fn remote_workers_render_a_sequence_through_postgres() {
     let data = dir.path().join("server");
     let server = spawn(
         &[
-            "serve", "--listen", "127.0.0.1:0", "--threads", "0", "--database-url", db.url(),
-            "--data", data.to_str().unwrap(),
+            "serve",
+            "--listen",
+            "127.0.0.1:0",
+            "--threads",
+            "0",
+            "--database-url",
+            db.url(),
+            "--data",
+            data.to_str().unwrap(),
         ],
         "sunfarm serve ready",
     );
@@ -454,14 +585,27 @@ async fn remote_workers_render_a_sequence_through_postgres() {
         .iter()
         .map(|n| {
             spawn(
-                &["worker", "--database-url", db.url(), "--threads", "1", "--name", n],
+                &[
+                    "worker",
+                    "--database-url",
+                    db.url(),
+                    "--threads",
+                    "1",
+                    "--name",
+                    n,
+                ],
                 "sunfarm worker ready",
             )
         })
         .collect();
     let client = reqwest::Client::new();
     let files = files_under(&example_dir());
-    let (status, job) = post_form(&client, &server.base, sequence_form(&files, "shot.####.sc", "1-12x1")).await;
+    let (status, job) = post_form(
+        &client,
+        &server.base,
+        sequence_form(&files, "shot.####.sc", "1-12x1"),
+    )
+    .await;
     assert_eq!(status, 201, "{job}");
     let id = job["id"].as_str().unwrap().to_string();
     let done = wait_for(&client, &server.base, &id, |j| {
@@ -480,7 +624,10 @@ async fn remote_workers_render_a_sequence_through_postgres() {
         assert_eq!(r.status(), 200);
         let pixels = decode_exr(&r.bytes().await.unwrap());
         let reference = reference_render(&example_dir().join(format!("shot.{n:04}.sc")));
-        assert!(pixels == reference, "frame {n} differs from the library render");
+        assert!(
+            pixels == reference,
+            "frame {n} differs from the library render"
+        );
     }
     let pool = sqlx::PgPool::connect(db.url()).await.unwrap();
     let owners: Vec<(String,)> =
@@ -509,10 +656,20 @@ fn read_tar(archive: &[u8]) -> Vec<(String, Vec<u8>)> {
         let sum: u64 = h
             .iter()
             .enumerate()
-            .map(|(i, b)| if (148..156).contains(&i) { 32 } else { *b as u64 })
+            .map(|(i, b)| {
+                if (148..156).contains(&i) {
+                    32
+                } else {
+                    *b as u64
+                }
+            })
             .sum();
         let stored = std::str::from_utf8(&h[148..154]).unwrap();
-        assert_eq!(u64::from_str_radix(stored, 8).unwrap(), sum, "checksum of {name}");
+        assert_eq!(
+            u64::from_str_radix(stored, 8).unwrap(),
+            sum,
+            "checksum of {name}"
+        );
         assert_eq!(h[156], b'0');
         let data = archive[at + 512..at + 512 + size].to_vec();
         out.push((name, data));
@@ -583,7 +740,9 @@ async fn tar_bodies_submit_sequences_and_single_scenes() {
     assert_eq!(job["frames"]["count"], 12);
     let id = job["id"].as_str().unwrap().to_string();
     server.wait_status(&id, "completed").await;
-    let (status, exr) = server.get_bytes(&format!("/v1/jobs/{id}/frames/3/image.exr")).await;
+    let (status, exr) = server
+        .get_bytes(&format!("/v1/jobs/{id}/frames/3/image.exr"))
+        .await;
     assert_eq!(status, 200);
     assert!(decode_exr(&exr) == reference_render(&example_dir().join("shot.0003.sc")));
     let (_, archive) = server.get_bytes(&format!("/v1/jobs/{id}/images.tar")).await;
@@ -594,13 +753,23 @@ async fn tar_bodies_submit_sequences_and_single_scenes() {
     // Gzip-compressed, every other frame.
     let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
     std::io::Write::write_all(&mut gz, &tar_of(&files)).unwrap();
-    let (status, job) = post_tar(&server, "?scene_pattern=shot.%2504d.sc&frames=1-12x2", gz.finish().unwrap()).await;
+    let (status, job) = post_tar(
+        &server,
+        "?scene_pattern=shot.%2504d.sc&frames=1-12x2",
+        gz.finish().unwrap(),
+    )
+    .await;
     assert_eq!(status, 201, "{job}");
     assert_eq!(job["frames"]["count"], 6);
     let gid = job["id"].as_str().unwrap().to_string();
     server.wait_status(&gid, "completed").await;
     let page = server.get_json(&format!("/v1/jobs/{gid}/frames")).await;
-    let listed: Vec<i64> = page["frames"].as_array().unwrap().iter().map(|f| f["frame"].as_i64().unwrap()).collect();
+    let listed: Vec<i64> = page["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["frame"].as_i64().unwrap())
+        .collect();
     assert_eq!(listed, vec![1, 3, 5, 7, 9, 11]);
 
     // One scene out of the folder: a one-image job.
@@ -613,8 +782,16 @@ async fn tar_bodies_submit_sequences_and_single_scenes() {
     assert!(decode_exr(&exr) == reference_render(&example_dir().join("shot.0005.sc")));
 
     // Hostile archives: 400 (413 over the size limit), nothing created.
-    let jobs_before = server.get_json("/v1/jobs").await["jobs"].as_array().unwrap().len();
-    let scene = files.iter().find(|(n, _)| n == "shot.0001.sc").unwrap().1.clone();
+    let jobs_before = server.get_json("/v1/jobs").await["jobs"]
+        .as_array()
+        .unwrap()
+        .len();
+    let scene = files
+        .iter()
+        .find(|(n, _)| n == "shot.0001.sc")
+        .unwrap()
+        .1
+        .clone();
     let with = |extra: Vec<u8>| {
         let mut t = tar_header("shot.0001.sc", scene.len(), b'0');
         t.extend(&scene);
@@ -648,7 +825,11 @@ async fn tar_bodies_submit_sequences_and_single_scenes() {
     cut.extend(&scene);
     cut.resize(1024, 0);
     cut.extend(truncated);
-    assert_eq!(post_tar(&server, "?scene=shot.0001.sc", cut).await.0, 400, "truncated");
+    assert_eq!(
+        post_tar(&server, "?scene=shot.0001.sc", cut).await.0,
+        400,
+        "truncated"
+    );
     // A gzip bomb: 64 MiB of zeros in a few kB stops at the upload limit.
     let mut bomb = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
     let mut bomb_tar = tar_header("zeros.bin", 64 << 20, b'0');
@@ -659,12 +840,24 @@ async fn tar_bodies_submit_sequences_and_single_scenes() {
     }
     let bomb = bomb.finish().unwrap();
     assert!(bomb.len() < 1 << 20);
-    assert_eq!(post_tar(&server, "?scene=shot.0001.sc", bomb).await.0, 413, "gzip bomb");
+    assert_eq!(
+        post_tar(&server, "?scene=shot.0001.sc", bomb).await.0,
+        413,
+        "gzip bomb"
+    );
     // The scene must be in the archive; `scene` is only for tar bodies.
-    assert_eq!(post_tar(&server, "?scene=nosuch.sc", tar_of(&files)).await.0, 400);
+    assert_eq!(
+        post_tar(&server, "?scene=nosuch.sc", tar_of(&files))
+            .await
+            .0,
+        400
+    );
     let r = server.submit_raw(&tiny_scene(), "?scene=x.sc").await;
     assert_eq!(r.status(), 400);
-    let jobs_after = server.get_json("/v1/jobs").await["jobs"].as_array().unwrap().len();
+    let jobs_after = server.get_json("/v1/jobs").await["jobs"]
+        .as_array()
+        .unwrap()
+        .len();
     assert_eq!(jobs_before, jobs_after);
     server.stop().await;
 }
@@ -697,13 +890,25 @@ async fn cli_submit_and_render_take_frame_patterns() {
         .output()
         .await
         .unwrap();
-    assert!(rendered.status.success(), "{}", String::from_utf8_lossy(&rendered.stderr));
+    assert!(
+        rendered.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rendered.stderr)
+    );
     for n in 1..=12 {
-        let farm = decode_exr(&std::fs::read(out.path().join(format!("farm/shot.{n:04}.exr"))).unwrap());
-        let local = decode_exr(&std::fs::read(out.path().join(format!("local/f_{n:02}.exr"))).unwrap());
-        assert!(farm == local, "frame {n}: the farm differs from sunfarm render");
+        let farm =
+            decode_exr(&std::fs::read(out.path().join(format!("farm/shot.{n:04}.exr"))).unwrap());
+        let local =
+            decode_exr(&std::fs::read(out.path().join(format!("local/f_{n:02}.exr"))).unwrap());
+        assert!(
+            farm == local,
+            "frame {n}: the farm differs from sunfarm render"
+        );
         let reference = reference_render(&example_dir().join(format!("shot.{n:04}.sc")));
-        assert!(farm == reference, "frame {n} differs from the library render");
+        assert!(
+            farm == reference,
+            "frame {n} differs from the library render"
+        );
     }
     // A missing frame stops the CLI before anything is sent.
     let missing = tokio::process::Command::new(sunfarm_bin())

@@ -114,7 +114,11 @@ fn frame_number(raw: &str) -> Result<i64, AppError> {
         .map_err(|_| AppError::BadRequest(format!("frame {raw:?} is not a frame number")))
 }
 
-async fn one_frame(state: &AppState, id: &str, raw: &str) -> Result<(JobRecord, FrameRecord), AppError> {
+async fn one_frame(
+    state: &AppState,
+    id: &str,
+    raw: &str,
+) -> Result<(JobRecord, FrameRecord), AppError> {
     let job = sequence_job(state, id).await?;
     let n = frame_number(raw)?;
     let frame = state
@@ -201,9 +205,15 @@ pub async fn exr(
     method: Method,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    send_frame_image(&state, &id, &n, ResultImage::Exr, &method, &headers, |j, f| {
-        frame_file_name(j, f.frame, "exr")
-    })
+    send_frame_image(
+        &state,
+        &id,
+        &n,
+        ResultImage::Exr,
+        &method,
+        &headers,
+        |j, f| frame_file_name(j, f.frame, "exr"),
+    )
     .await
 }
 
@@ -214,9 +224,15 @@ pub async fn png(
     method: Method,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    send_frame_image(&state, &id, &n, ResultImage::Png, &method, &headers, |j, f| {
-        frame_file_name(j, f.frame, "png")
-    })
+    send_frame_image(
+        &state,
+        &id,
+        &n,
+        ResultImage::Png,
+        &method,
+        &headers,
+        |j, f| frame_file_name(j, f.frame, "png"),
+    )
     .await
 }
 
@@ -228,8 +244,14 @@ pub async fn preview(
     method: Method,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    send_frame_image(&state, &id, &n, ResultImage::Png, &method, &headers, |j, f| {
-        frame_file_name(j, f.frame, "png").replace(".png", "-preview.png")
-    })
+    send_frame_image(
+        &state,
+        &id,
+        &n,
+        ResultImage::Png,
+        &method,
+        &headers,
+        |j, f| frame_file_name(j, f.frame, "png").replace(".png", "-preview.png"),
+    )
     .await
 }

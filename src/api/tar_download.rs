@@ -36,7 +36,11 @@ pub(super) fn header(name: &str, size: u64, mtime_s: u64) -> [u8; BLOCK] {
     put(&mut h, 108, b"0000000\0");
     put(&mut h, 116, b"0000000\0");
     put(&mut h, 124, format!("{size:011o}\0").as_bytes());
-    put(&mut h, 136, format!("{:011o}\0", mtime_s.min(0o77777777777)).as_bytes());
+    put(
+        &mut h,
+        136,
+        format!("{:011o}\0", mtime_s.min(0o77777777777)).as_bytes(),
+    );
     h[156] = b'0';
     put(&mut h, 257, b"ustar\0");
     put(&mut h, 263, b"00");
@@ -180,7 +184,13 @@ mod tests {
         let sum: u64 = h
             .iter()
             .enumerate()
-            .map(|(i, b)| if (148..156).contains(&i) { 32 } else { *b as u64 })
+            .map(|(i, b)| {
+                if (148..156).contains(&i) {
+                    32
+                } else {
+                    *b as u64
+                }
+            })
             .sum();
         assert_eq!(u64::from_str_radix(stored, 8).unwrap(), sum);
         assert_eq!(padding(1234), 1536 - 1234);

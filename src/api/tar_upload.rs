@@ -112,7 +112,9 @@ fn text_field(field: &[u8]) -> Result<String, AppError> {
 /// for small metadata entries (long names, pax headers).
 fn read_small(r: &mut impl Read, size: u64, max: u64) -> Result<Vec<u8>, AppError> {
     if size > max {
-        return Err(bad(format!("a metadata entry of {size} bytes (at most {max})")));
+        return Err(bad(format!(
+            "a metadata entry of {size} bytes (at most {max})"
+        )));
     }
     let mut data = vec![0u8; size as usize];
     r.read_exact(&mut data)
@@ -179,7 +181,13 @@ fn unpack_entries(
         let computed: u64 = block
             .iter()
             .enumerate()
-            .map(|(i, b)| if (148..156).contains(&i) { b' ' as u64 } else { *b as u64 })
+            .map(|(i, b)| {
+                if (148..156).contains(&i) {
+                    b' ' as u64
+                } else {
+                    *b as u64
+                }
+            })
             .sum();
         if octal(&block[148..156])? != computed {
             return Err(bad("a header's checksum is wrong (not a tar archive?)"));
@@ -227,14 +235,14 @@ fn unpack_entries(
                 continue;
             }
             b'1' | b'2' => {
-                return Err(bad(format!("{shown:?} is a link; only files and folders are accepted")))
-            }
-            other => {
                 return Err(bad(format!(
-                    "{shown:?} is not a regular file (type {:?}); only files and folders are accepted",
-                    other as char
+                    "{shown:?} is a link; only files and folders are accepted"
                 )))
             }
+            other => return Err(bad(format!(
+                "{shown:?} is not a regular file (type {:?}); only files and folders are accepted",
+                other as char
+            ))),
         }
         if name.starts_with('/') {
             return Err(bad(format!("{shown:?} is an absolute path")));
@@ -245,9 +253,10 @@ fn unpack_entries(
         if unpacked > limits.max_upload_bytes {
             return Err(too_large(limits.max_upload_bytes));
         }
-        let is_scene = plan.scene.as_deref().is_some_and(|s| {
-            sanitize_asset_path(s).is_ok_and(|s| s == rel)
-        });
+        let is_scene = plan
+            .scene
+            .as_deref()
+            .is_some_and(|s| sanitize_asset_path(s).is_ok_and(|s| s == rel));
         let mut file = submission.create_file_blocking(&rel, is_scene)?;
         let copied = std::io::copy(&mut r.take(size), &mut file)
             .map_err(|e| bad(format!("unreadable archive: {e}")))?;
@@ -271,7 +280,10 @@ mod tests {
         assert!(octal(b"9\0").is_err());
         assert!(octal(&[0x80, 0, 0, 1]).is_err());
         let record = b"28 path=a/very/long/name.sc\n";
-        assert_eq!(pax_path(record).unwrap().as_deref(), Some("a/very/long/name.sc"));
+        assert_eq!(
+            pax_path(record).unwrap().as_deref(),
+            Some("a/very/long/name.sc")
+        );
         assert!(pax_path(b"999 path=x\n").is_err());
         assert!(pax_path(b"x").is_err());
     }

@@ -6,8 +6,8 @@
 //! followed with one progress bar over all buckets, and each frame is
 //! downloaded to the output pattern as soon as it is done.
 use super::submit::{
-    download_from, file_part, is_final, print_warnings, progress_bar, result_kind, Client,
-    Failure, Job, SubmitArgs,
+    download_from, file_part, is_final, print_warnings, progress_bar, result_kind, Client, Failure,
+    Job, SubmitArgs,
 };
 use crate::sequence::{parse_frames, FramePattern};
 use reqwest::multipart::Form;
@@ -74,7 +74,8 @@ pub(super) async fn submit(args: SubmitArgs, spec: &str) -> Result<bool, Failure
     let frames = parse_frames(spec, MAX_FRAMES).map_err(|e| Failure::new(e.to_string()))?;
     let output = match (&args.output, args.wait) {
         (Some(o), _) => Some(
-            FramePattern::parse(&o.to_string_lossy()).map_err(|e| Failure::new(format!("-o: {e}")))?,
+            FramePattern::parse(&o.to_string_lossy())
+                .map_err(|e| Failure::new(format!("-o: {e}")))?,
         ),
         (None, true) => Some(pattern.with_extension("exr")),
         (None, false) => None,
@@ -97,7 +98,11 @@ pub(super) async fn submit(args: SubmitArgs, spec: &str) -> Result<bool, Failure
     }
     let client = Client::new(&args.server, args.token.clone())?;
     let res = client
-        .send(client.request(reqwest::Method::POST, "/v1/jobs").multipart(form))
+        .send(
+            client
+                .request(reqwest::Method::POST, "/v1/jobs")
+                .multipart(form),
+        )
         .await?;
     let job: Job = res.json().await?;
     println!("{}", job.id);
@@ -142,14 +147,23 @@ async fn done_frames(client: &Client, id: &str) -> Result<Vec<i64>, Failure> {
             ))
             .await?;
         let page: FramePage = res.json().await?;
-        done.extend(page.frames.iter().filter(|f| f.status == "done").map(|f| f.frame));
+        done.extend(
+            page.frames
+                .iter()
+                .filter(|f| f.status == "done")
+                .map(|f| f.frame),
+        );
         cursor = page.next_cursor;
     }
     Ok(done)
 }
 
 /// Polls the job, downloading each frame once it is done, until the job ends.
-async fn follow_and_download(client: &Client, job: Job, output: &FramePattern) -> Result<Job, Failure> {
+async fn follow_and_download(
+    client: &Client,
+    job: Job,
+    output: &FramePattern,
+) -> Result<Job, Failure> {
     let bar = progress_bar(&job);
     let kind = result_kind(Path::new(&output.file(0)))?;
     let mut fetched = BTreeSet::new();

@@ -22,10 +22,16 @@ impl Farm {
                 _ => return,
             },
         };
-        match self.store().open_buckets_between(id, range.0, range.1).await {
+        match self
+            .store()
+            .open_buckets_between(id, range.0, range.1)
+            .await
+        {
             Ok(0) => self.spawn_frame_assembly(id.to_string(), frame),
             Ok(_) => {}
-            Err(e) => tracing::warn!(job = %id, frame, error = %e, "checking a frame's buckets failed"),
+            Err(e) => {
+                tracing::warn!(job = %id, frame, error = %e, "checking a frame's buckets failed")
+            }
         }
     }
 

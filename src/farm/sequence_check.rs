@@ -60,7 +60,9 @@ fn frame_error(frame: i64, file: &str, e: SubmitError) -> SubmitError {
     match e {
         SubmitError::BadScene(source) => SubmitError::BadFrame { frame, source },
         SubmitError::OverBudget(b) => SubmitError::FrameOverBudget { frame, source: b },
-        SubmitError::OverLimits(m) => SubmitError::OverLimits(format!("frame {frame} ({file}): {m}")),
+        SubmitError::OverLimits(m) => {
+            SubmitError::OverLimits(format!("frame {frame} ({file}): {m}"))
+        }
         other => other,
     }
 }

@@ -174,7 +174,8 @@ impl Store {
 
     /// One frame of a job by its number.
     pub async fn frame(&self, job_id: &str, frame: i64) -> StoreResult<Option<FrameRecord>> {
-        let sql = format!("SELECT {FRAME_COLUMNS} FROM job_frames WHERE job_id = $1 AND frame = $2");
+        let sql =
+            format!("SELECT {FRAME_COLUMNS} FROM job_frames WHERE job_id = $1 AND frame = $2");
         let row = sqlx::query(&sql)
             .bind(job_id)
             .bind(frame)
