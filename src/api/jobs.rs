@@ -17,6 +17,11 @@ use tokio::io::AsyncWriteExt;
 pub struct SubmitQuery {
     name: Option<String>,
     priority: Option<String>,
+    /// Tar bodies: the top-level scene's path in the archive.
+    scene: Option<String>,
+    /// A sequence (tar or multipart): see [`crate::sequence`].
+    scene_pattern: Option<String>,
+    frames: Option<String>,
 }
 
 const DEFAULT_PRIORITY: i64 = 50;
@@ -112,6 +117,18 @@ async fn submit_inner(
     };
     let media = media_type(req.headers());
     let mut submission = Submission::begin(&state.farm)?;
+    let (mut scene_pattern, mut frames) = (query.scene_pattern.clone(), query.frames.clone());
+    let is_tar = matches!(
+        media.as_deref(),
+        Some("application/x-tar" | "application/tar" | "application/x-gtar")
+            | Some("application/gzip" | "application/x-gzip")
+    );
+    if query.scene.is_some() && !is_tar {
+        return Err(AppError::BadRequest(
+            "the 'scene' query parameter names the scene inside a tar body (Content-Type: application/x-tar)"
+                .into(),
+        ));
+    }
     match media.as_deref() {
         Some("multipart/form-data") => {
             let mut multipart = Multipart::from_request(req, &state)
@@ -128,6 +145,10 @@ async fn submit_inner(
                         priority =
                             parse_priority(&upload::read_priority(&mut field, &limits).await?)?
                     }
+                    "scene_pattern" => {
+                        scene_pattern = Some(upload::read_scene_pattern(&mut field, &limits).await?)
+                    }
+                    "frames" => frames = Some(upload::read_frames(&mut field, &limits).await?),
                     "scene" | "asset" => {
                         let is_scene = part == "scene";
                         let rel = match (field.file_name(), is_scene) {
@@ -155,11 +176,36 @@ async fn submit_inner(
                     other => {
                         let shown: String = other.chars().take(64).collect();
                         return Err(AppError::BadRequest(format!(
-                            "unknown part {shown:?} (expected scene, asset, name, priority)"
+                            "unknown part {shown:?} (expected scene, asset, name, priority, scene_pattern, frames)"
                         )));
                     }
                 }
             }
+        }
+        _ if is_tar => {
+            let spool = submission.spool_path();
+            let mut file = tokio::fs::File::create(&spool).await.map_err(store_io)?;
+            let mut body = req.into_body().into_data_stream();
+            let mut total = 0u64;
+            while let Some(chunk) = body.next().await {
+                let chunk = chunk.map_err(|e| upload::body_error(e, &limits))?;
+                total = total.saturating_add(chunk.len() as u64);
+                if total > limit {
+                    return Err(too_large(limit));
+                }
+                file.write_all(&chunk).await.map_err(store_io)?;
+            }
+            file.flush().await.map_err(store_io)?;
+            drop(file);
+            let plan = super::tar_upload::TarPlan {
+                scene: query.scene.clone(),
+                limits,
+            };
+            submission = tokio::task::spawn_blocking(move || {
+                super::tar_upload::unpack(submission, spool, plan)
+            })
+            .await
+            .map_err(|e| AppError::Internal(format!("unpacking the upload: {e}")))??;
         }
         None | Some("text/plain") | Some("application/octet-stream") => {
             let mut file = submission.create_file("scene.sc", true).await?;
@@ -178,8 +224,17 @@ async fn submit_inner(
         Some(other) => {
             let shown: String = other.chars().take(64).collect();
             return Err(AppError::UnsupportedMediaType(format!(
-                "content type {shown:?}: send text/plain, application/octet-stream or multipart/form-data"
+                "content type {shown:?}: send text/plain, application/octet-stream, multipart/form-data or application/x-tar"
             )));
+        }
+    }
+    match (scene_pattern, frames) {
+        (Some(pattern), Some(frames)) => submission.set_sequence(&pattern, &frames)?,
+        (None, None) => {}
+        _ => {
+            return Err(AppError::BadRequest(
+                "a sequence needs both 'scene_pattern' and 'frames'".into(),
+            ))
         }
     }
     // Every uploaded file on disk before the job can exist.
