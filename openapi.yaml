@@ -415,7 +415,7 @@ paths:
         - name: cursor
           in: query
           description: Position of the page's first frame (0-based); `next_cursor` of the previous page.
-          schema: { type: integer, minimum: 0, default: 0 }
+          schema: { type: integer, minimum: 0, maximum: 9223372036854775807, default: 0 }
       responses:
         "200":
           description: One page of frames.
@@ -429,6 +429,7 @@ paths:
                     type: array
                     items: { $ref: "#/components/schemas/Frame" }
                   next_cursor: { type: [integer, "null"] }
+        "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
@@ -505,7 +506,14 @@ paths:
           content:
             image/x-exr:
               schema: { type: string, format: binary }
-        "206": { $ref: "#/components/responses/PartialContent" }
+        "206":
+          description: The requested range (`Content-Range` says which).
+          headers:
+            Content-Range:
+              schema: { type: string }
+          content:
+            image/x-exr:
+              schema: { type: string, format: binary }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
@@ -532,7 +540,14 @@ paths:
           content:
             image/png:
               schema: { type: string, format: binary }
-        "206": { $ref: "#/components/responses/PartialContent" }
+        "206":
+          description: The requested range (`Content-Range` says which).
+          headers:
+            Content-Range:
+              schema: { type: string }
+          content:
+            image/png:
+              schema: { type: string, format: binary }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
@@ -559,7 +574,14 @@ paths:
           content:
             image/png:
               schema: { type: string, format: binary }
-        "206": { $ref: "#/components/responses/PartialContent" }
+        "206":
+          description: The requested range (`Content-Range` says which).
+          headers:
+            Content-Range:
+              schema: { type: string }
+          content:
+            image/png:
+              schema: { type: string, format: binary }
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
