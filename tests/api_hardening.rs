@@ -538,7 +538,11 @@ fn big_mesh_scene(n: usize) -> String {
     ));
     for y in 0..=n {
         for x in 0..=n {
-            s.push_str(&format!("    {} {} 3\n", x as f32 / n as f32, y as f32 / n as f32));
+            s.push_str(&format!(
+                "    {} {} 3\n",
+                x as f32 / n as f32,
+                y as f32 / n as f32
+            ));
         }
     }
     s.push_str(&format!("  triangles {}\n", 2 * n * n));
@@ -608,6 +612,10 @@ async fn a_client_that_hangs_up_stops_its_submission_check() {
     eprintln!("heavy check took {heavy_took:?}");
     let jobs: Value = server.get_json("/v1/jobs").await;
     assert_eq!(jobs["jobs"].as_array().unwrap().len(), 1, "{jobs}");
-    assert_eq!(job_folders(&server), 1, "the abandoned upload's folder is gone");
+    assert_eq!(
+        job_folders(&server),
+        1,
+        "the abandoned upload's folder is gone"
+    );
     server.stop().await;
 }

@@ -658,8 +658,14 @@ object { shader gl type sphere c 0 0 1 r 1 }
         .collect();
     assert_eq!(caustic.len(), 1, "one build warning, recorded once: {done}");
     assert_eq!(caustic[0]["file"], "scene.sc");
-    assert!(caustic[0].get("line").is_none(), "no made-up position: {done}");
+    assert!(
+        caustic[0].get("line").is_none(),
+        "no made-up position: {done}"
+    );
     let text = done.to_string();
-    assert!(!text.contains("/tmp") && !text.contains("data/jobs"), "no server paths: {text}");
+    assert!(
+        !text.contains("/tmp") && !text.contains("data/jobs"),
+        "no server paths: {text}"
+    );
     server.stop().await;
 }

@@ -116,7 +116,10 @@ async fn cancel_stops_running_buckets_and_the_cpu_goes_idle() {
     };
     let deadline = Instant::now() + Duration::from_secs(30);
     while render_process_cpu_seconds().unwrap() - busy0 < 1.0 {
-        assert!(Instant::now() < deadline, "the render process never got busy");
+        assert!(
+            Instant::now() < deadline,
+            "the render process never got busy"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     let r = server

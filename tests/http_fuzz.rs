@@ -391,7 +391,10 @@ async fn random_requests_never_get_a_server_error() {
                 // request gets its answer, however early it is refused.
                 match r.send().await {
                     Ok(r) => Some(r.status().as_u16()),
-                    Err(e) => panic!("seed {seed}, request {sent}: no answer ({e}): {}", describe(&g)),
+                    Err(e) => panic!(
+                        "seed {seed}, request {sent}: no answer ({e}): {}",
+                        describe(&g)
+                    ),
                 }
             }
         };

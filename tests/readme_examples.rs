@@ -216,8 +216,14 @@ async fn submit_sequence(server: &TestServer) -> String {
                 stack.push(path);
                 continue;
             }
-            let rel = path.strip_prefix(&root).unwrap().to_str().unwrap().to_string();
-            let part = reqwest::multipart::Part::bytes(std::fs::read(&path).unwrap()).file_name(rel);
+            let rel = path
+                .strip_prefix(&root)
+                .unwrap()
+                .to_str()
+                .unwrap()
+                .to_string();
+            let part =
+                reqwest::multipart::Part::bytes(std::fs::read(&path).unwrap()).file_name(rel);
             form = form.part("asset", part);
         }
     }

@@ -273,7 +273,16 @@ pub async fn exr(
 ) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
     let name = format!("{}.exr", job.id);
-    send_stored(&state, &job, None, ResultImage::Exr, &method, &headers, name).await
+    send_stored(
+        &state,
+        &job,
+        None,
+        ResultImage::Exr,
+        &method,
+        &headers,
+        name,
+    )
+    .await
 }
 
 /// `GET /v1/jobs/{id}/image.png` — 409 until completed.
@@ -285,7 +294,16 @@ pub async fn png(
 ) -> Result<Response, AppError> {
     let job = completed_job(&state, &id).await?;
     let name = format!("{}.png", job.id);
-    send_stored(&state, &job, None, ResultImage::Png, &method, &headers, name).await
+    send_stored(
+        &state,
+        &job,
+        None,
+        ResultImage::Png,
+        &method,
+        &headers,
+        name,
+    )
+    .await
 }
 
 #[cfg(test)]

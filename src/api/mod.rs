@@ -26,9 +26,9 @@ mod dashboard;
 mod drain;
 mod error;
 mod events;
+mod frames;
 mod guard;
 mod health;
-mod frames;
 mod images;
 mod jobs;
 mod model;
@@ -148,9 +148,24 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
         true,
         get(tar_download::images_tar),
     )
-    .add("GET", "/v1/jobs/{id}/frames/{n}", true, get(frames::get_one))
-    .add("GET", "/v1/jobs/{id}/frames/{n}/image.exr", true, get(frames::exr))
-    .add("GET", "/v1/jobs/{id}/frames/{n}/image.png", true, get(frames::png))
+    .add(
+        "GET",
+        "/v1/jobs/{id}/frames/{n}",
+        true,
+        get(frames::get_one),
+    )
+    .add(
+        "GET",
+        "/v1/jobs/{id}/frames/{n}/image.exr",
+        true,
+        get(frames::exr),
+    )
+    .add(
+        "GET",
+        "/v1/jobs/{id}/frames/{n}/image.png",
+        true,
+        get(frames::png),
+    )
     .add(
         "GET",
         "/v1/jobs/{id}/frames/{n}/preview.png",

@@ -147,8 +147,16 @@ pub async fn preview(
     if job.status == JobStatus::Completed && scale == 1 {
         // The stored PNG is exactly this preview.
         let name = format!("{}-preview.png", job.id);
-        return super::images::send_stored(&state, &job, None, ResultImage::Png, &method, &headers, name)
-            .await;
+        return super::images::send_stored(
+            &state,
+            &job,
+            None,
+            ResultImage::Png,
+            &method,
+            &headers,
+            name,
+        )
+        .await;
     }
     let size = format!("{}x{}", w.div_ceil(scale), h.div_ceil(scale));
     let head = [

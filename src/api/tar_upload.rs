@@ -239,10 +239,12 @@ fn unpack_entries(
                     "{shown:?} is a link; only files and folders are accepted"
                 )))
             }
-            other => return Err(bad(format!(
+            other => {
+                return Err(bad(format!(
                 "{shown:?} is not a regular file (type {:?}); only files and folders are accepted",
                 other as char
-            ))),
+            )))
+            }
         }
         if name.starts_with('/') {
             return Err(bad(format!("{shown:?} is an absolute path")));

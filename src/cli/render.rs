@@ -125,7 +125,10 @@ pub fn run(args: RenderArgs) -> ExitCode {
         }
     };
     for frame in frames {
-        let (scene, output) = (PathBuf::from(scenes.file(frame)), PathBuf::from(outputs.file(frame)));
+        let (scene, output) = (
+            PathBuf::from(scenes.file(frame)),
+            PathBuf::from(outputs.file(frame)),
+        );
         if !args.quiet {
             eprintln!("frame {frame}: {} -> {}", scene.display(), output.display());
         }
@@ -138,7 +141,11 @@ pub fn run(args: RenderArgs) -> ExitCode {
 }
 
 /// Renders `scene_path` to `output` with the options of `args`.
-fn render_one(args: &RenderArgs, scene_path: &std::path::Path, output: &std::path::Path) -> Result<(), u8> {
+fn render_one(
+    args: &RenderArgs,
+    scene_path: &std::path::Path,
+    output: &std::path::Path,
+) -> Result<(), u8> {
     if let Err(e) = image_io::OutputFormat::from_path(output) {
         eprintln!("sunfarm render: {e}");
         return Err(2);
@@ -244,10 +251,7 @@ fn render_one(args: &RenderArgs, scene_path: &std::path::Path, output: &std::pat
         camera: scene.camera.as_ref().map(image_io::ExrCamera::from_desc),
     };
     if let Err(e) = image_io::write_with(&film, output, &args.exr.options(true), &meta) {
-        eprintln!(
-            "sunfarm render: cannot write {}: {e}",
-            output.display()
-        );
+        eprintln!("sunfarm render: cannot write {}: {e}", output.display());
         return Err(1);
     }
     println!(

@@ -181,7 +181,10 @@ impl Client {
     }
 
     /// Sends, and turns any non-2xx answer into the server's error message.
-    pub(super) async fn send(&self, req: reqwest::RequestBuilder) -> Result<reqwest::Response, Failure> {
+    pub(super) async fn send(
+        &self,
+        req: reqwest::RequestBuilder,
+    ) -> Result<reqwest::Response, Failure> {
         let res = req.send().await.map_err(|e| {
             Failure::new(format!("cannot reach {}: {}", self.base, error_chain(&e)))
         })?;
@@ -368,7 +371,11 @@ async fn download(client: &Client, id: &str, output: &Path) -> Result<u64, Failu
 }
 
 /// Streams the file at `route` into `output` (through a temporary file).
-pub(super) async fn download_from(client: &Client, route: &str, output: &Path) -> Result<u64, Failure> {
+pub(super) async fn download_from(
+    client: &Client,
+    route: &str,
+    output: &Path,
+) -> Result<u64, Failure> {
     let res = client
         .send(client.request(reqwest::Method::GET, route))
         .await?;

@@ -26,16 +26,16 @@ use tokio_util::sync::CancellationToken;
 
 mod events;
 pub mod faults;
+mod frame_assembly;
 pub mod health;
 pub mod jobs;
-mod sequence_check;
-mod frame_assembly;
 pub mod metrics;
 mod recovery;
 mod render_host;
 pub mod render_process;
 mod render_protocol;
 mod scheduler;
+mod sequence_check;
 pub mod storage;
 pub mod tiles;
 mod worker;
@@ -276,7 +276,9 @@ pub(crate) struct JobLayout {
 impl JobLayout {
     /// The frame holding bucket `idx` of a sequence.
     pub fn frame_of(&self, idx: i64) -> Option<&crate::store::FrameRecord> {
-        let at = self.frames.partition_point(|f| f.first_idx + f.buckets <= idx);
+        let at = self
+            .frames
+            .partition_point(|f| f.first_idx + f.buckets <= idx);
         self.frames.get(at).filter(|f| f.holds(idx))
     }
 }

@@ -200,7 +200,10 @@ impl Process {
         if local as usize >= built.buckets().len() {
             return Reply::Failed {
                 id,
-                message: format!("bucket {bucket} is not in the scene's {} buckets", built.buckets().len()),
+                message: format!(
+                    "bucket {bucket} is not in the scene's {} buckets",
+                    built.buckets().len()
+                ),
             };
         }
         let start = Instant::now();

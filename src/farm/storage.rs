@@ -223,7 +223,9 @@ impl Farm {
                 &stored
             }
         };
-        self.store().complete_frame(id, frame, owner, now, files).await
+        self.store()
+            .complete_frame(id, frame, owner, now, files)
+            .await
     }
 
     /// Opens a completed job's result image.

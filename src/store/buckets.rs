@@ -464,12 +464,14 @@ impl Store {
                     .await?
             }
             Some((from, to)) => {
-                sqlx::query(&format!("{columns} AND idx >= $2 AND idx < $3 ORDER BY idx"))
-                    .bind(job_id)
-                    .bind(from)
-                    .bind(to)
-                    .fetch_all(self.pool())
-                    .await?
+                sqlx::query(&format!(
+                    "{columns} AND idx >= $2 AND idx < $3 ORDER BY idx"
+                ))
+                .bind(job_id)
+                .bind(from)
+                .bind(to)
+                .fetch_all(self.pool())
+                .await?
             }
         };
         rows.iter()

@@ -267,7 +267,13 @@ impl Store {
     pub async fn delete_job(&self, id: &str) -> StoreResult<bool> {
         let mut tx = self.pool().begin().await?;
         // Explicit, so it does not depend on the backend enforcing the cascade.
-        for table in ["tiles", "job_files", "job_progress", "job_frames", "buckets"] {
+        for table in [
+            "tiles",
+            "job_files",
+            "job_progress",
+            "job_frames",
+            "buckets",
+        ] {
             sqlx::query(&format!("DELETE FROM {table} WHERE job_id = $1"))
                 .bind(id)
                 .execute(&mut *tx)

@@ -257,10 +257,17 @@ impl TestServer {
 
     /// The value of an unlabelled sample of `/metrics`.
     pub async fn metric(&self, name: &str) -> f64 {
-        let r = self.req(reqwest::Method::GET, "/metrics").send().await.unwrap();
+        let r = self
+            .req(reqwest::Method::GET, "/metrics")
+            .send()
+            .await
+            .unwrap();
         let text = r.text().await.unwrap();
         text.lines()
-            .find(|l| l.strip_prefix(name).is_some_and(|rest| rest.starts_with(' ')))
+            .find(|l| {
+                l.strip_prefix(name)
+                    .is_some_and(|rest| rest.starts_with(' '))
+            })
             .and_then(|l| l.split_whitespace().nth(1))
             .and_then(|v| v.parse().ok())
             .unwrap_or_else(|| panic!("no {name} in {text}"))

@@ -423,7 +423,10 @@ mod tests {
         ];
         let mut out = vec![0.0; rays.len()];
         j.intersect_many(&rays, &mut out);
-        assert!(out.iter().all(|&u| u.to_bits() == t.to_bits()), "{out:?} vs {t}");
+        assert!(
+            out.iter().all(|&u| u.to_bits() == t.to_bits()),
+            "{out:?} vs {t}"
+        );
     }
 
     #[test]
