@@ -17,6 +17,8 @@ fn malformed_inputs() {
     let cases: &[(&str, u32, &[&str])] = &[
         ("image {\n resolution 640\n}", 3, &["integer", "image height", "`}`"]),
         ("image {\n resolution 640 abc\n}", 2, &["integer", "`abc`"]),
+        ("image {\n resolution -64 48\n}", 2, &["image width must be positive", "-64"]),
+        ("image {\n resolution 64\n 0\n}", 3, &["image height must be positive", "found 0"]),
         ("image { aa 0 1 resolution 640 480 }", 1, &["expected `}`", "`resolution`"]),
         ("image {\n  resolution 4.0 3\n}", 2, &["integer", "`4.0`"]),
         ("image {\n sampler fancy\n}", 2, &["unknown sampler", "`fancy`"]),
@@ -403,4 +405,33 @@ fn file_errors_point_at_the_line_that_names_the_file() {
             .starts_with("mesh.sc:6:11: cannot load gone.obj: "),
         "{e}"
     );
+}
+
+#[test]
+fn binary_garbage_is_not_a_scene() {
+    // Deterministic bytes with no scene keyword: every token is skipped.
+    let mut x: u32 = 17;
+    let garbage: Vec<u8> = (0..4096)
+        .map(|_| {
+            x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            (x >> 16) as u8
+        })
+        .collect();
+    let root = std::env::temp_dir().join("sunfarm-scene-errors-empty");
+    // `check` parses it with warnings, one of which says what it is...
+    let s = parse_source(&root, "noise.sc", &garbage, &ParseOptions::default()).unwrap();
+    assert!(s
+        .warnings
+        .iter()
+        .any(|w| w.message.contains("does not look like a Sunflow scene")));
+    // ...and render/submit refuse it with that message.
+    let e = s.not_a_scene().expect("garbage is refused");
+    assert!(e.message.contains("unrecognized tokens"), "{e}");
+    // A real scene with a stray word or two is not garbage.
+    let ok = format!("{CAM}junk words here\n");
+    let s = parse(&ok).unwrap();
+    assert!(s.not_a_scene().is_none());
+    // Without a camera it is refused for rendering, only warned about here.
+    let s = parse("image { resolution 4 4 }\njunk\n").unwrap();
+    assert_eq!(s.not_a_scene().unwrap().message, "the scene has no camera");
 }

@@ -59,7 +59,8 @@ fn tokenizer_rules_in_context() {
 
 #[test]
 fn image_settings_are_clamped_and_merged() {
-    let s = parse("image { resolution 0 99999 aa 7 9 samples 0 contrast 3 }");
+    // A size of zero or less is an error (tests/scene_errors.rs); too large is clamped.
+    let s = parse("image { resolution 1 99999 aa 7 9 samples 0 contrast 3 }");
     assert_eq!(
         (
             s.image.width,

@@ -1,5 +1,6 @@
-//! Command line: `sunfarm serve | render | check | worker | submit | healthcheck`. Each subcommand's flags are
-//! declared here (so `--help` documents all of them) and handled in its own file.
+//! Command line: `sunfarm serve | render | check | worker | submit | healthcheck`. Each subcommand
+//! declares its flags (clap derive, so `--help` documents all of them) and runs in its own file;
+//! the flag groups several subcommands share (`BudgetArgs`, `ExrArgs`) are declared here.
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 

@@ -168,6 +168,10 @@ fn render_one(
     for w in &scene.warnings {
         eprintln!("{w}");
     }
+    if let Some(e) = scene.not_a_scene() {
+        eprintln!("sunfarm render: {e}");
+        return Err(1);
+    }
     if let Some(w) = args
         .resolution
         .and_then(|r| stretch_warning((scene.image.width, scene.image.height), r))

@@ -438,6 +438,9 @@ pub(super) fn check_scene(
     wanted: &Wanted,
 ) -> Result<CheckedScene, SubmitError> {
     let scene = crate::scene::parse_file(scene_path).map_err(SubmitError::BadScene)?;
+    if let Some(e) = scene.not_a_scene() {
+        return Err(SubmitError::BadScene(e));
+    }
     wanted.check()?;
     let img = &scene.image;
     let pixels = img.width as u64 * img.height as u64;

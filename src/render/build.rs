@@ -3,7 +3,6 @@
 //! textures, modifiers, camera and the sampling plan.
 use super::bucket::{order::bucket_sequence, AaPlan};
 use super::camera::Camera;
-use super::filter::Filter;
 use super::geometry::analytic::PlaneShape;
 use super::geometry::mesh::Mesh;
 use super::geometry::{
@@ -578,20 +577,6 @@ fn patch_mesh(patches: &[bezier::Patch], subdivs: u32, smooth: bool) -> Result<S
     )))
 }
 
-fn filter_of(f: scene::Filter) -> Filter {
-    match f {
-        scene::Filter::Box => Filter::Box,
-        scene::Filter::Triangle => Filter::Triangle,
-        scene::Filter::Gaussian => Filter::Gaussian,
-        scene::Filter::Mitchell => Filter::Mitchell,
-        scene::Filter::CatmullRom => Filter::CatmullRom,
-        scene::Filter::Lanczos => Filter::Lanczos,
-        scene::Filter::BlackmanHarris => Filter::BlackmanHarris,
-        scene::Filter::Sinc => Filter::Sinc,
-        scene::Filter::Bspline => Filter::BSpline,
-    }
-}
-
 /// Build a scene for rendering.
 pub fn build(scene: &Scene, opts: &BuildOptions) -> Result<BuiltScene, RenderError> {
     build_with(scene, opts, &RenderControl::none())
@@ -720,7 +705,7 @@ pub fn build_with(
         img.samples,
         img.contrast,
         img.jitter,
-        filter_of(img.filter),
+        img.filter,
     );
     aa.sampler = img.sampler;
     let override_shader = scene.override_shader.as_ref().map(|o| o.shader as u32);

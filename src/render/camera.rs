@@ -101,7 +101,7 @@ impl Camera {
     /// Ray through y-up raster position (x, y) of a w × h image; `None`
     /// where the lens produces no ray (outside the fisheye circle).
     ///
-    /// Quirk kept from Sunflow (§7.6): pinhole and thin lens divide by
+    /// Quirk kept from Sunflow (`PinholeLens` / `ThinLens`): pinhole and thin lens divide by
     /// (W−1) and (H−1) while the bucket renderer samples pixel centres, so
     /// the frustum sits half a pixel toward +x/+y. Fisheye and spherical
     /// divide by W and H.

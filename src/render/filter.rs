@@ -10,86 +10,10 @@
 
 use std::f32::consts::PI;
 
-/// One of Sunflow's nine image filters.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Filter {
-    /// Size 1, constant 1.
-    Box,
-    /// Size 2, `1 − |x|`.
-    Triangle,
-    /// Size 3, `e^(−x²) − e^(−9)` (Sunflow subtracts `e^(−size²)`, so the kernel is
-    /// still about 0.105 at the window edge ±1.5).
-    Gaussian,
-    /// Size 4, Mitchell–Netravali with B = C = 1/3.
-    Mitchell,
-    /// Size 4, Catmull-Rom cubic, unnormalised (value 2 at 0).
-    CatmullRom,
-    /// Size 4, `sinc(3t)·sinc(t)` with `t = x/2`.
-    Lanczos,
-    /// Size 4, 4-term Blackman-Harris window stretched over [−2, 2].
-    BlackmanHarris,
-    /// Size 4, `sin(πx)/(πx)` truncated at ±2 (no window).
-    Sinc,
-    /// Size 4, uniform cubic B-spline (0.07.3).
-    BSpline,
-}
+pub use crate::scene::Filter;
 
+/// The kernels of the scene's filters (the sizes are on the description).
 impl Filter {
-    /// All filters, in Sunflow's registry order.
-    pub const ALL: [Filter; 9] = [
-        Filter::Box,
-        Filter::Triangle,
-        Filter::Gaussian,
-        Filter::Mitchell,
-        Filter::CatmullRom,
-        Filter::Lanczos,
-        Filter::BlackmanHarris,
-        Filter::Sinc,
-        Filter::BSpline,
-    ];
-
-    /// The filter for a `.sc` / options name (`box`, `triangle`, `gaussian`,
-    /// `mitchell`, `catmull-rom`, `lanczos`, `blackman-harris`, `sinc`, `bspline`).
-    pub fn from_name(name: &str) -> Option<Filter> {
-        Some(match name {
-            "box" => Filter::Box,
-            "triangle" => Filter::Triangle,
-            "gaussian" => Filter::Gaussian,
-            "mitchell" => Filter::Mitchell,
-            "catmull-rom" => Filter::CatmullRom,
-            "lanczos" => Filter::Lanczos,
-            "blackman-harris" => Filter::BlackmanHarris,
-            "sinc" => Filter::Sinc,
-            "bspline" => Filter::BSpline,
-            _ => return None,
-        })
-    }
-
-    /// The name Sunflow registers this filter under.
-    pub fn name(self) -> &'static str {
-        match self {
-            Filter::Box => "box",
-            Filter::Triangle => "triangle",
-            Filter::Gaussian => "gaussian",
-            Filter::Mitchell => "mitchell",
-            Filter::CatmullRom => "catmull-rom",
-            Filter::Lanczos => "lanczos",
-            Filter::BlackmanHarris => "blackman-harris",
-            Filter::Sinc => "sinc",
-            Filter::BSpline => "bspline",
-        }
-    }
-
-    /// Full support width in pixels.
-    pub fn size(self) -> f32 {
-        match self {
-            Filter::Box => 1.0,
-            Filter::Triangle => 2.0,
-            Filter::Gaussian => 3.0,
-            _ => 4.0,
-        }
-    }
-
     /// Weight of a sample at offset (`x`, `y`) pixels from the pixel centre.
     #[inline]
     pub fn eval(self, x: f32, y: f32) -> f32 {
@@ -112,7 +36,7 @@ impl Filter {
             Filter::Lanczos => lanczos(0.5 * x),
             Filter::BlackmanHarris => blackman_harris(0.5 * x),
             Filter::Sinc => sinc(x),
-            Filter::BSpline => bspline(x),
+            Filter::Bspline => bspline(x),
         }
     }
 }
@@ -199,12 +123,7 @@ mod tests {
     }
 
     #[test]
-    fn names_round_trip_and_sizes() {
-        for f in Filter::ALL {
-            assert_eq!(Filter::from_name(f.name()), Some(f));
-        }
-        assert_eq!(Filter::from_name("Box"), None);
-        assert_eq!(Filter::from_name("catmullrom"), None);
+    fn sizes() {
         let sizes: Vec<f32> = Filter::ALL.iter().map(|f| f.size()).collect();
         assert_eq!(sizes, vec![1.0, 2.0, 3.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0]);
     }
@@ -260,10 +179,10 @@ mod tests {
         assert!(close(Filter::Sinc.eval_1d(1.5), -2.0 / (3.0 * PI)));
         assert_eq!(Filter::Sinc.eval_1d(2.01), 0.0);
         // bspline: 2/3 at 0, 1/6 at 1, 23/48 at .5, 1/48 at 1.5
-        assert!(close(Filter::BSpline.eval_1d(0.0), 2.0 / 3.0));
-        assert!(close(Filter::BSpline.eval_1d(1.0), 1.0 / 6.0));
-        assert!(close(Filter::BSpline.eval_1d(0.5), 23.0 / 48.0));
-        assert!(close(Filter::BSpline.eval_1d(1.5), 1.0 / 48.0));
+        assert!(close(Filter::Bspline.eval_1d(0.0), 2.0 / 3.0));
+        assert!(close(Filter::Bspline.eval_1d(1.0), 1.0 / 6.0));
+        assert!(close(Filter::Bspline.eval_1d(0.5), 23.0 / 48.0));
+        assert!(close(Filter::Bspline.eval_1d(1.5), 1.0 / 48.0));
     }
 
     #[test]
@@ -287,7 +206,7 @@ mod tests {
         for i in 0..10 {
             let x = i as f32 / 10.0;
             let s: f32 = (-2..=2)
-                .map(|k| Filter::BSpline.eval_1d(x + k as f32))
+                .map(|k| Filter::Bspline.eval_1d(x + k as f32))
                 .sum();
             assert!(close(s, 1.0), "sum {s} at {x}");
         }

@@ -12,13 +12,13 @@
 //!   Halton but removes the correlation between high dimensions.
 //! - [`subpixel_sample`]: the jitter offset and QMC instance of a sub-pixel sample.
 //! - [`camera_sample`]: time and lens coordinates of the k-th of `aa.samples` rays.
-//! - [`QmcState`]: per-shading-point sequences (`getRandom(j, dim[, n])`).
-//! - Warps: lens (concentric disk / regular polygon), shutter tent, cosine hemisphere,
-//!   uniform sphere and cone; [`Distribution1D`] / [`Distribution2D`] for tabulated
-//!   importance sampling (used by the sunsky and ibl lights).
+//! - [`Distribution1D`] / [`Distribution2D`]: tabulated importance sampling (used by
+//!   the sunsky and ibl lights).
+//!
+//! Shading points draw their own numbers in `state.rs` (Sunflow's
+//! `ShadingState.getRandom`); the lens and shutter warps live with the cameras.
 
-use glam::{Vec2, Vec3};
-use std::f32::consts::PI;
+use glam::Vec2;
 use std::sync::OnceLock;
 
 /// Number of Halton dimensions with their own prime base; higher dimensions wrap.
@@ -103,11 +103,6 @@ pub fn halton(d: usize, i: u32) -> f64 {
         scale *= inv;
     }
     v
-}
-
-/// The prime base of Halton dimension `d`.
-pub fn halton_base(d: usize) -> u32 {
-    tables().primes[d % HALTON_DIMENSIONS]
 }
 
 /// Fractional part of a non-negative-ish sum of sample coordinates (Sunflow `QMC.mod1`).
@@ -196,178 +191,6 @@ pub fn camera_sample(instance: u32, k: u32, n: u32) -> CameraSample {
     }
 }
 
-/// Per-shading-point QMC sequences: a sample `instance` and the first free Halton
-/// dimension `dim` (Sunflow's `ShadingState.i`/`.d`; camera rays start at `dim = 4`).
-/// Sample `j` of a set is the shading point's own Halton point shifted by a per-`j`
-/// sequence, so neighbouring pixels get decorrelated but well-stratified sets.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct QmcState {
-    pub instance: u32,
-    pub dim: usize,
-}
-
-impl QmcState {
-    /// First free dimension after the camera's time and lens dimensions.
-    pub const CAMERA_DIM: usize = 4;
-
-    pub fn new(instance: u32, dim: usize) -> QmcState {
-        QmcState { instance, dim }
-    }
-
-    /// Sample `j` (of an open-ended set) in dimension `dim` (Sunflow `getRandom(j, dim)`).
-    #[inline]
-    pub fn get(&self, j: u32, dim: usize) -> f64 {
-        let own = halton(self.dim + dim, self.instance);
-        mod1(own + halton(dim, j))
-    }
-
-    /// Sample `j` of a set of `n` in dimension `dim` (Sunflow `getRandom(j, dim, n)`):
-    /// dimension 0 is stratified as `j/n`, dimension 1 uses `halton(0, j)`, so a
-    /// 2D set of `n` points is a rotated Hammersley set.
-    #[inline]
-    pub fn get_n(&self, j: u32, dim: usize, n: u32) -> f64 {
-        let own = halton(self.dim + dim, self.instance);
-        let shift = match dim {
-            0 => f64::from(j) / f64::from(n.max(1)),
-            _ => halton(dim - 1, j),
-        };
-        mod1(own + shift)
-    }
-
-    /// State for a secondary ray spawned as sample `j` that used `used_dims` dimensions.
-    pub fn child(&self, j: u32, used_dims: usize) -> QmcState {
-        QmcState {
-            instance: self.instance.wrapping_add(j),
-            dim: self.dim + used_dims,
-        }
-    }
-}
-
-/// Shirley–Chiu concentric map of the unit square onto the unit disk (area-preserving).
-#[inline]
-pub fn concentric_disk(u: f32, v: f32) -> Vec2 {
-    let (r, phi) = concentric_polar(u, v);
-    Vec2::new(r * phi.cos(), r * phi.sin())
-}
-
-/// Concentric map in polar form: radius in [0, 1] and angle in [−π/4, 7π/4).
-#[inline]
-fn concentric_polar(u: f32, v: f32) -> (f32, f32) {
-    let a = 2.0 * u - 1.0;
-    let b = 2.0 * v - 1.0;
-    if a == 0.0 && b == 0.0 {
-        return (0.0, 0.0);
-    }
-    // Octant-wise mapping of squares to rings; theta in units of pi/4.
-    let (r, t) = if a > -b {
-        if a > b {
-            (a, b / a)
-        } else {
-            (b, 2.0 - a / b)
-        }
-    } else if a < b {
-        (-a, 4.0 + b / a)
-    } else {
-        (-b, 6.0 - a / b)
-    };
-    (r, t * (PI / 4.0))
-}
-
-/// A point on the lens aperture of unit radius: the concentric disk for `sides < 3`,
-/// otherwise a regular polygon with `sides` corners (inscribed in the unit circle,
-/// one corner on +x before rotation) by scaling the disk radius with the polygon's
-/// edge distance; then rotated by `rotation` radians.
-#[inline]
-pub fn lens_sample(u: f32, v: f32, sides: u32, rotation: f32) -> Vec2 {
-    let (mut r, phi) = concentric_polar(u, v);
-    if sides >= 3 {
-        let wedge = 2.0 * PI / sides as f32;
-        let local = phi.rem_euclid(wedge) - 0.5 * wedge;
-        r *= (0.5 * wedge).cos() / local.cos();
-    }
-    let a = phi + rotation;
-    Vec2::new(r * a.cos(), r * a.sin())
-}
-
-/// Tent warp of `u ∈ [0, 1]` to `[−1, 1]` with density `1 − |t|`.
-#[inline]
-pub fn tent(u: f32) -> f32 {
-    if u < 0.5 {
-        (2.0 * u).sqrt() - 1.0
-    } else {
-        1.0 - (2.0 - 2.0 * u).sqrt()
-    }
-}
-
-/// Shutter time for sample coordinate `u`: tent-weighted over `[open, close]`, so the
-/// middle of the shutter interval counts most. Returns `open` when the interval is empty.
-#[inline]
-pub fn shutter_time(u: f32, open: f32, close: f32) -> f32 {
-    if close <= open {
-        return open;
-    }
-    open + 0.5 * (tent(u) + 1.0) * (close - open)
-}
-
-/// Cosine-weighted direction about +z (local frame): `φ = 2πu1`, `sin θ = √u2`.
-/// Pdf is `cos θ / π` ([`cosine_hemisphere_pdf`]).
-#[inline]
-pub fn cosine_hemisphere(u1: f32, u2: f32) -> Vec3 {
-    let phi = 2.0 * PI * u1;
-    let sin_t = u2.sqrt();
-    let cos_t = (1.0 - u2).max(0.0).sqrt();
-    Vec3::new(phi.cos() * sin_t, phi.sin() * sin_t, cos_t)
-}
-
-#[inline]
-pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
-    cos_theta.max(0.0) / PI
-}
-
-/// Uniform direction on the unit sphere; pdf `1/(4π)`.
-#[inline]
-pub fn uniform_sphere(u1: f32, u2: f32) -> Vec3 {
-    let z = 1.0 - 2.0 * u2;
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = 2.0 * PI * u1;
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
-}
-
-pub const UNIFORM_SPHERE_PDF: f32 = 1.0 / (4.0 * PI);
-
-/// Uniform direction in the cone of half-angle `acos(cos_max)` about +z; pdf
-/// [`uniform_cone_pdf`]. Used for spherical lights seen from outside.
-#[inline]
-pub fn uniform_cone(u1: f32, u2: f32, cos_max: f32) -> Vec3 {
-    let cos_t = 1.0 - u2 * (1.0 - cos_max);
-    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-    let phi = 2.0 * PI * u1;
-    Vec3::new(phi.cos() * sin_t, phi.sin() * sin_t, cos_t)
-}
-
-#[inline]
-pub fn uniform_cone_pdf(cos_max: f32) -> f32 {
-    1.0 / (2.0 * PI * (1.0 - cos_max))
-}
-
-/// Express a local direction (x along `u`, y along `v`, z along `w`) in world space.
-#[inline]
-pub fn to_world(local: Vec3, u: Vec3, v: Vec3, w: Vec3) -> Vec3 {
-    u * local.x + v * local.y + w * local.z
-}
-
-/// Any orthonormal `(u, v)` completing unit `w` to a right-handed basis (Duff et al.).
-#[inline]
-pub fn basis_from_w(w: Vec3) -> (Vec3, Vec3) {
-    let sign = 1.0f32.copysign(w.z);
-    let a = -1.0 / (sign + w.z);
-    let b = w.x * w.y * a;
-    (
-        Vec3::new(1.0 + sign * w.x * w.x * a, sign * b, -sign * w.x),
-        Vec3::new(b, sign + w.y * w.y * a, -w.y),
-    )
-}
-
 /// Guide buckets per cell of a [`Distribution1D`].
 const GUIDE_PER_CELL: usize = 4;
 
@@ -424,10 +247,6 @@ impl Distribution1D {
 
     pub fn len(&self) -> usize {
         self.cdf.len() - 1
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
 
     pub fn total(&self) -> f64 {
@@ -495,11 +314,6 @@ impl Distribution2D {
 
     pub fn ny(&self) -> usize {
         self.conditional[0].len()
-    }
-
-    /// Sum of all weights.
-    pub fn total(&self) -> f64 {
-        self.marginal.total()
     }
 
     /// Sample a cell: (x, y, continuous coordinates in [0,1)², probability mass of the cell).
@@ -663,96 +477,6 @@ mod tests {
         quarters.sort_unstable();
         assert_eq!(quarters, vec![0, 1, 2, 3]);
         assert_eq!(camera_sample(1234, 3, 4), camera_sample(1234, 3, 4));
-    }
-
-    #[test]
-    fn qmc_state_sets_are_stratified() {
-        // A set of n = 16 samples from get_n is a rotated Hammersley set: dim 0
-        // has exactly one sample per 1/16 interval, dim 1 one per 1/16 as well.
-        let st = QmcState::new(98_765, QmcState::CAMERA_DIM);
-        let n = 16;
-        let mut s0 = [0; 16];
-        let mut s1 = [0; 16];
-        for j in 0..n {
-            s0[(st.get_n(j, 0, n) * 16.0) as usize] += 1;
-            s1[(st.get_n(j, 1, n) * 16.0) as usize] += 1;
-        }
-        assert!(s0.iter().all(|&c| c == 1));
-        assert!(s1.iter().all(|&c| c == 1));
-        // different shading points differ, same one repeats
-        let other = QmcState::new(98_766, QmcState::CAMERA_DIM);
-        assert_ne!(st.get_n(0, 0, n), other.get_n(0, 0, n));
-        assert_eq!(st.get(5, 3), QmcState::new(98_765, 4).get(5, 3));
-        let c = st.child(2, 2);
-        assert_eq!(c, QmcState::new(98_767, 6));
-    }
-
-    #[test]
-    fn disk_and_lens_inside_and_area_preserving() {
-        let n = 64;
-        let mut inner = 0;
-        for i in 0..n {
-            for j in 0..n {
-                let (u, v) = ((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
-                let p = concentric_disk(u, v);
-                assert!(p.length() <= 1.0 + 1e-5);
-                if p.length() < 0.5 {
-                    inner += 1;
-                }
-                // hexagon: inside the circumscribed unit circle and the edge distance
-                let q = lens_sample(u, v, 6, 0.0);
-                assert!(q.length() <= 1.0 + 1e-5);
-                let ang = q.y.atan2(q.x).rem_euclid(PI / 3.0) - PI / 6.0;
-                assert!(q.length() * ang.cos() <= (PI / 6.0).cos() + 1e-5);
-            }
-        }
-        // disk area preserving: a quarter of the samples within radius 0.5
-        assert!(
-            (inner as f32 / (n * n) as f32 - 0.25).abs() < 0.01,
-            "{inner}"
-        );
-        // rotation rotates
-        let a = lens_sample(0.9, 0.6, 0, 0.0);
-        let b = lens_sample(0.9, 0.6, 0, PI / 2.0);
-        assert!((Vec2::new(-a.y, a.x) - b).length() < 1e-5);
-    }
-
-    #[test]
-    fn tent_and_shutter() {
-        assert_eq!(tent(0.0), -1.0);
-        assert_eq!(tent(0.5), 0.0);
-        assert_eq!(tent(1.0), 1.0);
-        // CDF of the tent at t = -0.5 is 0.125
-        assert!((tent(0.125) + 0.5).abs() < 1e-6);
-        assert_eq!(shutter_time(0.5, 1.0, 3.0), 2.0);
-        assert_eq!(shutter_time(0.0, 1.0, 3.0), 1.0);
-        assert_eq!(shutter_time(0.7, 2.0, 2.0), 2.0);
-    }
-
-    #[test]
-    fn hemisphere_sphere_cone() {
-        // Monte Carlo check: E[cos θ] under the cosine pdf is 2/3; uniform sphere mean ~0.
-        let n = 4096;
-        let (mut cos_mean, mut sph) = (0.0f64, Vec3::ZERO);
-        for i in 0..n {
-            let (u1, u2) = (halton(0, i) as f32, halton(1, i) as f32);
-            let d = cosine_hemisphere(u1, u2);
-            assert!((d.length() - 1.0).abs() < 1e-5 && d.z >= 0.0);
-            cos_mean += f64::from(d.z);
-            let s = uniform_sphere(u1, u2);
-            assert!((s.length() - 1.0).abs() < 1e-5);
-            sph += s;
-            let c = uniform_cone(u1, u2, 0.8);
-            assert!(c.z >= 0.8 - 1e-6);
-        }
-        assert!((cos_mean / f64::from(n) - 2.0 / 3.0).abs() < 2e-3);
-        assert!((sph / n as f32).length() < 5e-3);
-        assert!((uniform_cone_pdf(-1.0) - UNIFORM_SPHERE_PDF).abs() < 1e-7);
-        let w = Vec3::new(0.3, -0.5, 0.81).normalize();
-        let (u, v) = basis_from_w(w);
-        assert!(u.dot(v).abs() < 1e-6 && u.dot(w).abs() < 1e-6 && v.dot(w).abs() < 1e-6);
-        assert!((u.cross(v) - w).length() < 1e-5);
-        assert!((to_world(Vec3::Z, u, v, w) - w).length() < 1e-6);
     }
 
     #[test]

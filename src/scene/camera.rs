@@ -1,4 +1,4 @@
-//! `camera { type ... }` (grammar §5.8), including motion steps in the 0.07.3
+//! `camera { type ... }` (Sunflow's `SCParser.parseCamera`), including motion steps in the 0.07.3
 //! form (`steps N times t0 t1`) and the 0.07.2 form (no `times`).
 use super::desc::*;
 use super::lexer::Token;

@@ -203,7 +203,7 @@ mod tests {
 
     #[test]
     fn blackbody_magnitudes_match_sunflow() {
-        // Luminance figures recomputed from Sunflow's formula (grammar §3.1).
+        // Luminance figures recomputed from Sunflow's formula (Sunflow's `Color` / `ColorFactory`).
         let y = |k: f32| {
             let c = blackbody(k);
             0.2126 * c.r as f64 + 0.7152 * c.g as f64 + 0.0722 * c.b as f64

@@ -623,6 +623,14 @@ pub struct Scene {
     /// for messages about a file that cannot be read; see [`Scene::named_at`].
     #[serde(skip)]
     pub file_refs: std::collections::HashMap<AssetPath, SourcePos>,
+    /// Bytes read from the scene file and its includes, and how many of
+    /// them were top-level tokens skipped as unrecognized: a file that is
+    /// mostly not scene statements (binary garbage, another format) is
+    /// refused by `render` and at submit (see [`Scene::not_a_scene`]).
+    #[serde(skip)]
+    pub source_bytes: u64,
+    #[serde(skip)]
+    pub unrecognized_bytes: u64,
 }
 
 impl Scene {
@@ -648,7 +656,39 @@ impl Scene {
             warnings: Vec::new(),
             files: Vec::new(),
             file_refs: std::collections::HashMap::new(),
+            source_bytes: 0,
+            unrecognized_bytes: 0,
         }
+    }
+
+    /// Set when more than half of the bytes read were skipped as
+    /// unrecognized top-level tokens.
+    pub fn garbage_message(&self) -> Option<String> {
+        (self.unrecognized_bytes * 2 > self.source_bytes).then(|| {
+            format!(
+                "{} of its {} bytes are unrecognized tokens; this does not look like a Sunflow scene",
+                self.unrecognized_bytes, self.source_bytes
+            )
+        })
+    }
+
+    /// Why this parse is not a scene worth rendering: no camera, or more
+    /// than half of its bytes skipped as unrecognized tokens. `check` only
+    /// warns about both; `render` and the farm refuse them.
+    pub fn not_a_scene(&self) -> Option<super::SceneError> {
+        let message = if let Some(m) = self.garbage_message() {
+            m
+        } else if self.camera.is_none() {
+            "the scene has no camera".to_string()
+        } else {
+            return None;
+        };
+        Some(super::SceneError {
+            file: self.file.clone(),
+            line: 0,
+            column: 0,
+            message,
+        })
     }
 
     /// The place (file, line, column) that first names the referenced file

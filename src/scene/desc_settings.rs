@@ -13,21 +13,46 @@ pub enum Sampler {
     Multipass,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+/// One of Sunflow's nine image filters (`core/filter/*`); the kernels are in
+/// `render::filter`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Filter {
+    /// Size 1, constant 1.
     Box,
+    /// Size 2, `1 − |x|`.
     Triangle,
+    /// Size 3, `e^(−x²) − e^(−9)` (Sunflow subtracts `e^(−size²)`, so the kernel is
+    /// still about 0.105 at the window edge ±1.5).
     Gaussian,
+    /// Size 4, Mitchell–Netravali with B = C = 1/3.
     Mitchell,
+    /// Size 4, Catmull-Rom cubic, unnormalised (value 2 at 0).
     CatmullRom,
+    /// Size 4, `sinc(3t)·sinc(t)` with `t = x/2`.
     Lanczos,
+    /// Size 4, 4-term Blackman-Harris window stretched over [−2, 2].
     BlackmanHarris,
+    /// Size 4, `sin(πx)/(πx)` truncated at ±2 (no window).
     Sinc,
+    /// Size 4, uniform cubic B-spline (0.07.3).
     Bspline,
 }
 
 impl Filter {
+    /// All filters, in Sunflow's registry order.
+    pub const ALL: [Filter; 9] = [
+        Filter::Box,
+        Filter::Triangle,
+        Filter::Gaussian,
+        Filter::Mitchell,
+        Filter::CatmullRom,
+        Filter::Lanczos,
+        Filter::BlackmanHarris,
+        Filter::Sinc,
+        Filter::Bspline,
+    ];
+
     /// Full support width in pixels (Sunflow's filter sizes).
     pub fn size(self) -> f32 {
         match self {

@@ -1,4 +1,4 @@
-//! `light { type ... }` (grammar §5.14).
+//! `light { type ... }` (Sunflow's `SCParser.parseLightBlock`).
 use super::desc::*;
 use super::lexer::Token;
 use super::parser::{FileParser, PResult, Search};

@@ -1,4 +1,5 @@
-//! `object { ... }` (every geometry type, grammar §5.11) and `instance { ... }` (§5.13).
+//! `object { ... }` (every geometry type; Sunflow's `SCParser.parseObjectBlock`) and `instance { ... }`
+//! (`SCParser.parseInstanceBlock`).
 use super::desc::*;
 use super::lexer::Token;
 use super::parser::{show, FileParser, PResult, Search};
@@ -244,7 +245,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
         Ok(())
     }
 
-    /// `points`, `triangles`, `normals`, `uvs`, `[face_shaders]` (§5.11.2).
+    /// `points`, `triangles`, `normals`, `uvs`, `[face_shaders]` (the `generic-mesh` branch of `SCParser.parseObjectBlock`).
     fn generic_mesh(&mut self, name: &str) -> PResult<TriangleMesh> {
         self.expect("points")?;
         let np = self.count("points")?;

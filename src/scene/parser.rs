@@ -240,6 +240,19 @@ impl<'a, 'c> FileParser<'a, 'c> {
         }
     }
 
+    /// A positive integer (image sizes: Sunflow would render nothing, or
+    /// divide by it, for zero or less).
+    pub fn positive_int(&mut self, what: &str) -> PResult<i32> {
+        let t = self.lex.next();
+        match t.and_then(|t| num::parse_i32(t.text)) {
+            Some(v) if v > 0 => Ok(v),
+            Some(v) => {
+                Err(self.err_tok(&t.unwrap(), format!("{what} must be positive, found {v}")))
+            }
+            None => Err(self.expected(&format!("an integer for {what}"), t)),
+        }
+    }
+
     /// A non-negative count.
     pub fn count(&mut self, what: &str) -> PResult<usize> {
         let t = self.lex.next();
@@ -594,6 +607,7 @@ impl<'a, 'c> FileParser<'a, 'c> {
                 }
                 b"include" => self.include()?,
                 _ => {
+                    self.ctx.scene.unrecognized_bytes += t.text.len() as u64;
                     let msg = format!("unrecognized token {}; skipped", show(Some(t)));
                     self.warn_tok(&t, msg);
                 }
@@ -611,6 +625,7 @@ fn parse_unit(ctx: &mut Ctx, path: &AssetPath, bytes: &[u8]) -> PResult<()> {
             list.push(dir.clone());
         }
     }
+    ctx.scene.source_bytes += bytes.len() as u64;
     let mut p = FileParser::new(ctx, bytes, path);
     if path.extension() == "sca" {
         p.parse_sca()
@@ -752,6 +767,15 @@ fn finish(mut ctx: Ctx) -> Result<Scene, SceneError> {
                 }),
             }
         }
+    }
+    if let Some(message) = ctx.scene.garbage_message() {
+        let file = ctx.scene.file.clone();
+        ctx.scene.warnings.push(Warning {
+            file,
+            line: 0,
+            column: 0,
+            message,
+        });
     }
     if ctx.scene.camera.is_none() {
         let file = ctx.scene.file.clone();

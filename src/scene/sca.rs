@@ -1,4 +1,4 @@
-//! The `.sca` text format (grammar §9): a flat log of Sunflow API calls,
+//! The `.sca` text format (Sunflow's `SCAsciiParser`): a flat log of Sunflow API calls,
 //! read into the same description as `.sc`. Plugin type names and parameter
 //! names are Sunflow's (`triangle_mesh`, `quad_mesh`, `box`, `wireframe`, ...).
 //!

@@ -507,6 +507,16 @@ impl<'a, 'c> FileParser<'a, 'c> {
 
     pub(super) fn sca_options(&mut self, params: &mut ParamList) -> PResult<()> {
         let p = params;
+        for (key, what) in [
+            ("resolutionX", "the image width"),
+            ("resolutionY", "the image height"),
+        ] {
+            if let (Some(v), Some(pos)) = (p.int(key), p.pos(key)) {
+                if v <= 0 {
+                    return Err(self.err_pos(&pos, format!("{what} must be positive, found {v}")));
+                }
+            }
+        }
         let raw = &mut self.ctx.raw;
         raw.width = p.int_or("resolutionX", raw.width);
         raw.height = p.int_or("resolutionY", raw.height);

@@ -1,5 +1,5 @@
 //! Render-settings statements: `image`, `background`, `filter`, `bucket`,
-//! `photons`, `gi`, `lightserver`, `trace-depths`, `override` (grammar §5.1–5.7, 5.12).
+//! `photons`, `gi`, `lightserver`, `trace-depths`, `override` (Sunflow's `SCParser.parse` top-level statements).
 use super::desc::*;
 use super::lexer::Token;
 use super::parser::{show, FileParser, PResult};
@@ -98,8 +98,8 @@ impl<'a, 'c> FileParser<'a, 'c> {
     pub(super) fn image_block(&mut self) -> PResult<()> {
         self.expect("{")?;
         if self.accept("resolution") {
-            self.ctx.raw.width = self.int("the image width")?;
-            self.ctx.raw.height = self.int("the image height")?;
+            self.ctx.raw.width = self.positive_int("the image width")?;
+            self.ctx.raw.height = self.positive_int("the image height")?;
         }
         if self.accept("sampler") {
             let t = self.token("a sampler name")?;

@@ -1,4 +1,4 @@
-//! `shader { name type ... }` and `modifier { name type ... }` (grammar §5.9–5.10).
+//! `shader { name type ... }` and `modifier { name type ... }` (Sunflow's `SCParser.parseShader` / `parseModifier`).
 use super::desc::*;
 use super::lexer::Token;
 use super::parser::{show, FileParser, PResult, Search};

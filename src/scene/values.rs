@@ -8,7 +8,7 @@ use super::parser::{show, FileParser, PResult};
 use glam::{Mat4, Vec2, Vec3};
 
 impl<'a, 'c> FileParser<'a, 'c> {
-    /// `<color>`: bare linear RGB or `{ <space> <values> }` (grammar §3.1).
+    /// `<color>`: bare linear RGB or `{ <space> <values> }` (Sunflow's `SCParser.parseColor`).
     pub fn color(&mut self, what: &str) -> PResult<Color> {
         if !self.accept("{") {
             return Ok(Color::new(

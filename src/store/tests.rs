@@ -1,4 +1,5 @@
-//! Store tests against a real SQLite file.
+//! Store tests, each run against a real SQLite file and a real PostgreSQL
+//! database (a fresh one per test on `SUNFARM_TEST_POSTGRES_URL`).
 use super::*;
 
 #[derive(Clone, Copy, Debug)]

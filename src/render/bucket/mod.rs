@@ -1,4 +1,4 @@
-//! Sunflow's bucket renderer (§7): a sub-pixel sample grid per bucket with a
+//! Sunflow's bucket renderer (`BucketRenderer`): a sub-pixel sample grid per bucket with a
 //! filter border, adaptive refinement by contrast, bilinear fill of the
 //! samples it skips, then reconstruction filtering into pixels.
 pub mod order;
@@ -43,7 +43,7 @@ impl AaPlan {
     ) -> AaPlan {
         let sub_pixel_size = if aa_max > 0 { 1 << aa_max } else { 1 };
         let min_step = if aa_max >= 0 { 1 } else { 1 << (-aa_max) };
-        // Quirk kept from Sunflow (§7.2): for 0 < min < max the first pass
+        // Quirk kept from Sunflow (`BucketRenderer.renderBucket`): for 0 < min < max the first pass
         // steps 2^min sub-pixels, not 2^(max−min).
         let max_step = if aa_min == aa_max {
             min_step

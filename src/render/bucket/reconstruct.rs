@@ -1,6 +1,6 @@
 //! Reconstruction: the bucket's sub-pixel samples filtered into pixels.
 //!
-//! Quirk kept from Sunflow (§7.5): a pixel's window starts `fs` sub-pixels
+//! Quirk kept from Sunflow (`BucketRenderer`'s filter loop): a pixel's window starts `fs` sub-pixels
 //! before its first sub-pixel and has 2·fs+1 taps, so with supersampling it
 //! is asymmetric (it misses the last sub−1 samples right and below). We
 //! match it for pixel-level agreement with Sunflow.

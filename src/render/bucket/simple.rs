@@ -1,4 +1,4 @@
-//! The non-bucket samplers of `image { sampler … }` (§7.6, §7.8), rendered
+//! The non-bucket samplers of `image { sampler … }` (Sunflow's `SimpleRenderer` and `ProgressiveRenderer`), rendered
 //! per bucket so the farm can split them like the bucket sampler:
 //!
 //! - `fast` and `ipr`: one camera ray per pixel at the integer raster

@@ -1,7 +1,7 @@
 //! Image-based infinite light (Sunflow's `ibl`): a lat-long environment map around
 //! the scene, importance sampled.
 //!
-//! Mapping (§5.14.5): a direction with local coordinates (x, y, z) reads the texture
+//! Mapping (Sunflow's `ImageBasedLight`): a direction with local coordinates (x, y, z) reads the texture
 //! at `u = 0.5 − atan2(z, x)/(2π)`, `v = acos(y)/π`, with the texture's convention
 //! (v = 0 is the bottom row of the file, smoothstep bilinear filtering). The local
 //! frame, measured against Sunflow renders (spherical camera, synthetic maps in
@@ -23,9 +23,6 @@
 //! `lock true`: [`Ibl::lock`] precomputes `samples` (and `lowsamples`) fixed
 //! directions from a Hammersley set (`i/n`, `halton(0, i)`) as Sunflow does, each with
 //! the weight `radiance / pdf`; a shading point averages `weight · f · cos` over them.
-
-// Until the light dispatch constructs it, the model is only used by its tests.
-#![allow(dead_code)]
 
 use crate::render::control::Ticker;
 use crate::render::sampler::{radical_inverse_base2, Distribution2D};
@@ -147,15 +144,6 @@ impl Ibl {
         &self.low_samples
     }
 
-    pub fn texture(&self) -> &Texture {
-        &self.texture
-    }
-
-    /// Local (u, v, w = center) coordinates of a world direction.
-    pub fn to_local(&self, dir: Vec3) -> Vec3 {
-        self.basis.transpose() * dir
-    }
-
     /// Texture coordinates of a world direction.
     #[inline]
     pub fn uv(&self, dir: Vec3) -> (f32, f32) {
@@ -267,7 +255,7 @@ mod tests {
                 (u2.rem_euclid(1.0) - u).abs() < 1e-4 && (v2 - v).abs() < 1e-4,
                 "{u} {v}"
             );
-            assert_eq!(ibl.radiance(d), ibl.texture().lookup(u2, v2));
+            assert_eq!(ibl.radiance(d), ibl.texture.lookup(u2, v2));
         }
     }
 

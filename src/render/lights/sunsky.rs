@@ -27,9 +27,6 @@
 //! polar cells, uniform in cos θ inside a cell so the pdf is constant per cell),
 //! weighted by luminance × solid angle.
 
-// Until the light dispatch constructs it, the model is only used by its tests.
-#![allow(dead_code)]
-
 use crate::render::sampler::Distribution2D;
 use glam::{Mat3, Vec3};
 use std::f64::consts::PI;
@@ -93,13 +90,8 @@ pub struct SunSky {
     basis: Mat3,
     sun_world: Vec3,
     sun_local: Vec3,
-    sun_theta: f64,
     sun_radiance: Vec3,
-    turbidity: f32,
     ground: Ground,
-    zenith_y: f64,
-    zenith_x: f64,
-    zenith_yy: f64,
     perez_y: [f64; 5],
     perez_x: [f64; 5],
     perez_yy: [f64; 5],
@@ -213,7 +205,7 @@ pub fn sun_color(theta: f64, t: f64) -> Vec3 {
     constrain_rgb(xyz_to_srgb_matrix() * xyz)
 }
 
-/// The direction-dependent factor of [`perez`] from cos θ, γ and cos γ
+/// The direction-dependent factor of the Perez function from cos θ, γ and cos γ
 /// (the per-sample form: no trigonometry besides what the caller has).
 #[inline]
 fn perez_num(lam: &[f64; 5], cos_theta: f64, gamma: f64, cos_gamma: f64) -> f64 {
@@ -227,11 +219,20 @@ fn perez_den(lam: &[f64; 5], sun_theta: f64) -> f64 {
         * (1.0 + lam[2] * (lam[3] * sun_theta).exp() + lam[4] * sun_theta.cos().powi(2))
 }
 
-fn perez(lam: &[f64; 5], theta: f64, gamma: f64, sun_theta: f64, zenith: f64) -> f64 {
-    let den = perez_den(lam, sun_theta);
-    let num = (1.0 + lam[0] * (lam[1] / theta.cos()).exp())
-        * (1.0 + lam[2] * (lam[3] * gamma).exp() + lam[4] * gamma.cos() * gamma.cos());
-    zenith * num / den
+/// Zenith luminance in cd/m² and chromaticity (x, y) for the sun at zenith
+/// angle `th` and turbidity `t` (Preetham et al.).
+fn zenith(th: f64, t: f64) -> (f64, f64, f64) {
+    let (th2, th3, t2) = (th * th, th.powi(3), t * t);
+    let chi = (4.0 / 9.0 - t / 120.0) * (PI - 2.0 * th);
+    // kcd/m² → cd/m²
+    let zenith_y = ((4.0453 * t - 4.9710) * chi.tan() - 0.2155 * t + 2.4192) * 1000.0;
+    let zenith_x = (0.00165 * th3 - 0.00374 * th2 + 0.00208 * th) * t2
+        + (-0.02902 * th3 + 0.06377 * th2 - 0.03202 * th + 0.00394) * t
+        + (0.11693 * th3 - 0.21196 * th2 + 0.06052 * th + 0.25885);
+    let zenith_yy = (0.00275 * th3 - 0.00610 * th2 + 0.00316 * th) * t2
+        + (-0.04212 * th3 + 0.08970 * th2 - 0.04153 * th + 0.00515) * t
+        + (0.15346 * th3 - 0.26756 * th2 + 0.06669 * th + 0.26688);
+    (zenith_y, zenith_x, zenith_yy)
 }
 
 impl SunSky {
@@ -251,16 +252,7 @@ impl SunSky {
             Vec3::ZERO
         };
 
-        let (th, th2, th3, t2) = (sun_theta, sun_theta * sun_theta, sun_theta.powi(3), t * t);
-        let chi = (4.0 / 9.0 - t / 120.0) * (PI - 2.0 * th);
-        // kcd/m² → cd/m²
-        let zenith_y = ((4.0453 * t - 4.9710) * chi.tan() - 0.2155 * t + 2.4192) * 1000.0;
-        let zenith_x = (0.00165 * th3 - 0.00374 * th2 + 0.00208 * th) * t2
-            + (-0.02902 * th3 + 0.06377 * th2 - 0.03202 * th + 0.00394) * t
-            + (0.11693 * th3 - 0.21196 * th2 + 0.06052 * th + 0.25885);
-        let zenith_yy = (0.00275 * th3 - 0.00610 * th2 + 0.00316 * th) * t2
-            + (-0.04212 * th3 + 0.08970 * th2 - 0.04153 * th + 0.00515) * t
-            + (0.15346 * th3 - 0.26756 * th2 + 0.06669 * th + 0.26688);
+        let (zenith_y, zenith_x, zenith_yy) = zenith(sun_theta, t);
         let perez_y = [
             0.17872 * t - 1.46303,
             -0.35540 * t + 0.42749,
@@ -289,13 +281,8 @@ impl SunSky {
             basis,
             sun_world,
             sun_local,
-            sun_theta,
             sun_radiance,
-            turbidity,
             ground,
-            zenith_y,
-            zenith_x,
-            zenith_yy,
             perez_y,
             perez_x,
             perez_yy,
@@ -352,29 +339,6 @@ impl SunSky {
         self.sun_radiance
     }
 
-    pub fn turbidity(&self) -> f32 {
-        self.turbidity
-    }
-
-    /// Sun zenith angle in radians.
-    pub fn sun_theta(&self) -> f32 {
-        self.sun_theta as f32
-    }
-
-    /// Zenith luminance in cd/m² and chromaticity (x, y).
-    pub fn zenith(&self) -> (f32, f32, f32) {
-        (
-            self.zenith_y as f32,
-            self.zenith_x as f32,
-            self.zenith_yy as f32,
-        )
-    }
-
-    /// Local (u, v, w = up) coordinates of a world direction.
-    pub fn to_local(&self, dir: Vec3) -> Vec3 {
-        self.basis.transpose() * dir
-    }
-
     /// Sky radiance seen along world direction `dir` (camera rays that escape, sky samples).
     #[inline]
     pub fn sky_radiance(&self, dir: Vec3) -> Vec3 {
@@ -413,14 +377,6 @@ impl SunSky {
         constrain_rgb(XYZ_TO_SRGB * xyz)
     }
 
-    /// Importance-sample a sky direction: (world direction, sky radiance, solid-angle pdf).
-    /// The pdf is 0 only where the sky (or ground) is black.
-    #[inline]
-    pub fn sample(&self, u1: f32, u2: f32) -> (Vec3, Vec3, f32) {
-        let (dir, local, pdf) = self.sample_dir(u1, u2);
-        (dir, self.sky_radiance_local(local), pdf)
-    }
-
     /// [`SunSky::sample`] without the radiance: (world direction, local
     /// direction for [`SunSky::radiance_local`], solid-angle pdf). The
     /// radiance costs an acos and four exps, so the light evaluates it only
@@ -442,6 +398,35 @@ impl SunSky {
     #[inline]
     pub fn radiance_local(&self, local: Vec3) -> Vec3 {
         self.sky_radiance_local(local)
+    }
+}
+
+/// What the tests check the sampling table against: the full sample and its
+/// pdf recomputed from a direction, plus the model's intermediate values.
+#[cfg(test)]
+impl SunSky {
+    /// Sun zenith angle in radians.
+    pub fn sun_theta(&self) -> f32 {
+        self.sun_local.z.clamp(-1.0, 1.0).acos()
+    }
+
+    /// Zenith luminance in cd/m² and chromaticity (x, y) at `turbidity`.
+    pub fn zenith(&self, turbidity: f32) -> (f32, f32, f32) {
+        let (y, x, yy) = zenith(f64::from(self.sun_theta()), f64::from(turbidity));
+        (y as f32, x as f32, yy as f32)
+    }
+
+    /// Local (u, v, w = up) coordinates of a world direction.
+    pub fn to_local(&self, dir: Vec3) -> Vec3 {
+        self.basis.transpose() * dir
+    }
+
+    /// Importance-sample a sky direction: (world direction, sky radiance, solid-angle pdf).
+    /// The pdf is 0 only where the sky (or ground) is black.
+    #[inline]
+    pub fn sample(&self, u1: f32, u2: f32) -> (Vec3, Vec3, f32) {
+        let (dir, local, pdf) = self.sample_dir(u1, u2);
+        (dir, self.sky_radiance_local(local), pdf)
     }
 
     /// Solid-angle pdf of [`SunSky::sample`] producing world direction `dir`.
@@ -505,12 +490,16 @@ mod tests {
         // Hand-computed from the paper's formula: T = 2, θs = 45° → 4.4696 kcd/m²;
         // T = 10 → 22.869 kcd/m².
         let s = sky(elevation_dir(45.0), 2.0);
-        assert!((s.zenith().0 - 4469.64).abs() < 1.0, "{:?}", s.zenith());
-        assert!((sky(elevation_dir(45.0), 10.0).zenith().0 - 22868.7).abs() < 3.0);
+        assert!(
+            (s.zenith(2.0).0 - 4469.64).abs() < 1.0,
+            "{:?}",
+            s.zenith(2.0)
+        );
+        assert!((sky(elevation_dir(45.0), 10.0).zenith(10.0).0 - 22868.7).abs() < 3.0);
         for t in [2.0, 4.0, 6.0, 8.0, 10.0] {
             for elev in [10.0, 30.0, 60.0, 85.0] {
                 let s = sky(elevation_dir(elev), t);
-                let (y, cx, cy) = s.zenith();
+                let (y, cx, cy) = s.zenith(t);
                 assert!((500.0..80_000.0).contains(&y), "T {t} elev {elev}: Y {y}");
                 assert!(
                     (0.2..0.45).contains(&cx) && (0.2..0.45).contains(&cy),
@@ -526,8 +515,8 @@ mod tests {
             }
             // hazier sky is brighter at the zenith for a high sun
             assert!(
-                sky(elevation_dir(60.0), t + 1.0).zenith().0
-                    > sky(elevation_dir(60.0), t).zenith().0
+                sky(elevation_dir(60.0), t + 1.0).zenith(t + 1.0).0
+                    > sky(elevation_dir(60.0), t).zenith(t).0
             );
         }
     }

@@ -1,5 +1,6 @@
 //! Surface shaders, one enum variant per Sunflow shader plugin, plus the
-//! emitters of primitive lights. `shade` is the single dispatch point.
+//! emitters of primitive lights. `RenderData::shade` (in `build.rs`) is the single
+//! dispatch point.
 mod debug;
 mod specular;
 
