@@ -295,3 +295,42 @@ fn cli_render_warns_when_the_resolution_stretches() {
         "{stderr}"
     );
 }
+
+#[test]
+fn cli_render_refuses_what_is_not_a_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, bytes: &[u8]| {
+        let scene = dir.path().join(name);
+        std::fs::write(&scene, bytes).unwrap();
+        let r = Command::new(env!("CARGO_BIN_EXE_sunfarm"))
+            .arg("render")
+            .arg(&scene)
+            .arg("-o")
+            .arg(dir.path().join("out.png"))
+            .args(["--threads", "1", "--quiet"])
+            .output()
+            .unwrap();
+        (
+            r.status.code(),
+            String::from_utf8_lossy(&r.stderr).into_owned(),
+        )
+    };
+    // Binary noise: refused, not rendered as a black default image.
+    let noise: Vec<u8> = (0..2048u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+        .collect();
+    let (code, stderr) = run("noise.sc", &noise);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("does not look like a Sunflow scene"),
+        "{stderr}"
+    );
+    // A negative size names its line and column.
+    let (code, stderr) = run("neg.sc", b"image {\n  resolution -64 48\n}\n");
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("neg.sc:2:14: the image width must be positive, found -64"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("out.png").exists());
+}
