@@ -89,6 +89,21 @@ paths:
         again to the unpacked size (413), `--max-upload-parts` to the
         entries (413), 16 path components (400), `--max-upload-folders`
         (413). A damaged or truncated archive is a 400.
+
+        **Blob references** (content-addressed assets): every file of a job
+        is stored once per server by its SHA-256, shared by every job and
+        frame that uses it, and removed with the last job using it. A client
+        asks `HEAD /v1/blobs/{sha256}` which files the server has, uploads
+        the others with `PUT /v1/blobs/{sha256}`, and then sends each file as
+        a reference instead of its bytes: a multipart `scene_ref` or
+        `asset_ref` part whose filename is the path (as for `scene`/`asset`)
+        and whose body is the file's SHA-256 (64 lowercase hex digits), or
+        in a tar body an empty regular file whose pax extended header has
+        the record `SUNFARM.sha256=<hex>` (a reference entry with data is a
+        400). A reference to a blob the server does not have is a 409
+        `conflict` naming it (put it, then submit again); a malformed one is
+        a 400. References count as parts like files; the blobs they name
+        may total at most `--max-upload-mb` (422).
       parameters:
         - name: scene
           in: query
@@ -177,6 +192,14 @@ paths:
                   type: string
                   maxLength: 4096
                   description: A sequence's frame set (`1-240`, `1-240x2`, `1,5,10-20`); needs `scene_pattern`.
+                scene_ref:
+                  type: string
+                  pattern: "^\\s*[0-9a-f]{64}\\s*$"
+                  description: Instead of `scene`, the SHA-256 of a blob the server has; filename = the scene's name.
+                asset_ref:
+                  type: array
+                  items: { type: string, pattern: "^\\s*[0-9a-f]{64}\\s*$" }
+                  description: Instead of an `asset` part, the SHA-256 of a blob the server has; filename = path relative to the scene.
       responses:
         "201":
           description: Job created (queued).
@@ -191,6 +214,7 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "403": { $ref: "#/components/responses/Forbidden" }
         "408": { $ref: "#/components/responses/Error" }
+        "409": { $ref: "#/components/responses/Conflict" }
         "413": { $ref: "#/components/responses/PayloadTooLarge" }
         "415": { $ref: "#/components/responses/Error" }
         "422": { $ref: "#/components/responses/Unprocessable" }
@@ -620,6 +644,67 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
 
+  /v1/blobs/{sha256}:
+    parameters:
+      - name: sha256
+        in: path
+        required: true
+        description: The blob's SHA-256, 64 lowercase hex digits (anything else is a 400).
+        schema: { type: string, pattern: "^[0-9a-f]{64}$" }
+    head:
+      tags: [jobs]
+      operationId: headBlob
+      summary: Whether the server has a blob
+      description: |
+        200 (with the blob's size as `Content-Length`) when the server has
+        the file with this SHA-256, from an upload or any job's files; 404
+        otherwise. Lets a client send only the files the server lacks.
+      responses:
+        "200":
+          description: The server has the blob.
+          headers:
+            Content-Length:
+              schema: { type: integer }
+              description: The blob's size in bytes.
+        "400": { description: Not a SHA-256. }
+        "401": { description: Missing or wrong bearer token. }
+        "404": { description: No such blob. }
+    put:
+      tags: [jobs]
+      operationId: putBlob
+      summary: Upload a blob
+      description: |
+        Stores the body as the blob named by its SHA-256, for submissions
+        to name by reference (`scene_ref`/`asset_ref` parts). The body is
+        hashed as it streams and kept only when its SHA-256 is the one in
+        the path (400 otherwise, nothing kept); at most `--max-upload-mb`
+        (413). When the server already has the blob the answer is 200 and
+        the body is not needed. Blobs uploaded but not used by any job may
+        total at most 4 × `--max-upload-mb` (413 beyond) and are removed
+        an hour after their last upload; a blob used by jobs is removed
+        with the last of them.
+      requestBody:
+        required: true
+        content:
+          application/octet-stream:
+            schema: { type: string, format: binary }
+      responses:
+        "200":
+          description: The server already had the blob.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Blob" }
+        "201":
+          description: Stored.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Blob" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/Error" }
+        "413": { $ref: "#/components/responses/PayloadTooLarge" }
+
   /healthz:
     get:
       tags: [operations]
@@ -674,7 +759,9 @@ paths:
         `sunfarm_render_threads`, `sunfarm_buckets_rendered_total`,
         `sunfarm_bucket_failures_total`, `sunfarm_rays_total`,
         `sunfarm_render_seconds_total`, `sunfarm_submissions_checking`,
-        `sunfarm_submissions_abandoned_total`.
+        `sunfarm_submissions_abandoned_total`,
+        `sunfarm_blob_bytes_received_total` (file content received by
+        `PUT /v1/blobs` and in submissions; references add nothing).
       responses:
         "200":
           description: Metrics.
@@ -729,7 +816,7 @@ paths:
         - name: file
           in: path
           required: true
-          schema: { type: string, enum: [app.js, app.css] }
+          schema: { type: string, enum: [app.js, frames.js, app.css] }
       responses:
         "200":
           description: The file.
@@ -930,6 +1017,12 @@ components:
             count: { type: integer }
             done: { type: integer, description: Frames whose images are assembled. }
 
+    Blob:
+      type: object
+      required: [sha256, size]
+      properties:
+        sha256: { type: string, pattern: "^[0-9a-f]{64}$" }
+        size: { type: integer, minimum: 0 }
     Frame:
       type: object
       required: [frame, scene_file, status, width, height, buckets_done, buckets_total,

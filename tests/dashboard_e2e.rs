@@ -4,8 +4,9 @@
 //! One test walks what a person does: enter the token, upload a scene with
 //! a texture through the form, watch the job reach 100 % and show its final
 //! image, see a scene error with its file and line, follow a second job's
-//! live preview, change its priority, cancel it, delete it, and filter the
-//! list. The job page's screenshot is kept as an artifact
+//! live preview, change its priority, cancel it, delete it, filter the
+//! list, and submit a sequence from a folder with a frame pattern, watching
+//! its filmstrip fill in, viewing one frame and downloading it and the tar. The job page's screenshot is kept as an artifact
 //! (`target/tmp/dashboard.png`; `SUNFARM_UPDATE_SCREENSHOT=1` also writes
 //! `docs/dashboard.png`).
 //!
@@ -209,14 +210,31 @@ async fn dashboard_in_headless_chromium() {
         },
     )
     .await;
-    let files = write_scene_folder(&[
-        ("floor.sc", textured_scene().as_bytes()),
-        ("tex/checker.png", &checker_png()),
+    // The example sequence under shot/ (its files as they are in the repo).
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/sequence");
+    let mut shot: Vec<(String, Vec<u8>)> = ["orbit.inc.sc", "textures/brick.jpg"]
+        .iter()
+        .map(|f| f.to_string())
+        .chain((1..=12).map(|n| format!("shot.{n:04}.sc")))
+        .map(|f| {
+            (
+                format!("shot/{f}"),
+                std::fs::read(example.join(&f)).unwrap(),
+            )
+        })
+        .collect();
+    shot.push(("shot/.hidden".into(), b"not sent".to_vec()));
+    let (textured, checker) = (textured_scene(), checker_png());
+    let mut listed: Vec<(&str, &[u8])> = vec![
+        ("floor.sc", textured.as_bytes()),
+        ("tex/checker.png", &checker),
         ("broken.sc", b"image {\n  resolution 64 abc\n}\n"),
-        ("project/floor.sc", textured_scene().as_bytes()),
-        ("project/tex/checker.png", &checker_png()),
+        ("project/floor.sc", textured.as_bytes()),
+        ("project/tex/checker.png", &checker),
         ("project/.hidden", b"not sent"),
-    ]);
+    ];
+    listed.extend(shot.iter().map(|(p, b)| (p.as_str(), &b[..])));
+    let files = write_scene_folder(&listed);
     let profile = tempfile::tempdir().unwrap();
     let downloads = tempfile::tempdir().unwrap();
     let driver = start_driver(&chromedriver).await;
@@ -599,4 +617,115 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
         short,
     )
     .await;
+    sequence_steps(browser, server, files, downloads).await;
+}
+
+/// A sequence from the upload form (a folder, a pattern, a frame set): the
+/// job page shows a filmstrip whose frames fill in as they finish, a viewer
+/// for the picked frame, and downloads of that frame and of every frame.
+async fn sequence_steps(browser: &Client, server: &TestServer, files: &Path, downloads: &Path) {
+    let (long, short) = (Duration::from_secs(90), Duration::from_secs(10));
+    browser.goto(&server.url("/#/")).await.unwrap();
+    css(browser, "#pattern-input")
+        .await
+        .send_keys("shot.####.sc")
+        .await
+        .unwrap();
+    css(browser, "#frames-input")
+        .await
+        .send_keys("1-3")
+        .await
+        .unwrap();
+    css(browser, "#folder-input")
+        .await
+        .send_keys(files.join("shot").to_str().unwrap())
+        .await
+        .unwrap();
+    css(browser, "#submit-button").await.click().await.unwrap();
+    let hash = wait_js(
+        browser,
+        "location.hash.startsWith('#/jobs/') && location.hash",
+        short,
+    )
+    .await;
+    let id = hash
+        .as_str()
+        .unwrap()
+        .trim_start_matches("#/jobs/")
+        .to_string();
+    let job = server.job(&id).await;
+    assert_eq!(job["frames"]["count"], 3, "{job}");
+    assert!(!server
+        .data_dir()
+        .join(format!("jobs/{id}/scene/.hidden"))
+        .exists());
+    wait_js(
+        browser,
+        "document.querySelectorAll('#filmstrip li').length === 3",
+        short,
+    )
+    .await;
+    // Every frame turns done with its thumbnail, without a reload.
+    wait_js(
+        browser,
+        "(() => { const li = [...document.querySelectorAll('#filmstrip li')]; \
+         return li.length === 3 && li.every((l) => l.dataset.status === 'done' && \
+         l.querySelector('img').src.startsWith('blob:') && \
+         l.querySelector('progress').value === 1); })()",
+        long,
+    )
+    .await;
+    assert!(text_of(browser, "#frames-count").await.contains("3 of 3"));
+    // The viewer shows the picked frame; the downloads follow it.
+    css(browser, "#filmstrip li[data-frame='2'] button")
+        .await
+        .click()
+        .await
+        .unwrap();
+    wait_js(
+        browser,
+        "(() => { const i = document.getElementById('job-image'); \
+         return i.dataset.frame === '2' && i.dataset.kind === 'final'; })()",
+        short,
+    )
+    .await;
+    let href = js(browser, "document.getElementById('download-exr').href").await;
+    assert!(
+        href.as_str()
+            .unwrap()
+            .ends_with(&format!("/v1/jobs/{id}/frames/2/image.exr")),
+        "{href}"
+    );
+    assert_eq!(
+        js(browser, "document.getElementById('download-tar').hidden").await,
+        false
+    );
+    let (status, exr) = server
+        .get_bytes(&format!("/v1/jobs/{id}/frames/2/image.exr"))
+        .await;
+    assert_eq!(status, 200);
+    css(browser, "#download-exr").await.click().await.unwrap();
+    let saved = downloads.join("shot.0002.exr");
+    let deadline = Instant::now() + short;
+    while std::fs::read(&saved).ok().as_deref() != Some(&exr[..]) {
+        assert!(
+            Instant::now() < deadline,
+            "no frame download; folder holds {:?}",
+            std::fs::read_dir(downloads).unwrap().collect::<Vec<_>>()
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    css(browser, "#download-tar").await.click().await.unwrap();
+    let tar = downloads.join("shot.tar");
+    let (_, served) = server.get_bytes(&format!("/v1/jobs/{id}/images.tar")).await;
+    let deadline = Instant::now() + short;
+    while std::fs::read(&tar).ok().as_deref() != Some(&served[..]) {
+        assert!(Instant::now() < deadline, "no tar download");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let shot = browser.screenshot().await.unwrap();
+    save_png(
+        &Path::new(env!("CARGO_TARGET_TMPDIR")).join("dashboard-sequence.png"),
+        &shot,
+    );
 }

@@ -566,3 +566,127 @@ async fn cancel_on_one_replica_stops_the_workers() {
     );
     assert!(done < job["buckets_total"].as_i64().unwrap());
 }
+
+/// Per frame of a sequence: the multipart form of `files` (no `scene` part).
+fn sequence_upload(files: &[(String, Vec<u8>)], frames: &str) -> reqwest::multipart::Form {
+    let mut form = reqwest::multipart::Form::new()
+        .text("scene_pattern", "f_%03d.sc")
+        .text("frames", frames.to_string());
+    for (rel, bytes) in files {
+        form = form.part(
+            "asset",
+            reqwest::multipart::Part::bytes(bytes.clone()).file_name(rel.clone()),
+        );
+    }
+    form
+}
+
+async fn count(db: &sqlx::PgPool, sql: &str) -> i64 {
+    sqlx::query(sql).fetch_one(db).await.unwrap().get(0)
+}
+
+/// A remote worker SIGKILLed in the middle of a sequence's frame: its
+/// buckets come back when its leases expire, other workers finish, every
+/// bucket is rendered once and every frame equals the library's render.
+/// Then the same files as a second job share the stored blobs, and deleting
+/// both jobs removes them from the database.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_worker_killed_mid_frame_of_a_sequence_resumes_and_blobs_go_with_both_jobs() {
+    let (db, pool) = database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let server = spawn_server(db.url(), &dir.path().join("server"));
+    let mut victim = spawn_worker(db.url(), "victim");
+    let client = reqwest::Client::new();
+    let mut files: Vec<(String, Vec<u8>)> = (1..=3)
+        .map(|n| {
+            let scene = format!("% frame {n}\n{}", tiny_scene_with(128, 96, (1, 2)));
+            let scene = scene.replace("bucket 16 row", "bucket 32 row");
+            (format!("f_{n:03}.sc"), scene.into_bytes())
+        })
+        .collect();
+    files.push(("tex/checker.png".into(), checker_png()));
+    let r = client
+        .post(format!("{}/v1/jobs", server.base))
+        .multipart(sequence_upload(&files, "1-3"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let id = r.json::<Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    // Mid-frame: the victim holds a bucket of a frame with buckets done.
+    let mid_frame = format!(
+        "SELECT COUNT(*) FROM buckets b WHERE b.job_id = '{id}' AND b.owner = 'worker:victim' \
+         AND b.state = 'leased' AND EXISTS (SELECT 1 FROM buckets d WHERE d.job_id = b.job_id \
+         AND d.frame = b.frame AND d.state = 'done')"
+    );
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while count(&pool, &mid_frame).await == 0 {
+        assert!(Instant::now() < deadline, "the victim never got mid-frame");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    victim.sigkill();
+    let stranded = leased_by(&pool, &id, "worker:victim").await;
+    assert!(!stranded.is_empty(), "the victim finished its bucket first");
+    let _others: Vec<Proc> = ["w1", "w2"]
+        .iter()
+        .map(|n| spawn_worker(db.url(), n))
+        .collect();
+    let done = wait_completed(&client, &server.base, &id).await;
+    assert_eq!(done["frames"]["done"], 3, "{done}");
+    assert_each_bucket_rendered_once(&done);
+    let rows = bucket_rows(&pool, &id).await;
+    for idx in &stranded {
+        let (_, attempts, renders) = rows[*idx as usize];
+        assert!(
+            attempts >= 2,
+            "bucket {idx} was not claimed again: {rows:?}"
+        );
+        assert_eq!(renders, 1, "bucket {idx}");
+    }
+    assert!(rows.iter().all(|&(_, _, renders)| renders == 1), "{rows:?}");
+    let refs: Vec<(&str, &[u8])> = files.iter().map(|(p, b)| (p.as_str(), &b[..])).collect();
+    let folder = write_scene_folder(&refs);
+    for n in 1..=3 {
+        let r = client
+            .get(format!("{}/v1/jobs/{id}/frames/{n}/image.exr", server.base))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200, "frame {n}");
+        let pixels = decode_exr(&r.bytes().await.unwrap());
+        let reference = reference_render(&folder.path().join(format!("f_{n:03}.sc")));
+        assert!(pixels == reference, "frame {n} differs from the library");
+    }
+
+    // The same files again: stored once, counted twice; gone with both jobs.
+    let r = client
+        .post(format!("{}/v1/jobs", server.base))
+        .multipart(sequence_upload(&files, "1-3"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let again = r.json::<Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert_eq!(
+        count(&pool, "SELECT COUNT(*) FROM blobs WHERE refs = 2").await,
+        4
+    );
+    assert!(count(&pool, "SELECT COUNT(*) FROM blob_parts").await >= 4);
+    for job in [&id, &again] {
+        let r = client
+            .delete(format!("{}/v1/jobs/{job}", server.base))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 204);
+    }
+    assert_eq!(count(&pool, "SELECT COUNT(*) FROM blobs").await, 0);
+    assert_eq!(count(&pool, "SELECT COUNT(*) FROM blob_parts").await, 0);
+    assert_eq!(count(&pool, "SELECT COUNT(*) FROM job_blobs").await, 0);
+}

@@ -13,6 +13,7 @@ use axum::routing::get;
 
 const INDEX_HTML: &str = include_str!("dashboard/index.html");
 const APP_JS: &str = include_str!("dashboard/app.js");
+const FRAMES_JS: &str = include_str!("dashboard/frames.js");
 const APP_CSS: &str = include_str!("dashboard/app.css");
 
 /// Same-origin only: the page loads its own script, style sheet and API
@@ -51,6 +52,7 @@ async fn index() -> Response {
 async fn asset(Path(file): Path<String>) -> Result<Response, AppError> {
     match file.as_str() {
         "app.js" => Ok(embedded("text/javascript; charset=utf-8", APP_JS)),
+        "frames.js" => Ok(embedded("text/javascript; charset=utf-8", FRAMES_JS)),
         "app.css" => Ok(embedded("text/css; charset=utf-8", APP_CSS)),
         _ => Err(AppError::NotFound(format!("no dashboard file {file:?}"))),
     }

@@ -211,6 +211,7 @@ impl From<SubmitError> for AppError {
                 AppError::BadRequest(e.to_string())
             }
             SubmitError::TooManyFrames(_) => AppError::OverLimits(e.to_string()),
+            SubmitError::UnknownBlob(_) => AppError::Conflict(e.to_string()),
             SubmitError::Busy(m) => AppError::Unavailable(m),
             // Nobody reads this answer; a 400 keeps it out of the 5xx counts.
             SubmitError::Abandoned => AppError::BadRequest(e.to_string()),

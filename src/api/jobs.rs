@@ -149,21 +149,16 @@ async fn submit_inner(
                         scene_pattern = Some(upload::read_scene_pattern(&mut field, &limits).await?)
                     }
                     "frames" => frames = Some(upload::read_frames(&mut field, &limits).await?),
+                    "scene_ref" | "asset_ref" => {
+                        let is_scene = part == "scene_ref";
+                        let rel = part_path(field.file_name(), is_scene)?;
+                        tracker.file(&rel)?;
+                        let sha = upload::read_blob_ref(&mut field, &limits).await?;
+                        submission.add_reference(&rel, sha.trim(), is_scene)?;
+                    }
                     "scene" | "asset" => {
                         let is_scene = part == "scene";
-                        let rel = match (field.file_name(), is_scene) {
-                            // The scene sits at the sandbox root whatever the client's path.
-                            (Some(f), true) => {
-                                sanitize_asset_path(f.rsplit(['/', '\\']).next().unwrap_or(f))
-                            }
-                            (None, true) => Ok("scene.sc".to_string()),
-                            (Some(f), false) => sanitize_asset_path(f),
-                            (None, false) => Err(
-                                "an 'asset' part needs a filename: its path relative to the scene"
-                                    .into(),
-                            ),
-                        }
-                        .map_err(AppError::BadRequest)?;
+                        let rel = part_path(field.file_name(), is_scene)?;
                         tracker.file(&rel)?;
                         let mut file = submission.create_file(&rel, is_scene).await?;
                         while let Some(chunk) = field.chunk().await.map_err(next)? {
@@ -176,7 +171,7 @@ async fn submit_inner(
                     other => {
                         let shown: String = other.chars().take(64).collect();
                         return Err(AppError::BadRequest(format!(
-                            "unknown part {shown:?} (expected scene, asset, name, priority, scene_pattern, frames)"
+                            "unknown part {shown:?} (expected scene, asset, scene_ref, asset_ref, name, priority, scene_pattern, frames)"
                         )));
                     }
                 }
@@ -237,6 +232,8 @@ async fn submit_inner(
             ))
         }
     }
+    // Files sent by reference are put in place from the blob store.
+    submission.resolve_references(limit).await?;
     // Every uploaded file on disk before the job can exist.
     submission.sync_files().await?;
     let job = submission.finish(name, priority).await?;
@@ -247,6 +244,20 @@ async fn submit_inner(
         Json(JobView::new(&job, None, None)),
     )
         .into_response())
+}
+
+/// The path of a `scene`/`asset` part (or its `_ref` form) from its
+/// filename: a scene sits at the sandbox root whatever the client's path.
+fn part_path(file_name: Option<&str>, is_scene: bool) -> Result<String, AppError> {
+    match (file_name, is_scene) {
+        (Some(f), true) => sanitize_asset_path(f.rsplit(['/', '\\']).next().unwrap_or(f)),
+        (None, true) => Ok("scene.sc".to_string()),
+        (Some(f), false) => sanitize_asset_path(f),
+        (None, false) => {
+            Err("an 'asset' part needs a filename: its path relative to the scene".into())
+        }
+    }
+    .map_err(AppError::BadRequest)
 }
 
 fn store_io(e: std::io::Error) -> AppError {

@@ -9,7 +9,8 @@
 //! readiness, metrics, OpenAPI), `model` (the JSON job object), `error` (the
 //! one error type), `guard` (bearer token and Origin checks), `drain` (reading
 //! the rest of a request's body so the client sees the answer), `server` (the
-//! accept loop with its timeouts and connection cap).
+//! accept loop with its timeouts and connection cap), `blobs` (content-addressed
+//! assets: `HEAD`/`PUT /v1/blobs/{sha256}`).
 use crate::farm::{Farm, FarmConfig, FarmError};
 use axum::extract::{DefaultBodyLimit, Request};
 use axum::middleware;
@@ -22,6 +23,7 @@ use std::time::Duration;
 use tower_http::timeout::TimeoutBody;
 use tower_http::trace::TraceLayer;
 
+mod blobs;
 mod dashboard;
 mod drain;
 mod error;
@@ -126,7 +128,7 @@ impl RouteTable {
 }
 
 fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
-    use routing::{delete, get, patch, post};
+    use routing::{delete, get, head, patch, post, put};
     let table = RouteTable {
         protected: Router::new(),
         public: Router::new(),
@@ -178,6 +180,8 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
         true,
         get(preview::preview),
     )
+    .add("HEAD", "/v1/blobs/{sha256}", true, head(blobs::head))
+    .add("PUT", "/v1/blobs/{sha256}", true, put(blobs::put))
     .add("GET", "/metrics", true, get(health::metrics))
     .add("GET", "/healthz", false, get(health::healthz))
     .add("GET", "/readyz", false, get(health::readyz))

@@ -5,6 +5,8 @@
 //! path depth and folders, and the unpacked size (`--max-upload-mb` again,
 //! so a small gzip cannot unpack to gigabytes). Only regular files and
 //! folders are accepted: links, devices, absolute paths and `..` are refused.
+//! An empty file whose pax header has a `SUNFARM.sha256` record is a
+//! reference to that blob (see `PUT /v1/blobs/{sha256}`), not an empty file.
 use super::upload::{too_large, UploadLimits, UploadTracker};
 use super::AppError;
 use crate::farm::{sanitize_asset_path, Submission};
@@ -133,10 +135,14 @@ fn skip_padding(r: &mut impl Read, size: u64) -> Result<(), AppError> {
     Ok(())
 }
 
-/// The `path` record of a pax extended header, if any.
-fn pax_path(data: &[u8]) -> Result<Option<String>, AppError> {
+/// The pax record naming the blob an (empty) entry stands for.
+const PAX_BLOB: &[u8] = b"SUNFARM.sha256=";
+
+/// The `path` and `SUNFARM.sha256` records of a pax extended header.
+fn pax_records(data: &[u8]) -> Result<(Option<String>, Option<String>), AppError> {
     let mut rest = data;
     let mut path = None;
+    let mut blob = None;
     while !rest.is_empty() {
         let space = rest
             .iter()
@@ -154,9 +160,12 @@ fn pax_path(data: &[u8]) -> Result<Option<String>, AppError> {
                 String::from_utf8(value.to_vec()).map_err(|_| bad("a pax path is not UTF-8"))?,
             );
         }
+        if let Some(value) = record.strip_prefix(PAX_BLOB) {
+            blob = Some(String::from_utf8_lossy(value).into_owned());
+        }
         rest = &rest[len..];
     }
-    Ok(path)
+    Ok((path, blob))
 }
 
 fn unpack_entries(
@@ -168,6 +177,7 @@ fn unpack_entries(
     let mut tracker = UploadTracker::new(*limits);
     let mut block = [0u8; BLOCK];
     let mut next_name: Option<String> = None;
+    let mut next_blob: Option<String> = None;
     let mut unpacked: u64 = 0;
     loop {
         if !read_block(r, &mut block)? {
@@ -213,9 +223,11 @@ fn unpack_entries(
             }
             b'x' => {
                 let data = read_small(r, size, MAX_PAX_BYTES)?;
-                if let Some(path) = pax_path(&data)? {
+                let (path, blob) = pax_records(&data)?;
+                if let Some(path) = path {
                     next_name = Some(path);
                 }
+                next_blob = blob;
                 continue;
             }
             // Global pax headers carry no file.
@@ -226,6 +238,7 @@ fn unpack_entries(
             _ => {}
         }
         let name = next_name.take().unwrap_or(name);
+        let blob = next_blob.take();
         let shown: String = name.chars().take(128).collect();
         match kind {
             b'0' | 0 | b'7' => {}
@@ -259,6 +272,15 @@ fn unpack_entries(
             .scene
             .as_deref()
             .is_some_and(|s| sanitize_asset_path(s).is_ok_and(|s| s == rel));
+        if let Some(sha) = blob {
+            if size != 0 {
+                return Err(bad(format!(
+                    "{shown:?} names a blob (SUNFARM.sha256) and has data; a reference is empty"
+                )));
+            }
+            submission.add_reference(&rel, &sha, is_scene)?;
+            continue;
+        }
         let mut file = submission.create_file_blocking(&rel, is_scene)?;
         let copied = std::io::copy(&mut r.take(size), &mut file)
             .map_err(|e| bad(format!("unreadable archive: {e}")))?;
@@ -283,10 +305,12 @@ mod tests {
         assert!(octal(&[0x80, 0, 0, 1]).is_err());
         let record = b"28 path=a/very/long/name.sc\n";
         assert_eq!(
-            pax_path(record).unwrap().as_deref(),
+            pax_records(record).unwrap().0.as_deref(),
             Some("a/very/long/name.sc")
         );
-        assert!(pax_path(b"999 path=x\n").is_err());
-        assert!(pax_path(b"x").is_err());
+        let blob = b"27 SUNFARM.sha256=abcdef01\n";
+        assert_eq!(pax_records(blob).unwrap().1.as_deref(), Some("abcdef01"));
+        assert!(pax_records(b"999 path=x\n").is_err());
+        assert!(pax_records(b"x").is_err());
     }
 }

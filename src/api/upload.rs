@@ -137,6 +137,15 @@ pub(super) async fn read_scene_pattern(
     read_text(field, "scene_pattern", 1024, limits).await
 }
 
+/// The body of an `asset_ref`/`scene_ref` part: a blob's SHA-256 in hex
+/// (with room for surrounding white space).
+pub(super) async fn read_blob_ref(
+    field: &mut Field<'_>,
+    limits: &UploadLimits,
+) -> Result<String, AppError> {
+    read_text(field, "asset_ref", 128, limits).await
+}
+
 /// The `frames` part of a sequence (`1-240x2`).
 pub(super) async fn read_frames(
     field: &mut Field<'_>,

@@ -1,5 +1,7 @@
 //! `sunfarm check SCENE [--json]`: parse and validate a scene, and compare
-//! its resource estimate with the limits a farm would apply.
+//! its resource estimate with the limits a farm would apply. With `--frames`,
+//! SCENE is a frame pattern (`shot.####.sc`) and every frame is checked
+//! (all of them, so one run names every broken frame).
 use crate::render::budget::{self, human_bytes, human_count, BudgetError, Estimate, Limits};
 use crate::scene::{self, GeometryKind, Lens, Scene};
 use clap::Args;
@@ -8,8 +10,14 @@ use std::process::ExitCode;
 
 #[derive(Args, Debug)]
 pub struct CheckArgs {
-    /// The scene file (.sc or .sca); its folder is the sandbox root.
+    /// The scene file (.sc or .sca); its folder is the sandbox root. With
+    /// `--frames`, a frame pattern (`shot.####.sc`, `f_%04d.sc`).
     pub scene: PathBuf,
+    /// Check a sequence: the frames (`1-240`, `1-240x2`, `1,5,10-20`) of the
+    /// pattern SCENE, as `sunfarm submit --frames` would send them. With
+    /// `--json`, prints a JSON array with one document per frame.
+    #[arg(long)]
+    pub frames: Option<String>,
     /// Print the whole parsed description as JSON instead of a summary.
     #[arg(long)]
     pub json: bool,
@@ -20,15 +28,103 @@ pub struct CheckArgs {
     pub budget: super::BudgetArgs,
 }
 
+/// Most frames one `sunfarm check --frames` checks (the farm's default).
+const MAX_FRAMES: u64 = 10_000;
+
 pub fn run(args: CheckArgs) -> ExitCode {
+    let Some(spec) = &args.frames else {
+        let (ok, doc) = check_one(&args, &args.scene, false);
+        if let Some(doc) = doc {
+            if !print_json(&doc) {
+                return ExitCode::from(1);
+            }
+        }
+        return if ok {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(1)
+        };
+    };
+    let pattern = match crate::sequence::FramePattern::parse(&args.scene.to_string_lossy()) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("sunfarm check: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let frames = match crate::sequence::parse_frames(spec, MAX_FRAMES) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("sunfarm check: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut failed = Vec::new();
+    let mut docs = Vec::new();
+    for &frame in &frames {
+        let file = PathBuf::from(pattern.file(frame));
+        if !args.json {
+            println!("frame {frame}: {}", file.display());
+        }
+        let (ok, doc) = check_one(&args, &file, true);
+        if !ok {
+            eprintln!("sunfarm check: frame {frame} ({}) failed", file.display());
+            failed.push(frame.to_string());
+        }
+        if let Some(mut doc) = doc {
+            if let Some(o) = doc.as_object_mut() {
+                o.insert("frame".into(), frame.into());
+                o.insert("ok".into(), ok.into());
+            }
+            docs.push(doc);
+        }
+    }
+    if args.json && !print_json(&serde_json::Value::Array(docs)) {
+        return ExitCode::from(1);
+    }
+    if failed.is_empty() {
+        eprintln!("all {} frames passed", frames.len());
+        ExitCode::SUCCESS
+    } else {
+        eprintln!(
+            "{} of {} frames failed: {}",
+            failed.len(),
+            frames.len(),
+            failed.join(", ")
+        );
+        ExitCode::from(1)
+    }
+}
+
+fn print_json(doc: &serde_json::Value) -> bool {
+    match serde_json::to_string_pretty(doc) {
+        Ok(s) => {
+            println!("{s}");
+            true
+        }
+        Err(e) => {
+            eprintln!("cannot serialise the scene: {e}");
+            false
+        }
+    }
+}
+
+/// Checks one scene file: whether it passed and, with `--json`, its
+/// document (for a frame that does not parse, `{"file", "error"}`).
+fn check_one(
+    args: &CheckArgs,
+    path: &std::path::Path,
+    frame: bool,
+) -> (bool, Option<serde_json::Value>) {
     let opts = scene::ParseOptions {
         require_files: !args.allow_missing_files,
     };
-    let parsed = match scene::parse_file_with(&args.scene, &opts) {
+    let parsed = match scene::parse_file_with(path, &opts) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("{e}");
-            return ExitCode::from(1);
+            let doc = (args.json && frame).then(|| serde_json::json!({ "file": path.display().to_string(), "error": e.to_string() }));
+            return (false, doc);
         }
     };
     for w in &parsed.warnings {
@@ -40,23 +136,23 @@ pub fn run(args: CheckArgs) -> ExitCode {
         Ok(e) => e.clone(),
         Err(_) => budget::estimate(&parsed),
     };
+    let mut doc = None;
     if args.json {
-        let doc = serde_json::to_value(&parsed).and_then(|mut v| {
-            let b = serde_json::json!({
-                "estimate": &est,
-                "limits": &limits,
-                "error": checked.as_ref().err(),
-            });
-            if let Some(o) = v.as_object_mut() {
-                o.insert("budget".into(), b);
+        match serde_json::to_value(&parsed) {
+            Ok(mut v) => {
+                let b = serde_json::json!({
+                    "estimate": &est,
+                    "limits": &limits,
+                    "error": checked.as_ref().err(),
+                });
+                if let Some(o) = v.as_object_mut() {
+                    o.insert("budget".into(), b);
+                }
+                doc = Some(v);
             }
-            serde_json::to_string_pretty(&v)
-        });
-        match doc {
-            Ok(s) => println!("{s}"),
             Err(e) => {
                 eprintln!("cannot serialise the scene: {e}");
-                return ExitCode::from(1);
+                return (false, None);
             }
         }
     } else {
@@ -64,10 +160,10 @@ pub fn run(args: CheckArgs) -> ExitCode {
         print!("{}", budget_summary(&est, &limits));
     }
     match checked {
-        Ok(_) => ExitCode::SUCCESS,
+        Ok(_) => (true, doc),
         Err(e) => {
             eprintln!("{e}");
-            ExitCode::from(1)
+            (false, doc)
         }
     }
 }

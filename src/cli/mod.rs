@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod blob_upload;
 mod check;
 mod healthcheck;
 mod render;

@@ -6,11 +6,12 @@
 //! the upload holds exactly the files the scene names (includes, textures,
 //! meshes), each under its path relative to the scene, as `curl -F` would
 //! send them.
+use super::blob_upload::{submit_by_reference, UploadFile};
 use clap::Args;
 use eventsource_stream::Eventsource;
 use futures_util::StreamExt;
 use indicatif::{ProgressBar, ProgressStyle};
-use reqwest::multipart::{Form, Part};
+use reqwest::multipart::Form;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -104,6 +105,11 @@ impl<E: std::fmt::Display> From<E> for Failure {
 impl Failure {
     pub(super) fn new(message: String) -> Failure {
         Failure(message, None)
+    }
+
+    /// The server's answer status, when it answered with an error.
+    pub(super) fn status(&self) -> Option<reqwest::StatusCode> {
+        self.1
     }
 
     /// Worth retrying: no answer, or the server unavailable for now.
@@ -230,20 +236,9 @@ fn error_chain(e: &dyn std::error::Error) -> String {
     text
 }
 
-/// A streamed multipart part for one file on disk.
-pub(super) async fn file_part(path: &Path, name: &str) -> Result<Part, Failure> {
-    let file = tokio::fs::File::open(path)
-        .await
-        .map_err(|e| Failure::new(format!("{}: {e}", path.display())))?;
-    let len = file.metadata().await?.len();
-    let body = reqwest::Body::wrap_stream(tokio_util::io::ReaderStream::new(file));
-    Ok(Part::stream_with_length(body, len)
-        .file_name(name.to_string())
-        .mime_str("application/octet-stream")?)
-}
-
-/// The scene and the files it references, as the server's multipart form.
-async fn upload_form(args: &SubmitArgs) -> Result<(Form, usize), Failure> {
+/// The scene and the files it references, each under its path relative to
+/// the scene.
+fn upload_files(args: &SubmitArgs) -> Result<Vec<UploadFile>, Failure> {
     let scene = crate::scene::parse_file(&args.scene).map_err(|e| Failure::new(e.to_string()))?;
     let root = args.scene.parent().unwrap_or(Path::new("."));
     let scene_name = args
@@ -251,18 +246,30 @@ async fn upload_form(args: &SubmitArgs) -> Result<(Form, usize), Failure> {
         .file_name()
         .and_then(|n| n.to_str())
         .unwrap_or("scene.sc");
-    let mut form = Form::new().part("scene", file_part(&args.scene, scene_name).await?);
+    let mut files = vec![UploadFile {
+        part: "scene",
+        rel: scene_name.to_string(),
+        path: args.scene.clone(),
+    }];
     for asset in &scene.files {
-        let path = crate::scene::resolve_in(root, asset);
-        form = form.part("asset", file_part(&path, asset.as_str()).await?);
+        files.push(UploadFile {
+            part: "asset",
+            rel: asset.to_string(),
+            path: crate::scene::resolve_in(root, asset),
+        });
     }
+    Ok(files)
+}
+
+/// The text fields of a submission (name, priority).
+pub(super) fn text_fields(args: &SubmitArgs, mut form: Form) -> Form {
     if let Some(name) = &args.name {
         form = form.text("name", name.clone());
     }
     if let Some(p) = args.priority {
         form = form.text("priority", p.to_string());
     }
-    Ok((form, scene.files.len()))
+    form
 }
 
 pub(super) fn print_warnings(job: &Job) {
@@ -416,16 +423,11 @@ async fn submit(args: SubmitArgs) -> Result<bool, Failure> {
         result_kind(o)?;
     }
     let client = Client::new(&args.server, args.token.clone())?;
-    let (form, assets) = upload_form(&args).await?;
-    let res = client
-        .send(
-            client
-                .request(reqwest::Method::POST, "/v1/jobs")
-                .multipart(form),
-        )
-        .await?;
-    let job: Job = res.json().await?;
+    let files = upload_files(&args)?;
+    let assets = files.len() - 1;
+    let (job, sent) = submit_by_reference(&client, &files, |f| text_fields(&args, f)).await?;
     println!("{}", job.id);
+    eprintln!("{sent}");
     eprintln!(
         "submitted {} as job {} ({} file{} besides the scene)",
         job.name,

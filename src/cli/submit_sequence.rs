@@ -5,9 +5,10 @@
 //! sequence goes up as one multipart job. With `--wait` or `-o` the job is
 //! followed with one progress bar over all buckets, and each frame is
 //! downloaded to the output pattern as soon as it is done.
+use super::blob_upload::{submit_by_reference, UploadFile};
 use super::submit::{
-    download_from, file_part, is_final, print_warnings, progress_bar, result_kind, Client, Failure,
-    Job, SubmitArgs,
+    download_from, is_final, print_warnings, progress_bar, result_kind, text_fields, Client,
+    Failure, Job, SubmitArgs,
 };
 use crate::sequence::{parse_frames, FramePattern};
 use reqwest::multipart::Form;
@@ -84,28 +85,24 @@ pub(super) async fn submit(args: SubmitArgs, spec: &str) -> Result<bool, Failure
         result_kind(Path::new(&o.file(0)))?;
     }
     let files = files_of(&root, &pattern, &frames)?;
-    let mut form = Form::new()
-        .text("scene_pattern", pattern.to_string())
-        .text("frames", spec.to_string());
-    for (rel, path) in &files {
-        form = form.part("asset", file_part(path, rel).await?);
-    }
-    if let Some(name) = &args.name {
-        form = form.text("name", name.clone());
-    }
-    if let Some(p) = args.priority {
-        form = form.text("priority", p.to_string());
-    }
+    let uploads: Vec<UploadFile> = files
+        .iter()
+        .map(|(rel, path)| UploadFile {
+            part: "asset",
+            rel: rel.clone(),
+            path: path.clone(),
+        })
+        .collect();
     let client = Client::new(&args.server, args.token.clone())?;
-    let res = client
-        .send(
-            client
-                .request(reqwest::Method::POST, "/v1/jobs")
-                .multipart(form),
-        )
-        .await?;
-    let job: Job = res.json().await?;
+    let fields = |form: Form| {
+        let form = form
+            .text("scene_pattern", pattern.to_string())
+            .text("frames", spec.to_string());
+        text_fields(&args, form)
+    };
+    let (job, sent): (Job, _) = submit_by_reference(&client, &uploads, fields).await?;
     println!("{}", job.id);
+    eprintln!("{sent}");
     eprintln!(
         "submitted {} as job {} ({} frames, {} files)",
         job.name,

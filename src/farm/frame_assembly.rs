@@ -109,14 +109,20 @@ impl Farm {
             let paths = self.job_paths(id).frame(frame);
             std::fs::create_dir_all(&paths.dir)?;
             let faults = self.shared.config.io_faults.clone();
-            // The job's header fields, naming the frame's own scene file. No
-            // camera: only a one-image job's is kept at submission.
+            // The job's header fields, naming the frame's own scene file and
+            // camera (kept per frame at submission).
             let Some(job) = store.job(id).await? else {
                 return Ok(false);
             };
             let mut meta = self.exr_metadata(&job).await;
             meta.scene = Some(record.scene_file.clone());
-            meta.camera = None;
+            meta.camera = record.camera.as_deref().and_then(|json| {
+                serde_json::from_str(json)
+                    .map_err(|e| {
+                        tracing::warn!(job = %id, frame, error = %e, "unreadable frame camera; left out of the header");
+                    })
+                    .ok()
+            });
             let exr = self.shared.config.exr;
             self.on_assembly_pool(move || {
                 worker::write_final_images(&paths, &film, (&exr, &meta), faults.as_deref())

@@ -33,6 +33,10 @@ pub enum SubmitError {
     Abandoned,
     #[error("{0}")]
     Internal(String),
+    /// A file sent as a reference names a blob this server does not have
+    /// (409: put it first, then submit again).
+    #[error("blob {0} is not on this server: PUT /v1/blobs/{0} first, then submit again")]
+    UnknownBlob(String),
     /// A frame of a sequence is missing or does not parse (400).
     #[error("frame {frame}: {source}")]
     BadFrame {
@@ -105,6 +109,9 @@ pub struct Submission {
     folders: HashMap<String, String>,
     /// Set for a sequence job (`scene_pattern` and `frames`).
     sequence: Option<super::sequence_check::SequenceRequest>,
+    /// Files sent as blob references, by path: the blob, and its size once
+    /// it is in place ([`Submission::resolve_references`]).
+    references: HashMap<String, (String, Option<u64>)>,
     done: bool,
 }
 
@@ -125,6 +132,7 @@ impl Submission {
             written: HashSet::new(),
             folders: HashMap::new(),
             sequence: None,
+            references: HashMap::new(),
             done: false,
         })
     }
@@ -178,6 +186,71 @@ impl Submission {
             std::fs::create_dir_all(parent)?;
         }
         Ok(std::fs::File::create(path)?)
+    }
+
+    /// Records the file at `rel` (already sanitized) as a reference to blob
+    /// `sha256` (checked by the caller); its bytes are put in place by
+    /// [`Submission::resolve_references`].
+    pub fn add_reference(
+        &mut self,
+        rel: &str,
+        sha256: &str,
+        is_scene: bool,
+    ) -> Result<(), SubmitError> {
+        if !crate::store::is_sha256(sha256) {
+            let shown: String = sha256.chars().take(80).collect();
+            return Err(SubmitError::BadRequest(format!(
+                "blob reference {shown:?} for {rel:?} is not a SHA-256 (64 lowercase hex digits)"
+            )));
+        }
+        self.claim_path(rel, is_scene)?;
+        self.references
+            .insert(rel.to_string(), (sha256.to_string(), None));
+        Ok(())
+    }
+
+    /// Puts the bytes of every referenced blob in the scene folder. The
+    /// referenced blobs may total at most `max_bytes` (a reference is small,
+    /// what it names need not be). An unknown blob is
+    /// [`SubmitError::UnknownBlob`].
+    pub async fn resolve_references(&mut self, max_bytes: u64) -> Result<(), SubmitError> {
+        let mut total = 0u64;
+        let mut pending: Vec<(String, String)> = self
+            .references
+            .iter()
+            .filter(|(_, (_, size))| size.is_none())
+            .map(|(rel, (sha, _))| (rel.clone(), sha.clone()))
+            .collect();
+        pending.sort();
+        for (_, sha) in &pending {
+            let size = self
+                .farm
+                .blob_size(sha)
+                .await
+                .map_err(|e| SubmitError::Internal(e.to_string()))?
+                .ok_or_else(|| SubmitError::UnknownBlob(sha.clone()))?;
+            total = total.saturating_add(size.max(0) as u64);
+            if total > max_bytes {
+                return Err(SubmitError::OverLimits(format!(
+                    "the referenced blobs total more than the upload limit of {} MiB",
+                    max_bytes >> 20
+                )));
+            }
+        }
+        for (rel, sha) in pending {
+            let dest = self.paths.scene_dir().join(&rel);
+            if let Some(parent) = dest.parent() {
+                tokio::fs::create_dir_all(parent).await?;
+            }
+            let size = self
+                .farm
+                .materialize_blob(&sha, &dest)
+                .await
+                .map_err(|e| SubmitError::Internal(e.to_string()))?
+                .ok_or_else(|| SubmitError::UnknownBlob(sha.clone()))?;
+            self.references.insert(rel, (sha, Some(size)));
+        }
+        Ok(())
     }
 
     /// Where an uploaded body may be kept while it is unpacked (beside the
@@ -292,6 +365,7 @@ impl Submission {
             created_at: now_ms(),
             buckets,
             files: farm.files_to_store(&self.id)?,
+            blobs: Vec::new(),
             sequence: None,
         };
         self.record(new_job).await
@@ -334,6 +408,7 @@ impl Submission {
             created_at: now_ms(),
             buckets: checked.buckets,
             files: farm.files_to_store(&self.id)?,
+            blobs: Vec::new(),
             sequence: Some(checked.sequence),
         };
         self.record(new_job).await
@@ -341,11 +416,26 @@ impl Submission {
 
     async fn record(mut self, new_job: NewJob) -> Result<JobRecord, SubmitError> {
         let farm = self.farm.clone();
+        let root = self.paths.scene_dir();
+        let mut files: Vec<super::content::SubmittedFile> = self
+            .written
+            .iter()
+            .map(|rel| super::content::SubmittedFile {
+                rel: rel.clone(),
+                path: root.join(rel),
+                reference: self
+                    .references
+                    .get(rel)
+                    .and_then(|(sha, size)| size.map(|s| (sha.clone(), s))),
+            })
+            .collect();
+        files.sort_by(|a, b| a.rel.cmp(&b.rel));
+        let internal = |e: super::FarmError| SubmitError::Internal(e.to_string());
+        let files = farm.blobs_of(files).await.map_err(internal)?;
         let job = farm
-            .store()
-            .insert_job(&new_job)
+            .insert_job_with_blobs(new_job, files)
             .await
-            .map_err(|e| SubmitError::Internal(e.to_string()))?;
+            .map_err(internal)?;
         self.done = true;
         farm.job_changed(&job.id, None, JobStatus::Queued);
         farm.shared.wake.notify_one();

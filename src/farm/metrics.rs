@@ -31,6 +31,7 @@ pub struct Metrics {
     render_seconds: Counter<f64, AtomicU64>,
     pub(crate) submissions_abandoned: Counter,
     pub(crate) submissions_checking: Gauge,
+    pub(crate) blob_bytes_received: Counter,
 }
 
 impl Default for Metrics {
@@ -52,6 +53,7 @@ impl Metrics {
         let render_seconds = Counter::<f64, AtomicU64>::default();
         let submissions_abandoned = Counter::default();
         let submissions_checking = Gauge::default();
+        let blob_bytes_received = Counter::default();
         registry.register("jobs", "Jobs by status", jobs.clone());
         registry.register(
             "queue_depth",
@@ -95,8 +97,15 @@ impl Metrics {
             "Submissions being checked or waiting for the submit pool",
             submissions_checking.clone(),
         );
+        registry.register(
+            "blob_bytes_received",
+            "Bytes of file content this process received (PUT /v1/blobs and files sent whole \
+             in submissions); files sent as blob references add nothing",
+            blob_bytes_received.clone(),
+        );
         Metrics {
             registry,
+            blob_bytes_received,
             submissions_abandoned,
             submissions_checking,
             jobs,

@@ -24,6 +24,7 @@ use std::time::Duration;
 use tokio::sync::{broadcast, mpsc, Notify, OnceCell, Semaphore};
 use tokio_util::sync::CancellationToken;
 
+pub mod content;
 mod events;
 pub mod faults;
 mod frame_assembly;
@@ -330,6 +331,9 @@ pub(crate) struct FarmShared {
     pub dispatcher_done: Mutex<Option<tokio::task::JoinHandle<()>>>,
     /// Degraded state, shared by the scheduler's backoff and `/readyz`.
     pub health: Health,
+    /// File storage: held while blob files and their rows change together
+    /// (one process owns a SQLite data folder), see [`content`].
+    pub blob_lock: tokio::sync::Mutex<()>,
 }
 
 /// Handle to the running farm; cheap to clone.
@@ -443,6 +447,7 @@ impl Farm {
             shutdown: CancellationToken::new(),
             dispatcher_done: Mutex::new(None),
             health: Health::default(),
+            blob_lock: tokio::sync::Mutex::new(()),
             config,
         });
         let farm = Farm { shared };
@@ -580,7 +585,7 @@ impl Farm {
             return Ok(false);
         }
         self.drop_slot(id);
-        let existed = self.store().delete_job(id).await?;
+        let existed = self.delete_job_rows(id).await?;
         let dir = self.job_paths(id).dir;
         // A bucket still rendering may write its tile while the folder goes:
         // try again briefly (its result is dropped, the row being gone).

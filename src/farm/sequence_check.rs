@@ -99,6 +99,13 @@ pub(super) fn check_sequence(
         let checked = check_scene(&scene_dir.join(&file), config, wanted)
             .map_err(|e| frame_error(frame, &file, e))?;
         size.get_or_insert((checked.width, checked.height));
+        let camera = match &checked.camera {
+            Some(c) => Some(
+                serde_json::to_string(c)
+                    .map_err(|e| SubmitError::Internal(format!("encoding the camera: {e}")))?,
+            ),
+            None => None,
+        };
         if let serde_json::Value::Array(list) = checked.warnings {
             for w in list {
                 if warnings.len() < MAX_SEQUENCE_WARNINGS && !warnings.contains(&w) {
@@ -112,6 +119,7 @@ pub(super) fn check_sequence(
             width: checked.width as i64,
             height: checked.height as i64,
             buckets: checked.buckets.len() as i64,
+            camera,
         });
         buckets.extend(checked.buckets.iter().map(|b| NewBucket {
             x: b.x0 as i64,

@@ -291,7 +291,9 @@ impl Farm {
     /// place, then renames it into place (so a half-fetched scene is never used).
     async fn fetch_scene(&self, id: &str, paths: &JobPaths) -> Result<(), FarmError> {
         let store = self.store();
+        // Jobs submitted before blobs keep their scene in `job_files`.
         let files = store.job_files(id, SCENE_PREFIX).await?;
+        let blobs = store.job_blob_files(id).await?;
         tokio::fs::create_dir_all(&paths.dir).await?;
         let temp = paths
             .dir
@@ -308,6 +310,17 @@ impl Farm {
                 }
                 store.read_job_file_to(id, path, &dest).await?;
             }
+            for (path, sha, _) in &blobs {
+                let rel = super::sanitize_asset_path(path)
+                    .map_err(|e| FarmError::Pool(format!("stored file: {e}")))?;
+                let dest = temp.join(&rel);
+                if let Some(parent) = dest.parent() {
+                    tokio::fs::create_dir_all(parent).await?;
+                }
+                if !store.read_blob_to(sha, &dest).await? {
+                    return Err(FarmError::Pool(format!("blob {sha} of {path} is missing")));
+                }
+            }
             Ok(())
         }
         .await;
@@ -315,7 +328,7 @@ impl Farm {
             let _ = tokio::fs::remove_dir_all(&temp).await;
             return Err(e);
         }
-        tracing::info!(job = %id, files = files.len(), "fetched the job's scene");
+        tracing::info!(job = %id, files = files.len() + blobs.len(), "fetched the job's scene");
         if tokio::fs::rename(&temp, paths.scene_dir()).await.is_err() {
             // Another task of this process fetched it first.
             let _ = tokio::fs::remove_dir_all(&temp).await;
@@ -323,28 +336,14 @@ impl Farm {
         Ok(())
     }
 
-    /// Files to store with a new job (database storage): every file under
-    /// its scene folder, and the camera for the EXR header.
+    /// Files to store with a new job in `job_files` (database storage): the
+    /// camera for the EXR header. Its scene files are blobs
+    /// ([`super::content`]).
     pub(crate) fn files_to_store(&self, id: &str) -> std::io::Result<Vec<(String, PathBuf)>> {
         if self.storage() == Storage::Files {
             return Ok(Vec::new());
         }
-        let root = self.job_paths(id).scene_dir();
         let mut out = Vec::new();
-        let mut stack = vec![root.clone()];
-        while let Some(dir) = stack.pop() {
-            for entry in std::fs::read_dir(&dir)? {
-                let entry = entry?;
-                let path = entry.path();
-                if entry.file_type()?.is_dir() {
-                    stack.push(path);
-                } else {
-                    let rel = relative_slash_path(&root, &path);
-                    out.push((format!("{SCENE_PREFIX}{rel}"), path));
-                }
-            }
-        }
-        out.sort();
         let camera = self.job_paths(id).exr_camera();
         if camera.is_file() {
             out.push((EXR_CAMERA_FILE.to_string(), camera));
@@ -407,13 +406,4 @@ impl Farm {
 /// Where a frame's result image is stored in `job_files`.
 pub fn frame_result_path(frame: i64, name: &str) -> String {
     format!("{RESULT_PREFIX}frames/{frame:09}/{name}")
-}
-
-fn relative_slash_path(root: &Path, path: &Path) -> String {
-    path.strip_prefix(root)
-        .unwrap_or(path)
-        .components()
-        .map(|c| c.as_os_str().to_string_lossy())
-        .collect::<Vec<_>>()
-        .join("/")
 }

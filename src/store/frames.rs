@@ -17,6 +17,8 @@ pub struct NewFrame {
     /// Its buckets' count; their rectangles are in [`super::NewJob::buckets`],
     /// frame after frame.
     pub buckets: i64,
+    /// Its camera for the EXR header (`ExrCamera` as JSON).
+    pub camera: Option<String>,
 }
 
 /// What makes a new job a sequence.
@@ -51,6 +53,8 @@ pub struct FrameRecord {
     /// Its images are assembled.
     pub done: bool,
     pub finished_at: Option<i64>,
+    /// Its camera for the EXR header (`ExrCamera` as JSON), if it has one.
+    pub camera: Option<String>,
 }
 
 impl FrameRecord {
@@ -61,7 +65,7 @@ impl FrameRecord {
 }
 
 const FRAME_COLUMNS: &str = "frame, ordinal, scene_file, width, height, first_idx, buckets, \
-     status, finished_at, \
+     status, finished_at, camera, \
      (SELECT CAST(COUNT(*) AS BIGINT) FROM buckets b WHERE b.job_id = job_frames.job_id \
         AND b.idx >= job_frames.first_idx AND b.idx < job_frames.first_idx + job_frames.buckets \
         AND b.state = 'done') AS buckets_done";
@@ -79,6 +83,7 @@ fn frame_from_row(row: &AnyRow) -> StoreResult<FrameRecord> {
         buckets_done: row.try_get("buckets_done")?,
         done: status == "done",
         finished_at: row.try_get("finished_at")?,
+        camera: row.try_get("camera")?,
     })
 }
 
@@ -100,15 +105,15 @@ pub(super) async fn insert_frames(
     for chunk in frames.chunks(FRAME_INSERT_CHUNK) {
         let mut sql = String::from(
             "INSERT INTO job_frames (job_id, frame, ordinal, scene_file, width, height, \
-             first_idx, buckets) VALUES ",
+             first_idx, buckets, camera) VALUES ",
         );
         for i in 0..chunk.len() {
-            let p = i * 8;
+            let p = i * 9;
             if i > 0 {
                 sql.push(',');
             }
             sql.push_str(&format!(
-                "(${}, ${}, ${}, ${}, ${}, ${}, ${}, ${})",
+                "(${}, ${}, ${}, ${}, ${}, ${}, ${}, ${}, ${})",
                 p + 1,
                 p + 2,
                 p + 3,
@@ -116,7 +121,8 @@ pub(super) async fn insert_frames(
                 p + 5,
                 p + 6,
                 p + 7,
-                p + 8
+                p + 8,
+                p + 9
             ));
         }
         let mut query = sqlx::query(&sql);
@@ -129,7 +135,8 @@ pub(super) async fn insert_frames(
                 .bind(f.width)
                 .bind(f.height)
                 .bind(first_idx)
-                .bind(f.buckets);
+                .bind(f.buckets)
+                .bind(f.camera.clone());
             ordinal += 1;
             first_idx += f.buckets;
         }

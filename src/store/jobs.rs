@@ -51,6 +51,8 @@ pub struct NewJob {
     /// Files stored with the job in `job_files` (database storage): path
     /// there (`scene/…`) and the local file to read. Empty with file storage.
     pub files: Vec<(String, std::path::PathBuf)>,
+    /// The files of its scene folder as content-addressed blobs.
+    pub blobs: Vec<super::JobBlob>,
     /// A sequence: its frames, whose buckets `buckets` holds frame after frame.
     pub sequence: Option<super::NewSequence>,
 }
@@ -195,6 +197,7 @@ impl Store {
         for (path, source) in &job.files {
             super::blobs::put_file(&mut tx, &job.id, path, source).await?;
         }
+        super::content::add_job_blobs(&mut tx, &job.id, &job.blobs, job.created_at).await?;
         tx.commit().await?;
         self.job(&job.id)
             .await?
@@ -265,7 +268,14 @@ impl Store {
 
     /// Removes a job and (by cascade) its buckets. Returns whether it existed.
     pub async fn delete_job(&self, id: &str) -> StoreResult<bool> {
+        Ok(self.delete_job_and_blobs(id).await?.0)
+    }
+
+    /// [`Store::delete_job`], also removing the blobs only this job used:
+    /// returns whether the job existed and the removed blobs' names.
+    pub async fn delete_job_and_blobs(&self, id: &str) -> StoreResult<(bool, Vec<String>)> {
         let mut tx = self.pool().begin().await?;
+        let removed = super::content::drop_job_blobs(&mut tx, id).await?;
         // Explicit, so it does not depend on the backend enforcing the cascade.
         for table in [
             "tiles",
@@ -286,7 +296,7 @@ impl Store {
             .rows_affected()
             > 0;
         tx.commit().await?;
-        Ok(gone)
+        Ok((gone, removed))
     }
 
     /// All job ids, for cleaning up job folders whose row is gone.

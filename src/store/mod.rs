@@ -23,6 +23,7 @@ use std::time::Duration;
 
 pub mod blobs;
 mod buckets;
+pub mod content;
 mod frames;
 mod jobs;
 mod notify;
@@ -32,6 +33,7 @@ mod transient;
 pub use buckets::{
     BucketClaim, BucketDone, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome,
 };
+pub use content::{is_sha256, BlobRecord, JobBlob};
 pub use frames::{FrameRecord, FramesSummary, NewFrame, NewSequence};
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
 pub use notify::Listener;

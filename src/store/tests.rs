@@ -91,6 +91,7 @@ fn new_job(id: &str, priority: i64, created_at: i64, buckets: usize) -> NewJob {
             })
             .collect(),
         files: Vec::new(),
+        blobs: Vec::new(),
         sequence: None,
     }
 }
@@ -590,6 +591,56 @@ async fn notifications_reach_every_listener(db: Db) {
     }
 }
 
+/// Blobs shared by two jobs (and twice within one) are stored once and
+/// removed with their last job; a blob put ahead of a job is kept until swept.
+async fn blobs_are_counted_and_removed_with_their_last_job(db: Db) {
+    let (dir, store) = temp_store(db).await;
+    let (a, b) = ("a".repeat(64), "b".repeat(64));
+    let big: Vec<u8> = (0..(super::blobs::PART_BYTES + 5))
+        .map(|i| i as u8)
+        .collect();
+    let local = dir.path().join("big");
+    std::fs::write(&local, &big).unwrap();
+    let blob = |path: &str, sha: &str| JobBlob {
+        path: path.into(),
+        sha256: sha.into(),
+        size: big.len() as i64,
+        source: Some(local.clone()),
+    };
+    let mut one = new_job("one", 50, 1, 1);
+    one.blobs = vec![blob("x.obj", &a), blob("copy/x.obj", &a), blob("y.png", &b)];
+    store.insert_job(&one).await.unwrap();
+    let mut two = new_job("two", 50, 2, 1);
+    two.blobs = vec![blob("x.obj", &a)];
+    store.insert_job(&two).await.unwrap();
+    assert_eq!(store.blob(&a).await.unwrap().unwrap().refs, 3);
+    assert_eq!(
+        store.job_blob_bytes("one").await.unwrap(),
+        2 * big.len() as i64
+    );
+    assert_eq!(store.job_blob_files("two").await.unwrap().len(), 1);
+    let back = dir.path().join("back");
+    assert!(store.read_blob_to(&a, &back).await.unwrap());
+    assert_eq!(std::fs::read(&back).unwrap(), big);
+
+    let (gone, removed) = store.delete_job_and_blobs("one").await.unwrap();
+    assert!(gone);
+    assert_eq!(removed, vec![b.clone()]);
+    assert_eq!(store.blob(&a).await.unwrap().unwrap().refs, 1);
+    assert!(store.blob(&b).await.unwrap().is_none());
+    let (_, removed) = store.delete_job_and_blobs("two").await.unwrap();
+    assert_eq!(removed, vec![a.clone()]);
+    assert!(store.blob(&a).await.unwrap().is_none());
+    assert!(!store.read_blob_to(&a, &back).await.unwrap());
+
+    // Put by a client: unused until a job names it; swept once old.
+    store.put_blob(&a, 3, None, 10).await.unwrap();
+    assert_eq!(store.unused_blob_bytes().await.unwrap(), 3);
+    assert!(store.sweep_unused_blobs(10).await.unwrap().is_empty());
+    assert_eq!(store.sweep_unused_blobs(11).await.unwrap(), vec![a.clone()]);
+    assert_eq!(store.unused_blob_bytes().await.unwrap(), 0);
+}
+
 on_both_backends!(
     opens_in_wal_mode_and_reopens,
     claims_by_priority_then_age_then_bucket_order,
@@ -610,6 +661,7 @@ on_both_backends!(
     progress_sums_over_owners,
     notifications_reach_every_listener,
     a_job_is_failed_once_by_several_buckets,
+    blobs_are_counted_and_removed_with_their_last_job,
 );
 
 /// Sets `PRAGMA max_page_count` on every connection of the (SQLite) pool:

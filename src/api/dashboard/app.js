@@ -4,6 +4,8 @@
 // stream (read from the response body: EventSource cannot send headers) and
 // for images (loaded as blobs). Untrusted text is only ever set as textContent.
 
+import { bindFrames, clearFrames, loadFrameImage, loadFrames, scheduleFrames } from "/dashboard/frames.js";
+
 const $ = (id) => document.getElementById(id);
 const TOKEN_KEY = "sunfarm.token";
 const FINAL = new Set(["completed", "failed", "canceled"]);
@@ -277,8 +279,9 @@ function stopList() {
 
 // ---------- upload ----------
 
-// The files to send: the scene, and assets with their path relative to it.
-const upload = { scene: null, assets: [] };
+// The files to send: the scene, and assets with their path relative to it;
+// for a sequence, every file of the picked folder (`folderFiles`).
+const upload = { scene: null, assets: [], folderFiles: null };
 const SCENE_RE = /\.(sc|sca)$/i;
 
 // Paths the scene text names whose last part is `name` (a good first guess
@@ -325,6 +328,7 @@ async function reguessPaths() {
 
 $("scene-input").addEventListener("change", async () => {
   upload.scene = $("scene-input").files[0] || null;
+  upload.folderFiles = null;
   upload.assets = upload.assets.filter((a) => !a.fromFolder);
   $("folder-input").value = "";
   hideFolderScene();
@@ -363,6 +367,7 @@ function useFolderScene(files, scenePath) {
 $("folder-input").addEventListener("change", () => {
   const files = [...$("folder-input").files];
   if (!files.length) return;
+  upload.folderFiles = files;
   $("scene-input").value = "";
   // Shallowest scene first: the main scene rather than an included part.
   const scenes = files
@@ -387,15 +392,9 @@ $("upload-form").addEventListener("submit", async (e) => {
   e.preventDefault();
   const errorBox = $("upload-error");
   showError(errorBox, null);
-  if (!upload.scene) {
-    showError(errorBox, new Error("Pick a scene file (or a folder with one) first."));
-    $("scene-input").focus();
-    return;
-  }
-  // Exactly what `curl -F scene=@x.sc -F asset=@tex/a.png;filename=tex/a.png` sends.
-  const form = new FormData();
-  form.append("scene", upload.scene, upload.scene.name);
-  for (const asset of upload.assets) form.append("asset", asset.file, asset.path.trim());
+  const pattern = $("pattern-input").value.trim();
+  const form = pattern ? sequenceForm(pattern, errorBox) : sceneForm(errorBox);
+  if (!form) return;
   const name = $("job-name-input").value.trim();
   if (name) form.append("name", name);
   form.append("priority", $("priority-input").value || "50");
@@ -415,17 +414,62 @@ $("upload-form").addEventListener("submit", async (e) => {
   }
 });
 
+// A sequence: every (non-hidden) file of the picked folder with its path
+// inside it, the pattern naming the frame files and the frame set.
+function sequenceForm(pattern, errorBox) {
+  const frames = $("frames-input").value.trim();
+  if (!frames) {
+    showError(errorBox, new Error("A sequence needs its frames (1-240, 1-240x2, 1,5,10-20)."));
+    $("frames-input").focus();
+    return null;
+  }
+  if (!upload.folderFiles) {
+    showError(errorBox, new Error("Pick the sequence's folder (its frame files and the files they use)."));
+    $("folder-input").focus();
+    return null;
+  }
+  const form = new FormData();
+  form.append("scene_pattern", pattern);
+  form.append("frames", frames);
+  for (const file of upload.folderFiles) {
+    const path = file.webkitRelativePath.split("/").slice(1);
+    if (!path.length || path.some((part) => part.startsWith("."))) continue;
+    form.append("asset", file, path.join("/"));
+  }
+  return form;
+}
+
+function sceneForm(errorBox) {
+  if (!upload.scene) {
+    showError(errorBox, new Error("Pick a scene file (or a folder with one) first."));
+    $("scene-input").focus();
+    return null;
+  }
+  // Exactly what `curl -F scene=@x.sc -F asset=@tex/a.png;filename=tex/a.png` sends.
+  const form = new FormData();
+  form.append("scene", upload.scene, upload.scene.name);
+  for (const asset of upload.assets) form.append("asset", asset.file, asset.path.trim());
+  return form;
+}
+
 function resetUpload() {
   upload.scene = null;
   upload.assets = [];
-  for (const id of ["scene-input", "asset-input", "folder-input", "job-name-input"]) $(id).value = "";
+  upload.folderFiles = null;
+  for (const id of ["scene-input", "asset-input", "folder-input", "job-name-input", "pattern-input", "frames-input"]) {
+    $(id).value = "";
+  }
   hideFolderScene();
   renderAssets();
 }
 
 // ---------- job page ----------
 
-const page = { id: null, job: null, abort: null, imageUrl: null, previewTimer: null, lastPreview: 0, shownPriority: null };
+const page = {
+  id: null, job: null, abort: null, imageUrl: null, previewTimer: null, lastPreview: 0, shownPriority: null,
+  // Sequences: the frames by number, the one shown, thumbnails by number.
+  frames: new Map(), selected: null, thumbs: new Map(), framesTimer: null, lastFrames: 0,
+};
 
 function fact(term, value) {
   return [el("dt", { text: term }), el("dd", {}, value)];
@@ -452,13 +496,25 @@ function showJob(job) {
     ...fact("Job id", el("code", { text: job.id })),
   );
   $("job-view").dataset.status = job.status;
-  const done = job.status === "completed";
-  for (const [id, link] of [["download-exr", job.links.image_exr], ["download-png", job.links.image_png]]) {
+  const frame = job.frames ? page.frames.get(page.selected) : null;
+  // A sequence downloads the shown frame (once done) or every done frame.
+  const done = job.frames ? frame?.status === "done" : job.status === "completed";
+  const links = frame ? frame.links : job.links;
+  // A frame is saved as its scene file's name (shot.0007.exr).
+  const stem = frame ? frame.scene_file.split("/").pop().replace(/\.[^.]*$/, "") : job.name || job.id;
+  for (const [id, link] of [["download-exr", links.image_exr], ["download-png", links.image_png]]) {
     const a = $(id);
     a.hidden = !done;
     a.href = link;
-    a.download = `${job.name || job.id}.${id.endsWith("exr") ? "exr" : "png"}`;
+    a.download = `${stem}.${id.endsWith("exr") ? "exr" : "png"}`;
   }
+  $("sequence").hidden = !job.frames;
+  $("download-tar").hidden = !(job.frames && job.frames.done > 0);
+  $("download-tar").href = `/v1/jobs/${job.id}/images.tar`;
+  // shot.####.sc → shot.tar
+  const base = job.frames?.pattern.split("/").pop().replace(/\.[^.]*$/, "").replace(/[._-]*(#+|%0?\d*d)/, "");
+  $("download-tar").download = `${base || "frames"}.tar`;
+  if (job.frames) $("frames-count").textContent = `(${job.frames.done} of ${job.frames.count} done)`;
   const final = FINAL.has(job.status);
   $("cancel-button").disabled = final;
   $("priority-form").querySelector("button").disabled = final;
@@ -478,10 +534,12 @@ function showJob(job) {
   errBox.textContent = job.error ? `Failed: ${job.error}` : "";
 }
 
-// The final image once completed, the preview so far otherwise.
+// The final image once completed, the preview so far otherwise; for a
+// sequence, of the frame picked in the filmstrip.
 async function loadImage() {
   const job = page.job;
   if (!job) return;
+  if (job.frames) return loadFrameImage(job);
   const done = job.status === "completed";
   page.lastPreview = Date.now();
   try {
@@ -531,7 +589,12 @@ async function followJob(id) {
         } else if (ev.event === "bucket") {
           const b = JSON.parse(ev.data);
           showJob({ ...page.job, buckets_done: b.buckets_done, buckets_total: b.buckets_total, progress: b.progress });
-          schedulePreview();
+          if (page.job.frames) scheduleFrames();
+          else schedulePreview();
+        } else if (ev.event === "frame") {
+          const f = JSON.parse(ev.data);
+          showJob({ ...page.job, frames: { ...page.job.frames, done: f.frames_done } });
+          scheduleFrames();
         } else if (ev.event === "deleted") {
           showNotice("This job was deleted.");
           location.hash = "#/";
@@ -552,6 +615,7 @@ async function followJob(id) {
   }
   clearTimeout(page.previewTimer);
   page.previewTimer = null;
+  if (!signal.aborted && page.job?.frames) await loadFrames();
   if (!signal.aborted) await loadImage();
 }
 
@@ -562,8 +626,10 @@ async function openJob(id) {
   showError($("job-error"), null);
   $("job-image").removeAttribute("src");
   $("image-caption").textContent = "";
+  $("filmstrip").replaceChildren();
   try {
     showJob(await api(`/v1/jobs/${id}`, { signal: page.abort.signal }));
+    if (page.job.frames) await loadFrames();
   } catch (err) {
     if (err.name === "AbortError") return;
     $("job-name").textContent = id;
@@ -578,6 +644,7 @@ function closeJob() {
   if (page.abort) page.abort.abort();
   clearTimeout(page.previewTimer);
   page.previewTimer = null;
+  clearFrames();
   page.job = null;
   page.id = null;
   page.shownPriority = null;
@@ -617,7 +684,7 @@ $("delete-confirm").addEventListener("click", async () => {
 });
 
 // With a token, a plain link would arrive without it: fetch and save instead.
-for (const id of ["download-exr", "download-png"]) {
+for (const id of ["download-exr", "download-png", "download-tar"]) {
   $(id).addEventListener("click", async (e) => {
     if (!token()) return;
     e.preventDefault();
@@ -654,6 +721,7 @@ function route() {
   }
 }
 
+bindFrames({ $, el, api, blobOf, percent, page, showJob, loadImage });
 window.addEventListener("hashchange", route);
 showTokenState();
 route();
