@@ -101,7 +101,13 @@ async fn delete(server: &TestServer, id: &str) {
         .send()
         .await
         .unwrap();
-    assert_eq!(r.status(), 204);
+    let status = r.status();
+    assert_eq!(
+        status,
+        204,
+        "DELETE {id}: {}",
+        r.text().await.unwrap_or_default()
+    );
 }
 
 /// Regular files under `DATA/blobs/` (spooled uploads aside).

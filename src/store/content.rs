@@ -126,21 +126,19 @@ pub(super) async fn drop_job_blobs(
     conn: &mut sqlx::AnyConnection,
     job_id: &str,
 ) -> StoreResult<Vec<String>> {
-    let rows = sqlx::query(
-        "SELECT sha256, CAST(COUNT(*) AS BIGINT) AS n FROM job_blobs WHERE job_id = $1
-         GROUP BY sha256 ORDER BY sha256",
-    )
-    .bind(job_id)
-    .fetch_all(&mut *conn)
-    .await?;
-    sqlx::query("DELETE FROM job_blobs WHERE job_id = $1")
+    // A write first: with SQLite a transaction that reads before it writes
+    // fails (SQLITE_BUSY_SNAPSHOT) when another connection wrote meanwhile.
+    let rows = sqlx::query("DELETE FROM job_blobs WHERE job_id = $1 RETURNING sha256")
         .bind(job_id)
-        .execute(&mut *conn)
+        .fetch_all(&mut *conn)
         .await?;
-    let mut removed = Vec::new();
+    let mut counts = std::collections::BTreeMap::<String, i64>::new();
     for row in &rows {
-        let sha: String = row.try_get("sha256")?;
-        let n: i64 = row.try_get("n")?;
+        *counts.entry(row.try_get("sha256")?).or_default() += 1;
+    }
+    let mut removed = Vec::new();
+    // In sha order, as jobs add them.
+    for (sha, n) in counts {
         sqlx::query("UPDATE blobs SET refs = refs - $2 WHERE sha256 = $1")
             .bind(&sha)
             .bind(n)
