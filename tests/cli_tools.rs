@@ -1,6 +1,7 @@
 //! The commands containers rely on: `sunfarm healthcheck URL` (exit status
 //! and timeout), `serve` refusing a non-loopback listen without a token
-//! unless `--allow-open`, and `worker --health-listen` probes.
+//! unless `--allow-open`, and `worker --health-listen` probes; `sunfarm
+//! check` of a sequence's frame pattern.
 mod conformance;
 
 use conformance::{run_with_limit, skip_notice, sunfarm_bin, ServeProcess};
@@ -184,4 +185,62 @@ async fn worker_answers_probes_on_its_health_address() {
     assert_eq!(code, Some(0), "{err}");
     let _ = child.kill();
     let _ = child.wait();
+}
+
+#[test]
+fn check_takes_a_frame_pattern_and_names_every_broken_frame() {
+    let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/sequence");
+    let out = Command::new(sunfarm_bin())
+        .arg("check")
+        .arg(example.join("shot.####.sc"))
+        .args(["--frames", "1-12x2"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(stdout.matches("frame ").count(), 6, "{stdout}");
+    assert!(stdout.contains("shot.0011.sc"), "{stdout}");
+
+    // A copy with frame 3 missing and frame 5 broken: both are named.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("textures")).unwrap();
+    for f in [
+        "orbit.inc.sc",
+        "textures/brick.jpg",
+        "shot.0001.sc",
+        "shot.0002.sc",
+        "shot.0004.sc",
+    ] {
+        std::fs::copy(example.join(f), dir.path().join(f)).unwrap();
+    }
+    std::fs::write(
+        dir.path().join("shot.0005.sc"),
+        "image {\n  resolution 64 abc\n}\n",
+    )
+    .unwrap();
+    let out = Command::new(sunfarm_bin())
+        .arg("check")
+        .arg(dir.path().join("shot.%04d.sc"))
+        .args(["--frames", "1-5", "--json"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("2 of 5 frames failed: 3, 5"), "{stderr}");
+    assert!(stderr.contains("shot.0005.sc:2:"), "{stderr}");
+    let docs: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let oks: Vec<(i64, bool)> = docs
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| (d["frame"].as_i64().unwrap(), d["ok"].as_bool().unwrap()))
+        .collect();
+    assert_eq!(
+        oks,
+        [(1, true), (2, true), (3, false), (4, true), (5, false)]
+    );
 }

@@ -43,10 +43,8 @@ impl std::fmt::Display for Sent {
 async fn server_has(client: &Client, sha256: &str) -> Result<bool, Failure> {
     let route = format!("/v1/blobs/{sha256}");
     let res = client
-        .request(reqwest::Method::HEAD, &route)
-        .send()
-        .await
-        .map_err(|e| Failure::new(format!("asking for blob {sha256}: {e}")))?;
+        .send_any(client.request(reqwest::Method::HEAD, &route))
+        .await?;
     match res.status() {
         s if s.is_success() => Ok(true),
         reqwest::StatusCode::NOT_FOUND => Ok(false),

@@ -186,14 +186,22 @@ impl Client {
         }
     }
 
+    /// Sends; any answer (whatever its status) is `Ok`.
+    pub(super) async fn send_any(
+        &self,
+        req: reqwest::RequestBuilder,
+    ) -> Result<reqwest::Response, Failure> {
+        req.send()
+            .await
+            .map_err(|e| Failure::new(format!("cannot reach {}: {}", self.base, error_chain(&e))))
+    }
+
     /// Sends, and turns any non-2xx answer into the server's error message.
     pub(super) async fn send(
         &self,
         req: reqwest::RequestBuilder,
     ) -> Result<reqwest::Response, Failure> {
-        let res = req.send().await.map_err(|e| {
-            Failure::new(format!("cannot reach {}: {}", self.base, error_chain(&e)))
-        })?;
+        let res = self.send_any(req).await?;
         if res.status().is_success() {
             return Ok(res);
         }

@@ -3,8 +3,9 @@
 //! before anything is sent), the files the frames use are collected once
 //! each (a shared include or texture is sent once, not per frame), and the
 //! sequence goes up as one multipart job. With `--wait` or `-o` the job is
-//! followed with one progress bar over all buckets, and each frame is
-//! downloaded to the output pattern as soon as it is done.
+//! followed over its event stream with one progress bar over all buckets,
+//! and each frame is downloaded to the output pattern as soon as its `frame`
+//! event arrives.
 use super::blob_upload::{submit_by_reference, UploadFile};
 use super::submit::{
     download_from, is_final, print_warnings, progress_bar, result_kind, text_fields, Client,
@@ -155,37 +156,100 @@ async fn done_frames(client: &Client, id: &str) -> Result<Vec<i64>, Failure> {
     Ok(done)
 }
 
-/// Polls the job, downloading each frame once it is done, until the job ends.
+/// Downloads frame `frame` to the output pattern, once.
+async fn fetch_frame(
+    client: &Client,
+    id: &str,
+    frame: i64,
+    output: &FramePattern,
+    kind: &str,
+    fetched: &mut BTreeSet<i64>,
+) -> Result<(), Failure> {
+    if !fetched.insert(frame) {
+        return Ok(());
+    }
+    let path = PathBuf::from(output.file(frame));
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        tokio::fs::create_dir_all(dir).await?;
+    }
+    let route = format!("/v1/jobs/{id}/frames/{frame}/{kind}");
+    download_from(client, &route, &path).await?;
+    Ok(())
+}
+
+#[derive(Debug, Deserialize)]
+struct FrameEvent {
+    frame: i64,
+}
+
+#[derive(Debug, Deserialize)]
+struct BucketEvent {
+    buckets_done: u64,
+    buckets_total: u64,
+}
+
+/// Follows the job's event stream, downloading each frame as its `frame`
+/// event arrives; when the stream ends (job over, server restarting) the
+/// frame list says what is still missing. Ends with the job.
 async fn follow_and_download(
     client: &Client,
     job: Job,
     output: &FramePattern,
 ) -> Result<Job, Failure> {
+    use eventsource_stream::Eventsource;
+    use futures_util::StreamExt;
     let bar = progress_bar(&job);
     let kind = result_kind(Path::new(&output.file(0)))?;
+    let id = job.id.clone();
     let mut fetched = BTreeSet::new();
-    let mut last = job;
-    loop {
-        let ended = is_final(&last.status);
-        for frame in done_frames(client, &last.id).await? {
-            if fetched.insert(frame) {
-                let path = PathBuf::from(output.file(frame));
-                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                    tokio::fs::create_dir_all(dir).await?;
+    let last = loop {
+        let stream = client
+            .send(
+                client
+                    .request(reqwest::Method::GET, &format!("/v1/jobs/{id}/events"))
+                    .header(reqwest::header::ACCEPT, "text/event-stream"),
+            )
+            .await;
+        if let Ok(res) = stream {
+            // Frames done before the stream opened, then each as it finishes.
+            for frame in done_frames(client, &id).await? {
+                fetch_frame(client, &id, frame, output, kind, &mut fetched).await?;
+            }
+            let mut events = res.bytes_stream().eventsource();
+            while let Some(Ok(event)) = events.next().await {
+                match event.event.as_str() {
+                    "frame" => {
+                        if let Ok(f) = serde_json::from_str::<FrameEvent>(&event.data) {
+                            fetch_frame(client, &id, f.frame, output, kind, &mut fetched).await?;
+                            bar.set_message(format!("{} frames", fetched.len()));
+                        }
+                    }
+                    "bucket" => {
+                        if let Ok(b) = serde_json::from_str::<BucketEvent>(&event.data) {
+                            bar.set_length(b.buckets_total.max(1));
+                            bar.set_position(b.buckets_done);
+                        }
+                    }
+                    "deleted" => {
+                        bar.abandon_with_message("deleted");
+                        return Err(Failure::new(format!("job {id} was deleted")));
+                    }
+                    _ => {}
                 }
-                let route = format!("/v1/jobs/{}/frames/{frame}/{kind}", last.id);
-                download_from(client, &route, &path).await?;
             }
         }
-        if ended {
-            break;
+        // The stream ended: catch up from the frame list and the job.
+        let job = client.job(&id).await?;
+        for frame in done_frames(client, &id).await? {
+            fetch_frame(client, &id, frame, output, kind, &mut fetched).await?;
         }
-        tokio::time::sleep(Duration::from_millis(300)).await;
-        last = client.job(&last.id).await?;
-        bar.set_length(last.buckets_total.max(1));
-        bar.set_position(last.buckets_done);
-        bar.set_message(format!("{} {}", last.status, fetched.len()));
-    }
+        bar.set_length(job.buckets_total.max(1));
+        bar.set_position(job.buckets_done);
+        if is_final(&job.status) {
+            break job;
+        }
+        tokio::time::sleep(Duration::from_secs(1)).await;
+    };
     bar.finish_with_message(last.status.clone());
     Ok(last)
 }
