@@ -90,7 +90,19 @@ fn query(rng: &mut Rng, ids: &[String]) -> String {
 fn path_of(rng: &mut Rng, template: &str, ids: &[String]) -> String {
     template
         .replace("{id}", &ident(rng, ids))
-        .replace("{file}", *rng.pick(&["app.js", "app.css", "x", "..%2f"]))
+        .replace(
+            "{file}",
+            *rng.pick(&["app.js", "frames.js", "app.css", "x", "..%2f"]),
+        )
+        // The empty file's SHA-256 (a body may match it), and malformed names.
+        .replace(
+            "{sha256}",
+            *rng.pick(&[
+                "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855",
+                "E3B0",
+                "..%2f",
+            ]),
+        )
 }
 
 fn asset_name(rng: &mut Rng) -> String {
