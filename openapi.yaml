@@ -231,6 +231,38 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "422": { $ref: "#/components/responses/Unprocessable" }
 
+    delete:
+      tags: [jobs]
+      operationId: deleteJobs
+      summary: Delete finished jobs in bulk
+      description: |
+        Deletes every job in `status` (completed, failed or canceled) that
+        finished before `finished_before` (default: now), with its files.
+        Answers how many. Another status is a 422.
+      parameters:
+        - name: status
+          in: query
+          required: true
+          schema: { type: string, enum: [completed, failed, canceled] }
+        - name: finished_before
+          in: query
+          description: "RFC 3339 time, `Z` or `±HH:MM` (e.g. `2026-01-31T00:00:00Z`); anything else is a 400."
+          schema: { type: string, format: date-time }
+      responses:
+        "200":
+          description: How many jobs were deleted.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [deleted]
+                properties:
+                  deleted: { type: integer, minimum: 0 }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+
   /v1/jobs/{id}:
     parameters:
       - $ref: "#/components/parameters/JobId"
@@ -309,6 +341,181 @@ paths:
         "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/jobs/check:
+    post:
+      tags: [jobs]
+      operationId: checkJob
+      summary: Dry run of a submission (creates nothing)
+      description: |
+        Takes exactly what `POST /v1/jobs` takes (raw scene, multipart,
+        tar bodies, sequences, the same query parameters and limits) and
+        runs the same checks, then answers 200 with what the job would be,
+        or the same 400/413/415/422 errors. No job is created and the
+        upload is removed before the answer.
+      parameters:
+        - name: scene
+          in: query
+          description: Tar bodies only. The top-level scene's path in the archive.
+          schema: { type: string }
+        - name: scene_pattern
+          in: query
+          schema: { type: string, maxLength: 1024 }
+        - name: frames
+          in: query
+          schema: { type: string, maxLength: 4096 }
+        - name: name
+          in: query
+          schema: { $ref: "#/components/schemas/JobName" }
+        - name: priority
+          in: query
+          schema: { type: integer, minimum: 0, maximum: 100, default: 50 }
+      requestBody:
+        required: true
+        content:
+          text/plain:
+            schema: { type: string, minLength: 1, description: The `.sc` scene text. }
+          application/octet-stream:
+            schema: { type: string, format: binary, minLength: 1 }
+          application/x-tar:
+            schema: { type: string, format: binary }
+          application/gzip:
+            schema: { type: string, format: binary }
+          multipart/form-data:
+            schema:
+              type: object
+              description: The parts of `POST /v1/jobs`.
+              properties:
+                scene: { type: string, format: binary }
+                asset:
+                  type: array
+                  items: { type: string, format: binary }
+                name: { $ref: "#/components/schemas/JobName" }
+                priority: { type: integer, minimum: 0, maximum: 100 }
+                scene_pattern: { type: string, maxLength: 1024 }
+                frames: { type: string, maxLength: 4096 }
+      responses:
+        "200":
+          description: The submission passes; what the job would be.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/DryRun" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "408": { $ref: "#/components/responses/Error" }
+        "413": { $ref: "#/components/responses/PayloadTooLarge" }
+        "415": { $ref: "#/components/responses/Error" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+        "503": { $ref: "#/components/responses/Error" }
+
+  /v1/jobs/{id}/pause:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    post:
+      tags: [jobs]
+      operationId: pauseJob
+      summary: Pause a queued or rendering job
+      description: |
+        No new bucket of the job starts; buckets rendering at that moment
+        finish and are kept. Status `paused`, which survives restarts. A
+        paused job can be resumed, canceled, deleted or given another
+        priority. Pausing a paused job answers it unchanged.
+      responses:
+        "200":
+          description: The paused job.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/jobs/{id}/resume:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    post:
+      tags: [jobs]
+      operationId: resumeJob
+      summary: Resume a paused job
+      description: "Back to `rendering` (or `queued` when no bucket of it is done yet). 409 unless paused."
+      responses:
+        "200":
+          description: The resumed job.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/jobs/{id}/requeue:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    post:
+      tags: [jobs]
+      operationId: requeueJob
+      summary: Render a failed or canceled job again
+      description: |
+        Renders only the buckets that are not done (finished buckets and
+        their tiles are kept), with their failure counts reset; the job's
+        error and finish time are cleared and `attempts` goes up by one.
+        With `all=true` every bucket renders again. The job keeps its id.
+        409 unless the job is failed or canceled.
+      parameters:
+        - name: all
+          in: query
+          description: Render every bucket again (`true` or `false`; anything else is a 400).
+          schema: { type: boolean, default: false }
+      responses:
+        "200":
+          description: The requeued job (`queued`, or `rendering` when buckets of it are kept).
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Job" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/jobs/{id}/buckets:
+    parameters:
+      - $ref: "#/components/parameters/JobId"
+    get:
+      tags: [jobs]
+      operationId: jobBuckets
+      summary: The bucket timeline of a job
+      description: |
+        Every bucket (of every frame) in bucket order: its rectangle,
+        status, the worker that claimed it last (for a done bucket: the one
+        that stored its tile), start and end time, render time, rays,
+        claims, stored renders and failed renders. At most `limit`
+        (default and most 10,000) per page; `next_cursor` gets the next.
+      parameters:
+        - name: frame
+          in: query
+          description: Only the buckets of this frame (sequences).
+          schema: { type: integer }
+        - name: cursor
+          in: query
+          description: "`next_cursor` of the previous page: buckets after this index."
+          schema: { type: integer, minimum: -1 }
+        - name: limit
+          in: query
+          schema: { type: integer, minimum: 1, maximum: 10000, default: 10000 }
+      responses:
+        "200":
+          description: One page of the timeline.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/BucketTimeline" }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
 
   /v1/jobs/{id}/events:
     parameters:
@@ -729,7 +936,7 @@ paths:
         - name: file
           in: path
           required: true
-          schema: { type: string, enum: [app.js, app.css] }
+          schema: { type: string, enum: [app.js, app.css, control.js] }
       responses:
         "200":
           description: The file.
@@ -824,7 +1031,7 @@ components:
 
     JobStatus:
       type: string
-      enum: [queued, rendering, completed, failed, canceled]
+      enum: [queued, rendering, paused, completed, failed, canceled]
 
     Error:
       type: object
@@ -916,6 +1123,18 @@ components:
             image_png: { type: string }
             preview_png: { type: string }
             frames: { type: string, description: "Sequences only: the frame list." }
+        attempts:
+          type: integer
+          minimum: 1
+          description: 1, plus one per requeue (the job keeps its id and history).
+        eta_seconds:
+          type: [number, "null"]
+          minimum: 0
+          description: |
+            While rendering: estimated seconds until the last bucket is done
+            (the mean measured cost of the done buckets times the buckets
+            left, over the live throughput of the last minute; see the
+            README). Null otherwise, and before a bucket finished.
         frames:
           type: object
           description: |
@@ -929,6 +1148,74 @@ components:
             spec: { type: string, description: "The `frames` set as submitted." }
             count: { type: integer }
             done: { type: integer, description: Frames whose images are assembled. }
+
+    DryRun:
+      type: object
+      required: [name, priority, scene_file, width, height, buckets_total, warnings, estimate]
+      properties:
+        name: { type: string, description: The name the job would get. }
+        priority: { type: integer, minimum: 0, maximum: 100 }
+        scene_file: { type: string, description: "The scene file (a sequence: its first frame's)." }
+        width: { type: integer }
+        height: { type: integer }
+        buckets_total: { type: integer, description: Buckets of all frames together. }
+        frames:
+          type: object
+          description: Sequences only.
+          required: [pattern, spec, count, first, last]
+          properties:
+            pattern: { type: string }
+            spec: { type: string }
+            count: { type: integer }
+            first: { type: integer }
+            last: { type: integer }
+        warnings:
+          type: array
+          items: { $ref: "#/components/schemas/Warning" }
+        estimate:
+          type: object
+          description: "The scene budget's resource estimate (`sunfarm check` prints the same); a sequence: of the frame that needs the most memory."
+          required: [memory_bytes, rays_per_pixel, build_rays, largest_texture_texels, triangles, items]
+          properties:
+            memory_bytes: { type: integer }
+            rays_per_pixel: { type: integer }
+            build_rays: { type: integer }
+            largest_texture_texels: { type: integer }
+            triangles: { type: integer }
+            items:
+              type: array
+              description: The biggest contributors, largest first.
+              items: { type: object }
+
+    BucketTimeline:
+      type: object
+      required: [job_id, buckets_total, buckets, next_cursor]
+      properties:
+        job_id: { type: string }
+        buckets_total: { type: integer }
+        next_cursor: { type: [integer, "null"], description: Pass as `cursor` for the next page; null on the last page. }
+        buckets:
+          type: array
+          items:
+            type: object
+            required: [index, x, y, w, h, status, worker, started_at, finished_at, render_ms,
+                       rays, attempts, renders, failures]
+            properties:
+              index: { type: integer, description: Position in the job's bucket order. }
+              frame: { type: integer, description: "Sequences only: the bucket's frame." }
+              x: { type: integer }
+              y: { type: integer }
+              w: { type: integer }
+              h: { type: integer }
+              status: { type: string, enum: [queued, rendering, done] }
+              worker: { type: [string, "null"], description: "Lease owner id (`serve:NAME`, `worker:NAME`) that claimed it last." }
+              started_at: { type: [string, "null"], format: date-time, description: Its last claim. }
+              finished_at: { type: [string, "null"], format: date-time, description: When its tile was stored (done buckets). }
+              render_ms: { type: integer, description: Render time of the stored tile. }
+              rays: { type: integer }
+              attempts: { type: integer, description: Times claimed. }
+              renders: { type: integer, description: Renders whose tile was stored (1 for a bucket rendered once, also across requeues that kept it). }
+              failures: { type: integer, description: Failed renders since the last requeue. }
 
     Frame:
       type: object

@@ -336,6 +336,19 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     let facts = text_of(browser, "#job-facts").await;
     assert!(facts.contains("64 × 48"), "{facts}");
     assert!(facts.contains(&id), "{facts}");
+    // The render-cost heatmap of the finished job: every bucket drawn.
+    css(browser, "#heatmap-toggle").await.click().await.unwrap();
+    wait_js(
+        browser,
+        "(() => { const c = document.getElementById('bucket-map'); \
+         return !c.hidden && c.dataset.mode === 'heatmap' && c.dataset.done === '12'; })()",
+        short,
+    )
+    .await;
+    assert!(text_of(browser, "#bucket-legend")
+        .await
+        .contains("render time per bucket"));
+    css(browser, "#heatmap-toggle").await.click().await.unwrap();
     for (link, route) in [
         ("#download-exr", "image.exr"),
         ("#download-png", "image.png"),
@@ -405,6 +418,13 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     )
     .await;
     assert!(text_of(browser, &row).await.contains("100 %"));
+    // Its thumbnail is the preview.
+    wait_js(
+        browser,
+        &format!("document.querySelector(\"{row} img.thumb\")?.naturalWidth > 0"),
+        short,
+    )
+    .await;
 
     // A scene error shows its file, line and column.
     css(browser, "#scene-input")
@@ -531,6 +551,43 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     .await;
     assert_eq!(server.job(&slow_id).await["priority"], 80);
 
+    // The live bucket map shows the buckets rendering and on which worker;
+    // the ETA shows once buckets are done.
+    let map = wait_js(
+        browser,
+        "(() => { const c = document.getElementById('bucket-map'); \
+         return !c.hidden && c.dataset.mode === 'live' && Number(c.dataset.rendering) > 0 && \
+         document.getElementById('bucket-legend').textContent; })()",
+        long,
+    )
+    .await;
+    assert!(map.as_str().unwrap().contains("serve:"), "{map}");
+    wait_js(
+        browser,
+        "/\\d+ (s|min|h)/.test(document.getElementById('job-eta')?.textContent || '')",
+        long,
+    )
+    .await;
+    // Pause holds it, resume goes on.
+    css(browser, "#pause-button").await.click().await.unwrap();
+    wait_js(
+        browser,
+        "document.getElementById('job-view').dataset.status === 'paused' && \
+         document.getElementById('resume-button').disabled === false && \
+         document.getElementById('pause-button').disabled === true",
+        short,
+    )
+    .await;
+    assert_eq!(server.job(&slow_id).await["status"], "paused");
+    css(browser, "#resume-button").await.click().await.unwrap();
+    wait_js(
+        browser,
+        "document.getElementById('job-view').dataset.status === 'rendering'",
+        short,
+    )
+    .await;
+    assert_eq!(server.job(&slow_id).await["status"], "rendering");
+
     css(browser, "#cancel-button").await.click().await.unwrap();
     wait_js(
         browser,
@@ -546,6 +603,22 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
         .is_displayed()
         .await
         .unwrap());
+    // Requeued from the page, then canceled again.
+    css(browser, "#requeue-button").await.click().await.unwrap();
+    wait_js(
+        browser,
+        "['queued', 'rendering'].includes(document.getElementById('job-view').dataset.status)",
+        short,
+    )
+    .await;
+    assert_eq!(server.job(&slow_id).await["attempts"], 2);
+    css(browser, "#cancel-button").await.click().await.unwrap();
+    wait_js(
+        browser,
+        "document.getElementById('job-view').dataset.status === 'canceled'",
+        short,
+    )
+    .await;
 
     // Delete it through the confirmation dialog; the page returns to the list.
     css(browser, "#delete-button").await.click().await.unwrap();

@@ -22,6 +22,7 @@ async fn dashboard_files_are_public_typed_and_self_contained() {
         ("/", "text/html"),
         ("/dashboard/app.js", "text/javascript"),
         ("/dashboard/app.css", "text/css"),
+        ("/dashboard/control.js", "text/javascript"),
     ] {
         let r = anon.get(server.url(path)).send().await.unwrap();
         assert_eq!(r.status(), 200, "{path}");

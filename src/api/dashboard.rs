@@ -14,6 +14,7 @@ use axum::routing::get;
 const INDEX_HTML: &str = include_str!("dashboard/index.html");
 const APP_JS: &str = include_str!("dashboard/app.js");
 const APP_CSS: &str = include_str!("dashboard/app.css");
+const CONTROL_JS: &str = include_str!("dashboard/control.js");
 
 /// Same-origin only: the page loads its own script, style sheet and API
 /// responses (images as `blob:` URLs) and nothing else. That also keeps a
@@ -52,6 +53,7 @@ async fn asset(Path(file): Path<String>) -> Result<Response, AppError> {
     match file.as_str() {
         "app.js" => Ok(embedded("text/javascript; charset=utf-8", APP_JS)),
         "app.css" => Ok(embedded("text/css; charset=utf-8", APP_CSS)),
+        "control.js" => Ok(embedded("text/javascript; charset=utf-8", CONTROL_JS)),
         _ => Err(AppError::NotFound(format!("no dashboard file {file:?}"))),
     }
 }

@@ -79,7 +79,29 @@ pub async fn submit(
     query: Result<Query<SubmitQuery>, QueryRejection>,
     req: Request,
 ) -> Response {
-    match submit_inner(state, query, req).await {
+    answer_upload(submit_inner(state, query, req, Mode::Submit).await)
+}
+
+/// `POST /v1/jobs/check`: the same body and checks as [`submit`], answering
+/// 200 with what the job would be ([`crate::farm::DryRun`]); nothing is
+/// recorded and the upload is removed.
+pub async fn check(
+    State(state): State<AppState>,
+    query: Result<Query<SubmitQuery>, QueryRejection>,
+    req: Request,
+) -> Response {
+    answer_upload(submit_inner(state, query, req, Mode::Check).await)
+}
+
+/// What an upload is for.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    Submit,
+    Check,
+}
+
+fn answer_upload(result: Result<Response, AppError>) -> Response {
+    match result {
         Ok(r) => r,
         Err(e) => {
             // A refused upload's body is mostly unread: say the connection
@@ -98,6 +120,7 @@ async fn submit_inner(
     state: AppState,
     query: Result<Query<SubmitQuery>, QueryRejection>,
     req: Request,
+    mode: Mode,
 ) -> Result<Response, AppError> {
     let Query(query) = query.map_err(|e| AppError::BadRequest(e.body_text()))?;
     let limits = state.upload_limits;
@@ -237,6 +260,10 @@ async fn submit_inner(
             ))
         }
     }
+    if mode == Mode::Check {
+        let summary = submission.check(name, priority).await?;
+        return Ok((StatusCode::OK, Json(summary)).into_response());
+    }
     // Every uploaded file on disk before the job can exist.
     submission.sync_files().await?;
     let job = submission.finish(name, priority).await?;
@@ -309,8 +336,14 @@ pub async fn list(
     } else {
         None
     };
+    let mut views = Vec::with_capacity(jobs.len());
+    for job in &jobs {
+        let mut view = JobView::new(job, None, None);
+        view.eta_seconds = state.farm.eta_seconds(job).await?;
+        views.push(view);
+    }
     Ok(Json(JobPage {
-        jobs: jobs.iter().map(|j| JobView::new(j, None, None)).collect(),
+        jobs: views,
         next_cursor,
     }))
 }
@@ -340,7 +373,9 @@ pub async fn get_one(
     } else {
         None
     };
-    Ok(Json(JobView::new(&job, Some(summary), buckets.as_deref())))
+    let mut view = JobView::new(&job, Some(summary), buckets.as_deref());
+    view.eta_seconds = state.farm.eta_seconds(&job).await?;
+    Ok(Json(view))
 }
 
 #[derive(Debug, Deserialize)]

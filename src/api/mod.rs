@@ -22,6 +22,7 @@ use std::time::Duration;
 use tower_http::timeout::TimeoutBody;
 use tower_http::trace::TraceLayer;
 
+mod control;
 mod dashboard;
 mod drain;
 mod error;
@@ -138,6 +139,17 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
     .add("PATCH", "/v1/jobs/{id}", true, patch(jobs::update))
     .add("DELETE", "/v1/jobs/{id}", true, delete(jobs::remove))
     .add("POST", "/v1/jobs/{id}/cancel", true, post(jobs::cancel))
+    .add("POST", "/v1/jobs/check", true, post(jobs::check))
+    .add("DELETE", "/v1/jobs", true, delete(control::delete_bulk))
+    .add("POST", "/v1/jobs/{id}/pause", true, post(control::pause))
+    .add("POST", "/v1/jobs/{id}/resume", true, post(control::resume))
+    .add(
+        "POST",
+        "/v1/jobs/{id}/requeue",
+        true,
+        post(control::requeue),
+    )
+    .add("GET", "/v1/jobs/{id}/buckets", true, get(control::buckets))
     .add("GET", "/v1/jobs/{id}/events", true, get(events::stream))
     .add("GET", "/v1/jobs/{id}/image.exr", true, get(images::exr))
     .add("GET", "/v1/jobs/{id}/image.png", true, get(images::png))

@@ -27,6 +27,12 @@ pub struct JobView {
     /// A sequence job's frames; absent for a one-image job.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frames: Option<FramesView>,
+    /// 1, plus one per requeue.
+    pub attempts: i64,
+    /// Estimated seconds until the last bucket is done, while rendering
+    /// (see `farm::control::estimate_eta`); null otherwise or before a
+    /// bucket finished.
+    pub eta_seconds: Option<f64>,
 }
 
 /// `frames` on a sequence job: its pattern and frame set as submitted, how
@@ -139,6 +145,8 @@ impl JobView {
                 count: f.count,
                 done: f.done,
             }),
+            attempts: job.attempts,
+            eta_seconds: None,
         }
     }
 }

@@ -87,6 +87,33 @@ pub struct ServeArgs {
     pub discard_orphans: bool,
     #[command(flatten)]
     pub http: HttpLimitArgs,
+    #[command(flatten)]
+    pub retention: RetentionArgs,
+}
+
+/// Automatic removal of old finished jobs with their files.
+#[derive(Args, Debug)]
+pub struct RetentionArgs {
+    /// Delete completed jobs (and their files) this long after they
+    /// finished, e.g. 7d, 12h, 30m. Default: keep them.
+    #[arg(long, env = "SUNFARM_RETAIN_COMPLETED", value_parser = parse_retention)]
+    pub retain_completed: Option<Duration>,
+    /// The same for failed jobs.
+    #[arg(long, env = "SUNFARM_RETAIN_FAILED", value_parser = parse_retention)]
+    pub retain_failed: Option<Duration>,
+    /// The same for canceled jobs.
+    #[arg(long, env = "SUNFARM_RETAIN_CANCELED", value_parser = parse_retention)]
+    pub retain_canceled: Option<Duration>,
+}
+
+/// A retention period: a humantime duration of at least one second and at
+/// most 100 years.
+fn parse_retention(raw: &str) -> Result<Duration, String> {
+    let d = humantime::parse_duration(raw.trim()).map_err(|e| e.to_string())?;
+    if d < Duration::from_secs(1) || d > Duration::from_secs(100 * 365 * 86_400) {
+        return Err("a retention is between 1s and 100 years".into());
+    }
+    Ok(d)
 }
 
 /// HTTP hardening: timeouts, connection cap, upload shape, origins.
@@ -160,6 +187,14 @@ pub fn open_listen_refusal(
     ))
 }
 
+fn sunfarm_retention(args: &RetentionArgs) -> crate::farm::Retention {
+    crate::farm::Retention {
+        completed: args.retain_completed,
+        failed: args.retain_failed,
+        canceled: args.retain_canceled,
+    }
+}
+
 pub fn run(args: ServeArgs) -> ExitCode {
     if let Some(why) = open_listen_refusal(args.listen, args.token.as_deref(), args.allow_open) {
         eprintln!("sunfarm serve: {why}");
@@ -184,6 +219,7 @@ pub fn run(args: ServeArgs) -> ExitCode {
         (_, true) => OrphanPolicy::Discard,
         _ => OrphanPolicy::Keep,
     };
+    farm.retention = sunfarm_retention(&args.retention);
     let http = &args.http;
     let count = |n: u64| usize::try_from(n).unwrap_or(usize::MAX);
     let api = ApiConfig {

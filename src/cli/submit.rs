@@ -63,6 +63,9 @@ pub(super) struct Job {
     #[serde(default)]
     warnings: serde_json::Value,
     stats: Option<Stats>,
+    /// The server's estimate while rendering (older servers send none).
+    #[serde(default)]
+    pub(super) eta_seconds: Option<f64>,
 }
 
 impl Job {
@@ -280,16 +283,33 @@ pub(super) fn progress_bar(job: &Job) -> ProgressBar {
     let bar = ProgressBar::new(job.buckets_total.max(1));
     bar.set_style(
         ProgressStyle::with_template(
-            "{spinner} {msg:>9} [{bar:40}] {pos}/{len} buckets, {elapsed} (eta {eta})",
+            "{spinner} {msg:>9} [{bar:40}] {pos}/{len} buckets, {elapsed} {prefix}",
         )
         .expect("valid template")
         .progress_chars("=> "),
     );
     bar.set_position(job.buckets_done);
     bar.set_message(job.status.clone());
+    bar.set_prefix(eta_text(job.eta_seconds));
     bar.enable_steady_tick(Duration::from_millis(200));
     bar
 }
+
+/// The server's ETA (measured bucket cost and live throughput, see the
+/// README) as the progress bar shows it.
+pub(super) fn eta_text(eta: Option<f64>) -> String {
+    match eta {
+        Some(s) if s.is_finite() => {
+            let s = s.round().clamp(0.0, 1e9) as u64;
+            let shown = humantime::format_duration(Duration::from_secs(s));
+            format!("(eta {shown})")
+        }
+        _ => String::new(),
+    }
+}
+
+/// How often the progress bar asks the server for a fresh ETA.
+const ETA_REFRESH: Duration = Duration::from_secs(2);
 
 /// Consecutive failed reconnections (a second apart) before giving up.
 const MAX_FAILURES: u32 = 60;
@@ -301,6 +321,7 @@ async fn follow(client: &Client, job: Job) -> Result<Job, Failure> {
     let id = job.id.clone();
     let mut last = job;
     let mut failures = 0u32;
+    let mut eta_asked = std::time::Instant::now();
     while !is_final(&last.status) {
         let res = client
             .send(
@@ -320,12 +341,19 @@ async fn follow(client: &Client, job: Job) -> Result<Job, Failure> {
                                 bar.set_length(b.buckets_total.max(1));
                                 bar.set_position(b.buckets_done);
                             }
+                            if eta_asked.elapsed() >= ETA_REFRESH {
+                                eta_asked = std::time::Instant::now();
+                                if let Ok(job) = client.job(&id).await {
+                                    bar.set_prefix(eta_text(job.eta_seconds));
+                                }
+                            }
                         }
                         "status" => {
                             if let Ok(job) = serde_json::from_str::<Job>(&event.data) {
                                 bar.set_length(job.buckets_total.max(1));
                                 bar.set_position(job.buckets_done);
                                 bar.set_message(job.status.clone());
+                                bar.set_prefix(eta_text(job.eta_seconds));
                                 last = job;
                             }
                         }

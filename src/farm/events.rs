@@ -31,6 +31,7 @@ impl Farm {
 
     /// What this process does about another process's event.
     fn on_remote_event(&self, event: &FarmEvent) {
+        super::control::on_remote_status(self, event);
         match event {
             FarmEvent::Status { job_id, status } if status.is_terminal() => {
                 self.drop_slot(job_id);

@@ -248,8 +248,29 @@ impl Submission {
         name: Option<String>,
         priority: i64,
     ) -> Result<JobRecord, SubmitError> {
+        let (new_job, _) = self.prepare(name, priority).await?;
+        self.record(new_job).await
+    }
+
+    /// `POST /v1/jobs/check`: everything [`Submission::finish`] checks,
+    /// recording nothing; the upload's folder goes with the submission.
+    pub async fn check(
+        self,
+        name: Option<String>,
+        priority: i64,
+    ) -> Result<super::DryRun, SubmitError> {
+        let (job, estimate) = self.prepare(name, priority).await?;
+        Ok(super::DryRun::new(job, estimate))
+    }
+
+    /// The job row a submission would make, and its resource estimate.
+    async fn prepare(
+        &self,
+        name: Option<String>,
+        priority: i64,
+    ) -> Result<(NewJob, crate::render::budget::Estimate), SubmitError> {
         if self.sequence.is_some() {
-            return self.finish_sequence(name, priority).await;
+            return self.prepare_sequence(name, priority).await;
         }
         let scene_file = self
             .scene_file
@@ -294,15 +315,15 @@ impl Submission {
             files: farm.files_to_store(&self.id)?,
             sequence: None,
         };
-        self.record(new_job).await
+        Ok((new_job, checked.estimate))
     }
 
-    /// [`Submission::finish`] of a sequence: every frame checked.
-    async fn finish_sequence(
-        self,
+    /// [`Submission::prepare`] of a sequence: every frame checked.
+    async fn prepare_sequence(
+        &self,
         name: Option<String>,
         priority: i64,
-    ) -> Result<JobRecord, SubmitError> {
+    ) -> Result<(NewJob, crate::render::budget::Estimate), SubmitError> {
         let request = self.sequence.clone().expect("a sequence");
         if self.scene_file.is_some() {
             return Err(SubmitError::BadRequest(
@@ -336,7 +357,7 @@ impl Submission {
             files: farm.files_to_store(&self.id)?,
             sequence: Some(checked.sequence),
         };
-        self.record(new_job).await
+        Ok((new_job, checked.estimate))
     }
 
     async fn record(mut self, new_job: NewJob) -> Result<JobRecord, SubmitError> {
@@ -428,6 +449,8 @@ pub(super) struct CheckedScene {
     pub width: u32,
     pub height: u32,
     pub buckets: Vec<crate::render::BucketRect>,
+    /// The scene budget's resource estimate.
+    pub estimate: crate::render::budget::Estimate,
 }
 
 /// Parses the scene and applies the limits and the scene budget, without
@@ -477,7 +500,8 @@ pub(super) fn check_scene(
         }
     }
     wanted.check()?;
-    crate::render::budget::check(&scene, &config.budget).map_err(SubmitError::OverBudget)?;
+    let estimate =
+        crate::render::budget::check(&scene, &config.budget).map_err(SubmitError::OverBudget)?;
     wanted.check()?;
     let (width, height, buckets) =
         crate::render::bucket_layout(&scene, &crate::render::BuildOptions::default())
@@ -493,6 +517,7 @@ pub(super) fn check_scene(
         width,
         height,
         buckets,
+        estimate,
     })
 }
 

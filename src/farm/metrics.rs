@@ -11,6 +11,7 @@ use prometheus_client::encoding::EncodeLabelSet;
 use prometheus_client::metrics::counter::Counter;
 use prometheus_client::metrics::family::Family;
 use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::{exponential_buckets, Histogram};
 use prometheus_client::registry::Registry;
 use std::sync::atomic::AtomicU64;
 
@@ -31,6 +32,8 @@ pub struct Metrics {
     render_seconds: Counter<f64, AtomicU64>,
     pub(crate) submissions_abandoned: Counter,
     pub(crate) submissions_checking: Gauge,
+    bucket_render_seconds: Histogram,
+    queue_wait_seconds: Histogram,
 }
 
 impl Default for Metrics {
@@ -52,6 +55,20 @@ impl Metrics {
         let render_seconds = Counter::<f64, AtomicU64>::default();
         let submissions_abandoned = Counter::default();
         let submissions_checking = Gauge::default();
+        // 10 ms .. about 5.5 min: tiny test buckets to heavy GI ones.
+        let bucket_render_seconds = Histogram::new(exponential_buckets(0.01, 2.0, 16));
+        // 100 ms .. about 55 min between submit and the first bucket.
+        let queue_wait_seconds = Histogram::new(exponential_buckets(0.1, 2.0, 16));
+        registry.register(
+            "bucket_render_seconds",
+            "Render time of each bucket this process rendered and stored",
+            bucket_render_seconds.clone(),
+        );
+        registry.register(
+            "queue_wait_seconds",
+            "Time from submit to the first bucket starting, per job started by this process",
+            queue_wait_seconds.clone(),
+        );
         registry.register("jobs", "Jobs by status", jobs.clone());
         registry.register(
             "queue_depth",
@@ -107,7 +124,15 @@ impl Metrics {
             bucket_failures,
             rays,
             render_seconds,
+            bucket_render_seconds,
+            queue_wait_seconds,
         }
+    }
+
+    /// A job's first bucket started `millis` after it was submitted.
+    pub(crate) fn queue_waited(&self, millis: i64) {
+        self.queue_wait_seconds
+            .observe(millis.max(0) as f64 / 1000.0);
     }
 
     /// Records this process's render thread count (once, at start).
@@ -119,6 +144,7 @@ impl Metrics {
         self.buckets_rendered.inc();
         self.rays.inc_by(rays);
         self.render_seconds.inc_by(millis as f64 / 1000.0);
+        self.bucket_render_seconds.observe(millis as f64 / 1000.0);
     }
 
     /// The exposition in `format`, with database gauges refreshed first.

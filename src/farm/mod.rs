@@ -24,6 +24,8 @@ use std::time::Duration;
 use tokio::sync::{broadcast, mpsc, Notify, OnceCell, Semaphore};
 use tokio_util::sync::CancellationToken;
 
+pub mod control;
+mod dry_run;
 mod events;
 pub mod faults;
 mod frame_assembly;
@@ -40,6 +42,8 @@ pub mod storage;
 pub mod tiles;
 mod worker;
 
+pub use control::Retention;
+pub use dry_run::DryRun;
 pub use faults::{is_transient_io, FaultPoint, IoFaults};
 pub use health::Health;
 pub use jobs::{sanitize_asset_path, Submission, SubmitError};
@@ -130,6 +134,9 @@ pub struct FarmConfig {
     pub orphans: OrphanPolicy,
     /// How final `image.exr` files are written (compression, half floats).
     pub exr: crate::image_io::ExrOptions,
+    /// `--retain-completed/failed/canceled`: finished jobs older than this
+    /// are deleted with their files (by `serve` processes only).
+    pub retention: Retention,
 }
 
 /// What start-up recovery does with job folders under `DATA/jobs/` that the
@@ -182,6 +189,7 @@ impl FarmConfig {
             health_probe_interval: Duration::from_secs(5),
             orphans: OrphanPolicy::Keep,
             exr: crate::image_io::ExrOptions::default(),
+            retention: Retention::default(),
         }
     }
 }
@@ -288,7 +296,7 @@ pub(crate) struct JobSlot {
     /// The job's local scene path, bucket count and frames, looked up once.
     pub scene: OnceCell<Arc<JobLayout>>,
     /// Set by cancel/delete: renders not yet started are skipped.
-    pub canceled: AtomicBool,
+    pub canceled: Arc<AtomicBool>,
     /// `queued → rendering` already recorded by this process.
     pub started: AtomicBool,
 }
@@ -297,7 +305,7 @@ impl JobSlot {
     fn new() -> JobSlot {
         JobSlot {
             scene: OnceCell::new(),
-            canceled: AtomicBool::new(false),
+            canceled: Arc::new(AtomicBool::new(false)),
             started: AtomicBool::new(false),
         }
     }
@@ -455,6 +463,9 @@ impl Farm {
         // The first probe runs before the scheduler: /readyz is right from the start.
         farm.probe_storage().await;
         tokio::spawn(farm.clone().run_probe());
+        if farm.shared.config.kind == ProcessKind::Serve {
+            tokio::spawn(farm.clone().run_retention());
+        }
         let handle = tokio::spawn(scheduler::run(farm.clone()));
         *farm.shared.dispatcher_done.lock().unwrap() = Some(handle);
         Ok(farm)

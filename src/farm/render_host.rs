@@ -59,6 +59,11 @@ pub(crate) struct RenderOrder {
     pub limit: Duration,
     pub inject_panic: bool,
     pub inject_abort: bool,
+    /// The job's cancel flag, checked where the request is sent: a cancel
+    /// flags it before its `Cancel` goes out on the same channel, so a
+    /// render sent after a cancel is refused here, and one sent before it
+    /// is refused by the render process (see `render_process`).
+    pub canceled: Arc<std::sync::atomic::AtomicBool>,
 }
 
 /// The buckets a process holds; `closed` once it died and they were answered.
@@ -187,6 +192,9 @@ impl RenderHost {
                     )));
                 }
             }
+        }
+        if order.canceled.load(Ordering::SeqCst) {
+            return Err(HostOutcome::Canceled);
         }
         let child = guard.as_ref().expect("started above");
         let pending = Pending {

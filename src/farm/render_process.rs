@@ -72,12 +72,12 @@ impl JobEntry {
 struct Process {
     options: ProcessOptions,
     jobs: Mutex<HashMap<String, Arc<JobEntry>>>,
-    /// Jobs canceled or ended here: renders of them still queued answer
-    /// `Canceled` instead of building the scene again (the newest 4096).
-    ended: Mutex<(
-        std::collections::HashSet<String>,
-        std::collections::VecDeque<String>,
-    )>,
+    /// Jobs canceled or ended here, with the sequence number of the request
+    /// that ended them: renders of them requested before it (still queued)
+    /// answer `Canceled` instead of building the scene again; renders
+    /// requested after it are of a job that renders again (resumed,
+    /// requeued) and go ahead. The newest 4096.
+    ended: Mutex<(HashMap<String, u64>, std::collections::VecDeque<String>)>,
     out: Mutex<std::io::BufWriter<std::io::Stdout>>,
 }
 
@@ -90,7 +90,7 @@ impl Process {
     }
 
     /// Stops the job's work and refuses its queued renders from now on.
-    fn end(&self, job: &str, cancel: bool) {
+    fn end(&self, job: &str, cancel: bool, seq: u64) {
         let entry = self
             .jobs
             .lock()
@@ -100,7 +100,7 @@ impl Process {
             entry.control.cancel();
         }
         let mut ended = self.ended.lock().unwrap_or_else(|p| p.into_inner());
-        if ended.0.insert(job.to_string()) {
+        if ended.0.insert(job.to_string(), seq).is_none() {
             ended.1.push_back(job.to_string());
             if ended.1.len() > 4096 {
                 if let Some(old) = ended.1.pop_front() {
@@ -110,12 +110,14 @@ impl Process {
         }
     }
 
-    fn has_ended(&self, job: &str) -> bool {
+    /// Whether the job ended after the render request `seq` was read.
+    fn has_ended(&self, job: &str, seq: u64) -> bool {
         self.ended
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .0
-            .contains(job)
+            .get(job)
+            .is_some_and(|&ended_at| seq < ended_at)
     }
 
     fn entry(&self, job: &str) -> Arc<JobEntry> {
@@ -184,8 +186,9 @@ impl Process {
             tile,
             limit,
             inject_panic,
+            seq,
         } = request;
-        if self.has_ended(&job) {
+        if self.has_ended(&job, seq) {
             return Reply::Canceled { id };
         }
         let entry = self.entry(&job);
@@ -270,6 +273,8 @@ struct RenderJob {
     tile: std::path::PathBuf,
     limit: Duration,
     inject_panic: bool,
+    /// The request's sequence number (see `Process::ended`).
+    seq: u64,
 }
 
 /// Parses, checks against the budget and builds a job's scene.
@@ -337,8 +342,10 @@ pub fn run(options: ProcessOptions) -> ExitCode {
         out: Mutex::new(std::io::BufWriter::new(std::io::stdout())),
     });
     let stdin = std::io::stdin();
+    let mut seq = 0u64;
     for line in stdin.lock().lines() {
         let Ok(line) = line else { break };
+        seq += 1;
         if line.trim().is_empty() {
             continue;
         }
@@ -379,14 +386,15 @@ pub fn run(options: ProcessOptions) -> ExitCode {
                     tile,
                     limit: Duration::from_millis(limit_ms),
                     inject_panic,
+                    seq,
                 };
                 pool.spawn(move || {
                     let reply = p.render(work);
                     p.send(&reply);
                 });
             }
-            Request::Cancel { job } => process.end(&job, true),
-            Request::Forget { job } => process.end(&job, false),
+            Request::Cancel { job } => process.end(&job, true, seq),
+            Request::Forget { job } => process.end(&job, false, seq),
         }
     }
     // The parent is gone: in-flight work is abandoned (its leases expire).

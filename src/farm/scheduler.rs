@@ -224,7 +224,10 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
     let slot = farm.slot(&id);
     if !slot.started.swap(true, Ordering::SeqCst) {
         match farm.store().mark_rendering(&id, now_ms()).await {
-            Ok(true) => farm.job_changed(&id, Some(JobStatus::Queued), JobStatus::Rendering),
+            Ok(true) => {
+                farm.job_changed(&id, Some(JobStatus::Queued), JobStatus::Rendering);
+                farm.observe_queue_wait(&id).await;
+            }
             Ok(false) => {}
             Err(e) => return RenderOutcome::Transient(format!("database: {e}")),
         }
@@ -330,6 +333,7 @@ async fn prepare_and_render(farm: &Farm, claim: &BucketClaim) -> RenderOutcome {
             limit: config.max_bucket_time,
             inject_panic,
             inject_abort,
+            canceled: slot.canceled.clone(),
         })
         .await;
     if let Some(warnings) = host.take_build_warnings(&id) {
@@ -524,7 +528,7 @@ impl Farm {
 
     /// Assembles jobs whose buckets are all done but whose image is missing
     /// (a crash between the last bucket and the final image).
-    async fn resume_assemblies(&self) {
+    pub(super) async fn resume_assemblies(&self) {
         self.resume_frame_assemblies().await;
         match self
             .store()

@@ -54,6 +54,8 @@ pub(super) struct CheckedSequence {
     pub warnings: serde_json::Value,
     pub buckets: Vec<NewBucket>,
     pub sequence: NewSequence,
+    /// The estimate of the frame that needs the most memory.
+    pub estimate: crate::render::budget::Estimate,
 }
 
 fn frame_error(frame: i64, file: &str, e: SubmitError) -> SubmitError {
@@ -79,6 +81,7 @@ pub(super) fn check_sequence(
     let mut buckets = Vec::new();
     let mut warnings: Vec<serde_json::Value> = Vec::new();
     let mut size = None;
+    let mut estimate: Option<crate::render::budget::Estimate> = None;
     for &frame in &request.frames {
         wanted.check()?;
         let raw = request.pattern.file(frame);
@@ -99,6 +102,12 @@ pub(super) fn check_sequence(
         let checked = check_scene(&scene_dir.join(&file), config, wanted)
             .map_err(|e| frame_error(frame, &file, e))?;
         size.get_or_insert((checked.width, checked.height));
+        if estimate
+            .as_ref()
+            .is_none_or(|e| checked.estimate.memory_bytes > e.memory_bytes)
+        {
+            estimate = Some(checked.estimate.clone());
+        }
         if let serde_json::Value::Array(list) = checked.warnings {
             for w in list {
                 if warnings.len() < MAX_SEQUENCE_WARNINGS && !warnings.contains(&w) {
@@ -127,6 +136,7 @@ pub(super) fn check_sequence(
         }
     }
     let (width, height) = size.ok_or(SubmitError::BadFrameSpec(FrameSpecError::Empty))?;
+    let estimate = estimate.ok_or(SubmitError::BadFrameSpec(FrameSpecError::Empty))?;
     Ok(CheckedSequence {
         first_file: frames[0].scene_file.clone(),
         width,
@@ -138,5 +148,6 @@ pub(super) fn check_sequence(
             spec: request.spec.clone(),
             frames,
         },
+        estimate,
     })
 }

@@ -119,7 +119,7 @@ impl Store {
         };
         let sql = format!(
             "UPDATE buckets SET state = 'leased', owner = $1, lease_expires = $2,
-                 attempts = attempts + 1
+                 attempts = attempts + 1, worker = $1, started_at = $3
              WHERE (job_id, idx) IN (
                  SELECT b.job_id, b.idx FROM buckets b
                  WHERE b.state <> 'done' AND b.state = 'queued' AND b.job_id = (
@@ -137,6 +137,7 @@ impl Store {
         let row = sqlx::query(&sql)
             .bind(owner)
             .bind(now + lease_ms)
+            .bind(now)
             .fetch_optional(self.lease_pool())
             .await?;
         let Some(row) = row else { return Ok(None) };

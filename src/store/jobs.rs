@@ -26,6 +26,8 @@ pub struct JobRecord {
     pub finished_at: Option<i64>,
     /// A sequence job's frames; `None` for a one-image job.
     pub frames: Option<super::FramesSummary>,
+    /// 1, plus one per requeue.
+    pub attempts: i64,
 }
 
 /// One bucket rectangle of a new job, in the scene's bucket order.
@@ -69,7 +71,7 @@ pub struct ListFilter {
 /// of the job's per-owner counters (see the scale-out migration).
 pub(super) const JOB_COLUMNS: &str = "id, name, status, priority, scene_file, width, height, \
      buckets_total, warnings, error, created_at, started_at, finished_at, \
-     frame_pattern, frame_spec, \
+     frame_pattern, frame_spec, attempts, \
      (SELECT CAST(COUNT(*) AS BIGINT) FROM job_frames f WHERE f.job_id = jobs.id) \
         AS frames_count, \
      (SELECT CAST(COUNT(*) AS BIGINT) FROM job_frames f WHERE f.job_id = jobs.id \
@@ -118,6 +120,7 @@ fn job_from_row(row: &AnyRow) -> StoreResult<JobRecord> {
             }),
             _ => None,
         },
+        attempts: row.try_get("attempts")?,
     })
 }
 
@@ -234,11 +237,12 @@ impl Store {
         rows.iter().map(job_from_row).collect()
     }
 
-    /// Sets the priority of a queued or rendering job. `Ok(None)`: no such job;
+    /// Sets the priority of a queued, rendering or paused job. `Ok(None)`: no such job;
     /// a finished job is returned unchanged (the caller reports the conflict).
     pub async fn set_priority(&self, id: &str, priority: i64) -> StoreResult<Option<JobRecord>> {
         sqlx::query(
-            "UPDATE jobs SET priority = $2 WHERE id = $1 AND status IN ('queued', 'rendering')",
+            "UPDATE jobs SET priority = $2 WHERE id = $1
+                 AND status IN ('queued', 'rendering', 'paused')",
         )
         .bind(id)
         .bind(priority)
@@ -247,12 +251,12 @@ impl Store {
         self.job(id).await
     }
 
-    /// Moves a queued/rendering job to `canceled`. Returns the job after the
+    /// Moves a queued/rendering/paused job to `canceled`. Returns the job after the
     /// call and whether this call changed it.
     pub async fn cancel_job(&self, id: &str, now: i64) -> StoreResult<Option<(JobRecord, bool)>> {
         let changed = sqlx::query(
             "UPDATE jobs SET status = 'canceled', finished_at = $2
-             WHERE id = $1 AND status IN ('queued', 'rendering')",
+             WHERE id = $1 AND status IN ('queued', 'rendering', 'paused')",
         )
         .bind(id)
         .bind(now)

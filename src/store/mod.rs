@@ -23,6 +23,7 @@ use std::time::Duration;
 
 pub mod blobs;
 mod buckets;
+mod control;
 mod frames;
 mod jobs;
 mod notify;
@@ -32,6 +33,7 @@ mod transient;
 pub use buckets::{
     BucketClaim, BucketDone, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome,
 };
+pub use control::{EtaInputs, Requeue, TimelineBucket, TIMELINE_PAGE_MAX};
 pub use frames::{FrameRecord, FramesSummary, NewFrame, NewSequence};
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
 pub use notify::Listener;
@@ -64,15 +66,18 @@ pub enum Backend {
 pub enum JobStatus {
     Queued,
     Rendering,
+    /// Held by `POST /v1/jobs/{id}/pause`: no bucket of it starts until resumed.
+    Paused,
     Completed,
     Failed,
     Canceled,
 }
 
 impl JobStatus {
-    pub const ALL: [JobStatus; 5] = [
+    pub const ALL: [JobStatus; 6] = [
         JobStatus::Queued,
         JobStatus::Rendering,
+        JobStatus::Paused,
         JobStatus::Completed,
         JobStatus::Failed,
         JobStatus::Canceled,
@@ -82,6 +87,7 @@ impl JobStatus {
         match self {
             JobStatus::Queued => "queued",
             JobStatus::Rendering => "rendering",
+            JobStatus::Paused => "paused",
             JobStatus::Completed => "completed",
             JobStatus::Failed => "failed",
             JobStatus::Canceled => "canceled",

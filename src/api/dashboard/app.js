@@ -4,6 +4,8 @@
 // stream (read from the response body: EventSource cannot send headers) and
 // for images (loaded as blobs). Untrusted text is only ever set as textContent.
 
+import * as control from "./control.js";
+
 const $ = (id) => document.getElementById(id);
 const TOKEN_KEY = "sunfarm.token";
 const FINAL = new Set(["completed", "failed", "canceled"]);
@@ -193,7 +195,7 @@ const list = { timer: null, cursor: null, extra: [], loading: false, again: fals
 function jobRow(job) {
   const progress = el("progress", { max: 1, value: job.progress });
   progress.setAttribute("aria-label", `${job.name}: ${percent(job.progress)}`);
-  return el(
+  const row = el(
     "tr",
     { "data-id": job.id, "data-status": job.status },
     el("td", {}, el("a", { href: `#/jobs/${job.id}`, text: job.name || job.id })),
@@ -204,6 +206,8 @@ function jobRow(job) {
     el("td", { text: when(job.started_at) }),
     el("td", { text: when(job.finished_at) }),
   );
+  control.decorateRow(row, job);
+  return row;
 }
 
 function listQuery(cursor) {
@@ -476,6 +480,7 @@ function showJob(job) {
   const errBox = $("job-error");
   errBox.hidden = !job.error;
   errBox.textContent = job.error ? `Failed: ${job.error}` : "";
+  control.showJob(job);
 }
 
 // The final image once completed, the preview so far otherwise.
@@ -494,6 +499,7 @@ async function loadImage() {
       const scale = Math.max(1, Math.floor(512 / img.naturalWidth));
       img.style.width = `${img.naturalWidth * scale}px`;
       img.classList.toggle("pixelated", scale > 1);
+      control.redraw();
     };
     img.src = url;
     if (page.imageUrl) URL.revokeObjectURL(page.imageUrl);
@@ -575,6 +581,7 @@ async function openJob(id) {
 }
 
 function closeJob() {
+  control.closeJob();
   if (page.abort) page.abort.abort();
   clearTimeout(page.previewTimer);
   page.previewTimer = null;
@@ -655,5 +662,6 @@ function route() {
 }
 
 window.addEventListener("hashchange", route);
+control.init({ api, blobOf, el, $, showJob, showError });
 showTokenState();
 route();

@@ -1,0 +1,263 @@
+//! Job control: pause, resume, requeue, the ETA, retention and bulk delete.
+//!
+//! Pause stops new buckets of a job from starting: claims only take
+//! buckets of `queued` and `rendering` jobs. Buckets already rendering
+//! finish and are kept (their tiles are stored as usual), so no work is
+//! lost and nothing is sent to the render process: its per-job tombstone
+//! (set by cancel and forget) is never involved. Requeue reopens a job
+//! whose slot was dropped when it ended; the render process only refuses
+//! renders requested before the job ended (see `render_process`), so the
+//! new attempt's buckets render.
+use super::{Farm, FarmError, FarmEvent};
+use crate::store::{now_ms, JobRecord, JobStatus, Requeue};
+use std::time::Duration;
+
+/// The throughput window of the ETA: buckets finished in the last minute.
+pub const ETA_WINDOW: Duration = Duration::from_secs(60);
+
+/// Job statuses whose old jobs `--retain-*` removes, with their limits.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Retention {
+    pub completed: Option<Duration>,
+    pub failed: Option<Duration>,
+    pub canceled: Option<Duration>,
+}
+
+impl Retention {
+    fn rules(&self) -> impl Iterator<Item = (JobStatus, Duration)> {
+        [
+            (JobStatus::Completed, self.completed),
+            (JobStatus::Failed, self.failed),
+            (JobStatus::Canceled, self.canceled),
+        ]
+        .into_iter()
+        .filter_map(|(status, keep)| keep.map(|keep| (status, keep)))
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rules().next().is_none()
+    }
+
+    /// How often the sweep runs: a quarter of the shortest retention,
+    /// between 250 ms and a minute (jobs outlive their retention by at
+    /// most that).
+    fn interval(&self) -> Duration {
+        let shortest = self.rules().map(|(_, d)| d).min().unwrap_or(ETA_WINDOW);
+        (shortest / 4).clamp(Duration::from_millis(250), Duration::from_secs(60))
+    }
+}
+
+/// Ids deleted per bulk-delete query, so memory stays bounded.
+const DELETE_BATCH: i64 = 200;
+
+/// Estimated seconds until a rendering job's buckets are all done.
+///
+/// Method: the mean render cost of the job's done buckets (thread-ms per
+/// bucket) times the buckets left is the work left; the live throughput
+/// is the render time of the buckets that finished in the last
+/// [`ETA_WINDOW`], divided by the wall time since the earliest of them was
+/// claimed (how fast the farm turns work into finished buckets right now,
+/// with however many threads and workers it has). Work left / throughput
+/// is the ETA. `None` until a bucket finished inside the window.
+pub fn estimate_eta(inputs: &crate::store::EtaInputs, now: i64) -> Option<f64> {
+    if inputs.remaining == 0 {
+        return Some(0.0);
+    }
+    let first = inputs.recent_first_start?;
+    if inputs.done == 0 || inputs.recent == 0 {
+        return None;
+    }
+    let span_ms = (now - first).max(1) as f64;
+    // Buckets of no measurable cost (under a millisecond each) still count.
+    let mean_cost = (inputs.done_render_ms as f64 / inputs.done as f64).max(1.0);
+    let recent_work = (inputs.recent_render_ms as f64).max(inputs.recent as f64);
+    let throughput = recent_work / span_ms;
+    let left_ms = inputs.remaining as f64 * mean_cost / throughput;
+    Some((left_ms / 1000.0).max(0.0))
+}
+
+impl Farm {
+    /// `POST /v1/jobs/{id}/pause`. `Ok(None)`: no such job; else the job
+    /// after the call and whether this call paused it.
+    pub async fn pause(&self, id: &str) -> Result<Option<(JobRecord, bool)>, FarmError> {
+        let Some(before) = self.store().job(id).await? else {
+            return Ok(None);
+        };
+        let result = self.store().pause_job(id).await?;
+        if let Some((_, true)) = &result {
+            self.job_changed(id, Some(before.status), JobStatus::Paused);
+        }
+        Ok(result)
+    }
+
+    /// `POST /v1/jobs/{id}/resume`: a paused job renders again.
+    pub async fn resume(&self, id: &str) -> Result<Option<(JobRecord, bool)>, FarmError> {
+        let result = self.store().resume_job(id, now_ms()).await?;
+        if let Some((job, true)) = &result {
+            self.job_changed(id, Some(JobStatus::Paused), job.status);
+            self.reopened(job);
+        }
+        Ok(result)
+    }
+
+    /// `POST /v1/jobs/{id}/requeue[?all=true]` on a failed or canceled job.
+    pub async fn requeue(
+        &self,
+        id: &str,
+        what: Requeue,
+    ) -> Result<Option<(JobRecord, bool)>, FarmError> {
+        let Some(before) = self.store().job(id).await? else {
+            return Ok(None);
+        };
+        let result = self.store().requeue_job(id, what, now_ms()).await?;
+        if let Some((job, true)) = &result {
+            tracing::info!(job = %id, attempt = job.attempts, all = what == Requeue::All, "job requeued");
+            // What this process held of the ended attempt goes (it was
+            // dropped when the job ended, unless that raced with a bucket).
+            self.drop_slot(id);
+            self.job_changed(id, Some(before.status), job.status);
+            self.reopened(job);
+        }
+        Ok(result)
+    }
+
+    /// A job renders again (resumed, requeued): claims may take it, and a
+    /// job with nothing left to render is assembled.
+    fn reopened(&self, job: &JobRecord) {
+        self.restart_marking(&job.id, job.status);
+        self.shared.wake.notify_one();
+        if job.buckets_done >= job.buckets_total {
+            let farm = self.clone();
+            tokio::spawn(async move { farm.resume_assemblies().await });
+        }
+    }
+
+    /// A job back in `queued` is marked rendering again by its next
+    /// claim, here and (through its status event) in every other process.
+    pub(super) fn restart_marking(&self, id: &str, status: JobStatus) {
+        if status != JobStatus::Queued {
+            return;
+        }
+        let slot = self.shared.slots.lock().unwrap().get(id).cloned();
+        if let Some(slot) = slot {
+            slot.started
+                .store(false, std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+
+    /// Records a job's wait in the queue (its first attempt's; a requeued
+    /// job waited for the operator, not the farm).
+    pub(super) async fn observe_queue_wait(&self, id: &str) {
+        if let Ok(Some(job)) = self.store().job(id).await {
+            if let (Some(start), 1) = (job.started_at, job.attempts) {
+                self.metrics().queue_waited(start - job.created_at);
+            }
+        }
+    }
+
+    /// The ETA of `job` (see [`estimate_eta`]); `None` unless rendering.
+    pub async fn eta_seconds(&self, job: &JobRecord) -> Result<Option<f64>, FarmError> {
+        if job.status != JobStatus::Rendering {
+            return Ok(None);
+        }
+        let now = now_ms();
+        let window = ETA_WINDOW.as_millis() as i64;
+        let inputs = self.store().eta_inputs(&job.id, now - window).await?;
+        Ok(estimate_eta(&inputs, now))
+    }
+
+    /// Deletes every job in the terminal `status` that finished before
+    /// `before` (ms), with its files. Returns how many.
+    pub async fn delete_finished(&self, status: JobStatus, before: i64) -> Result<u64, FarmError> {
+        let mut deleted = 0;
+        loop {
+            let ids = self
+                .store()
+                .jobs_finished_before(status, before, DELETE_BATCH)
+                .await?;
+            if ids.is_empty() {
+                return Ok(deleted);
+            }
+            for id in ids {
+                if self.delete(&id).await? {
+                    deleted += 1;
+                }
+            }
+        }
+    }
+
+    /// The `--retain-*` sweep, until shutdown.
+    pub(super) async fn run_retention(self) {
+        let retention = self.shared.config.retention;
+        if retention.is_empty() {
+            return;
+        }
+        let mut tick = tokio::time::interval(retention.interval());
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let shutdown = self.shutdown_token();
+        loop {
+            tokio::select! {
+                _ = tick.tick() => {}
+                _ = shutdown.cancelled() => return,
+            }
+            for (status, keep) in retention.rules() {
+                let before = now_ms() - keep.as_millis().min(i64::MAX as u128) as i64;
+                match self.delete_finished(status, before).await {
+                    Ok(0) => {}
+                    Ok(n) => tracing::info!(%status, deleted = n, "retention removed old jobs"),
+                    Err(e) => tracing::warn!(%status, error = %e, "retention sweep failed"),
+                }
+            }
+        }
+    }
+}
+
+/// Reactions to other processes' events that job control needs.
+pub(super) fn on_remote_status(farm: &Farm, event: &FarmEvent) {
+    if let FarmEvent::Status { job_id, status } = event {
+        farm.restart_marking(job_id, *status);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::estimate_eta;
+    use crate::store::EtaInputs;
+
+    #[test]
+    fn eta_is_work_left_over_live_throughput() {
+        // 10 buckets of 100 thread-ms done, 4 of them in the last 200 ms
+        // of wall time: 2 thread-ms per ms; 10 left = 1000 thread-ms = 0.5 s.
+        let inputs = EtaInputs {
+            remaining: 10,
+            done: 10,
+            done_render_ms: 1000,
+            recent: 4,
+            recent_render_ms: 400,
+            recent_first_start: Some(800),
+        };
+        let eta = estimate_eta(&inputs, 1000).unwrap();
+        assert!((eta - 0.5).abs() < 1e-9, "{eta}");
+        assert_eq!(
+            estimate_eta(
+                &EtaInputs {
+                    remaining: 0,
+                    ..inputs
+                },
+                1000
+            ),
+            Some(0.0)
+        );
+        assert_eq!(
+            estimate_eta(
+                &EtaInputs {
+                    recent: 0,
+                    recent_first_start: None,
+                    ..inputs
+                },
+                1000
+            ),
+            None
+        );
+    }
+}
