@@ -10,6 +10,14 @@ use serde_json::Value;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use sunfarm::api::ApiConfig;
 
+/// The ETA test measures throughput: it runs alone (write), the other tests
+/// of this file beside each other (read).
+static QUIET: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    QUIET.read().unwrap_or_else(|p| p.into_inner())
+}
+
 async fn post(server: &TestServer, path: &str) -> (u16, Value) {
     let r = server.req(Method::POST, path).send().await.unwrap();
     let status = r.status().as_u16();
@@ -84,6 +92,7 @@ async fn assert_held(server: &TestServer, id: &str) -> i64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pause_holds_across_a_restart_and_resume_completes() {
+    let _shared = shared();
     let server = TestServer::start().await;
     let scene = slow_scene(256, 192);
     let job = server.submit_ok(&scene, "?name=pausable").await;
@@ -137,6 +146,7 @@ async fn pause_holds_across_a_restart_and_resume_completes() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_paused_sequence_holds_and_resumes_to_every_frame() {
+    let _shared = shared();
     let server = TestServer::start().await;
     let frame = slow_scene(128, 96);
     let mut form = reqwest::multipart::Form::new()
@@ -182,6 +192,7 @@ async fn a_paused_sequence_holds_and_resumes_to_every_frame() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn requeue_of_a_canceled_job_renders_only_the_missing_buckets() {
+    let _shared = shared();
     let server = TestServer::start().await;
     let scene = slow_scene(256, 192);
     let job = server.submit_ok(&scene, "?name=requeue").await;
@@ -239,6 +250,7 @@ async fn requeue_of_a_canceled_job_renders_only_the_missing_buckets() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn requeue_of_a_failed_job_resets_its_failures() {
+    let _shared = shared();
     // Bucket 3 panics on its first 4 claims: the job fails. Requeued, its
     // 5th claim renders.
     let server = TestServer::start_with(
@@ -284,6 +296,7 @@ fn job_folders(server: &TestServer) -> Vec<String> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn check_answers_the_summary_and_creates_nothing() {
+    let _shared = shared();
     let api = ApiConfig {
         max_upload_bytes: 64 << 10,
         ..ApiConfig::default()
@@ -367,6 +380,7 @@ async fn check_answers_the_summary_and_creates_nothing() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_timeline_tells_each_buckets_story() {
+    let _shared = shared();
     let server = TestServer::start().await;
     let job = server.submit_ok(&tiny_scene(), "").await;
     let id = id_of(&job);
@@ -430,7 +444,7 @@ fn now_secs() -> f64 {
 /// A scene where every bucket costs the same: the camera looks straight
 /// down at a plane that fills the frame, fixed supersampling.
 fn uniform_scene() -> String {
-    scene_with_floor(256, 256, (2, 2), "diff 0.5 0.5 0.5")
+    scene_with_floor(384, 384, (3, 3), "diff 0.5 0.5 0.5")
         .replace("eye 0 1 -6", "eye 0 4 0")
         .replace("up 0 1 0", "up 0 0 1")
         .replace("target 0 0 0", "target 0 -1 0")
@@ -439,6 +453,7 @@ fn uniform_scene() -> String {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_eta_converges_by_half_the_buckets() {
+    let _alone = QUIET.write().unwrap_or_else(|p| p.into_inner());
     let server = TestServer::start().await;
     let job = server.submit_ok(&uniform_scene(), "?name=eta").await;
     let id = id_of(&job);
@@ -494,6 +509,7 @@ async fn the_eta_converges_by_half_the_buckets() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn retention_and_bulk_delete_remove_jobs_and_files() {
+    let _shared = shared();
     let server = TestServer::start_with(
         |c| c.retention.completed = Some(Duration::from_secs(1)),
         ApiConfig::default(),
@@ -510,13 +526,16 @@ async fn retention_and_bulk_delete_remove_jobs_and_files() {
             .send()
             .await
             .unwrap();
-        if r.status() == 404 {
+        // The row goes first, then the folder.
+        if r.status() == 404 && !job_folders(&server).contains(&id) {
             break;
         }
-        assert!(Instant::now() < deadline, "retention never removed the job");
+        assert!(
+            Instant::now() < deadline,
+            "retention never removed the job and its files"
+        );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    assert!(!job_folders(&server).contains(&id), "its folder is left");
     drop(server);
 
     // Bulk: only the status and age asked for.
@@ -556,6 +575,7 @@ async fn retention_and_bulk_delete_remove_jobs_and_files() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn metrics_count_paused_jobs_and_time_buckets_and_queue_waits() {
+    let _shared = shared();
     let server = TestServer::start().await;
     let job = server.submit_ok(&tiny_scene(), "").await;
     server.wait_status(&id_of(&job), "completed").await;
