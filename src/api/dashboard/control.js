@@ -82,7 +82,7 @@ async function loadThumb(job) {
 
 // ---------- job page: buttons, ETA, bucket map ----------
 
-const map = { jobId: null, job: null, buckets: [], at: 0, timer: null, loading: false, abort: null };
+const map = { jobId: null, job: null, buckets: [], at: 0, timer: null, loading: false, abort: null, eta: null };
 
 export function showJob(job) {
   const { $, el } = ctx;
@@ -96,7 +96,10 @@ export function showJob(job) {
   $("requeue-button").disabled = !ended;
   $("requeue-all-button").disabled = !ended;
   const facts = $("job-facts");
-  facts.append(el("dt", { text: "ETA" }), el("dd", { id: "job-eta", text: job.status === "rendering" ? eta(job.eta_seconds) : "—" }));
+  // Bucket and status events carry no ETA: the last one read stays.
+  if (job.eta_seconds != null) map.eta = job.eta_seconds;
+  if (job.status !== "rendering") map.eta = null;
+  facts.append(el("dt", { text: "ETA" }), el("dd", { id: "job-eta", text: eta(map.eta) }));
   if ((job.attempts || 1) > 1) facts.append(el("dt", { text: "Attempts" }), el("dd", { text: String(job.attempts) }));
   // Only a one-image job's preview is a whole frame to draw on.
   $("bucket-map-controls").hidden = Boolean(job.frames);
@@ -118,7 +121,7 @@ export function closeJob() {
   if (map.abort) map.abort.abort();
   clearInterval(map.timer);
   clearTimeout(map.pending);
-  Object.assign(map, { jobId: null, job: null, buckets: [], at: 0, timer: null, pending: null, loading: false, abort: null });
+  Object.assign(map, { jobId: null, job: null, buckets: [], at: 0, timer: null, pending: null, loading: false, abort: null, eta: null });
   const canvas = ctx && ctx.$("bucket-map");
   if (canvas) {
     canvas.hidden = true;
@@ -148,6 +151,13 @@ async function loadMap() {
     if (map.jobId !== id) return;
     map.buckets = t.buckets;
     draw();
+    if (map.job && map.job.status === "rendering") {
+      const job = await ctx.api(`/v1/jobs/${id}`, { signal: map.abort.signal });
+      if (map.jobId !== id) return;
+      map.eta = job.status === "rendering" ? job.eta_seconds : null;
+      const dd = ctx.$("job-eta");
+      if (dd) dd.textContent = eta(map.eta);
+    }
   } catch (_) {
     /* the map waits for the next try */
   } finally {
