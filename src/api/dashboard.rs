@@ -15,6 +15,7 @@ const INDEX_HTML: &str = include_str!("dashboard/index.html");
 const APP_JS: &str = include_str!("dashboard/app.js");
 const FRAMES_JS: &str = include_str!("dashboard/frames.js");
 const APP_CSS: &str = include_str!("dashboard/app.css");
+const CONTROL_JS: &str = include_str!("dashboard/control.js");
 
 /// Same-origin only: the page loads its own script, style sheet and API
 /// responses (images as `blob:` URLs) and nothing else. That also keeps a
@@ -54,6 +55,7 @@ async fn asset(Path(file): Path<String>) -> Result<Response, AppError> {
         "app.js" => Ok(embedded("text/javascript; charset=utf-8", APP_JS)),
         "frames.js" => Ok(embedded("text/javascript; charset=utf-8", FRAMES_JS)),
         "app.css" => Ok(embedded("text/css; charset=utf-8", APP_CSS)),
+        "control.js" => Ok(embedded("text/javascript; charset=utf-8", CONTROL_JS)),
         _ => Err(AppError::NotFound(format!("no dashboard file {file:?}"))),
     }
 }

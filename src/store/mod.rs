@@ -24,6 +24,7 @@ use std::time::Duration;
 pub mod blobs;
 mod buckets;
 pub mod content;
+mod control;
 mod frames;
 mod jobs;
 mod notify;
@@ -34,6 +35,7 @@ pub use buckets::{
     BucketClaim, BucketDone, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome,
 };
 pub use content::{is_sha256, BlobRecord, JobBlob};
+pub use control::{EtaInputs, Requeue, TimelineBucket, TIMELINE_PAGE_MAX};
 pub use frames::{FrameRecord, FramesSummary, NewFrame, NewSequence};
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
 pub use notify::Listener;
@@ -66,15 +68,18 @@ pub enum Backend {
 pub enum JobStatus {
     Queued,
     Rendering,
+    /// Held by `POST /v1/jobs/{id}/pause`: no bucket of it starts until resumed.
+    Paused,
     Completed,
     Failed,
     Canceled,
 }
 
 impl JobStatus {
-    pub const ALL: [JobStatus; 5] = [
+    pub const ALL: [JobStatus; 6] = [
         JobStatus::Queued,
         JobStatus::Rendering,
+        JobStatus::Paused,
         JobStatus::Completed,
         JobStatus::Failed,
         JobStatus::Canceled,
@@ -84,6 +89,7 @@ impl JobStatus {
         match self {
             JobStatus::Queued => "queued",
             JobStatus::Rendering => "rendering",
+            JobStatus::Paused => "paused",
             JobStatus::Completed => "completed",
             JobStatus::Failed => "failed",
             JobStatus::Canceled => "canceled",

@@ -5,6 +5,7 @@
 // for images (loaded as blobs). Untrusted text is only ever set as textContent.
 
 import { bindFrames, clearFrames, loadFrameImage, loadFrames, scheduleFrames } from "/dashboard/frames.js";
+import * as control from "./control.js";
 
 const $ = (id) => document.getElementById(id);
 const TOKEN_KEY = "sunfarm.token";
@@ -195,7 +196,7 @@ const list = { timer: null, cursor: null, extra: [], loading: false, again: fals
 function jobRow(job) {
   const progress = el("progress", { max: 1, value: job.progress });
   progress.setAttribute("aria-label", `${job.name}: ${percent(job.progress)}`);
-  return el(
+  const row = el(
     "tr",
     { "data-id": job.id, "data-status": job.status },
     el("td", {}, el("a", { href: `#/jobs/${job.id}`, text: job.name || job.id })),
@@ -206,6 +207,8 @@ function jobRow(job) {
     el("td", { text: when(job.started_at) }),
     el("td", { text: when(job.finished_at) }),
   );
+  control.decorateRow(row, job);
+  return row;
 }
 
 function listQuery(cursor) {
@@ -532,6 +535,7 @@ function showJob(job) {
   const errBox = $("job-error");
   errBox.hidden = !job.error;
   errBox.textContent = job.error ? `Failed: ${job.error}` : "";
+  control.showJob(job);
 }
 
 // The final image once completed, the preview so far otherwise; for a
@@ -552,6 +556,7 @@ async function loadImage() {
       const scale = Math.max(1, Math.floor(512 / img.naturalWidth));
       img.style.width = `${img.naturalWidth * scale}px`;
       img.classList.toggle("pixelated", scale > 1);
+      control.redraw();
     };
     img.src = url;
     if (page.imageUrl) URL.revokeObjectURL(page.imageUrl);
@@ -641,6 +646,7 @@ async function openJob(id) {
 }
 
 function closeJob() {
+  control.closeJob();
   if (page.abort) page.abort.abort();
   clearTimeout(page.previewTimer);
   page.previewTimer = null;
@@ -723,5 +729,6 @@ function route() {
 
 bindFrames({ $, el, api, blobOf, percent, page, showJob, loadImage });
 window.addEventListener("hashchange", route);
+control.init({ api, blobOf, el, $, showJob, showError });
 showTokenState();
 route();
