@@ -33,6 +33,7 @@ tags:
   - name: jobs
   - name: results
   - name: operations
+  - name: workers
   - name: dashboard
 
 paths:
@@ -102,6 +103,31 @@ paths:
           in: query
           description: A sequence's frame set (tar bodies, or instead of the multipart part).
           schema: { type: string, maxLength: 4096 }
+        - name: requires
+          in: query
+          description: |
+            Tags a worker needs to render the job (`gpu,linux`; tar bodies, or
+            instead of the multipart part): only workers with every one of them
+            claim its buckets (`sunfarm worker --tags`). At most 16 tags of at
+            most 32 bytes (422), of letters, digits, `-`, `_` and `.` (400).
+            While no live worker has them all, the job's `warnings` say
+            `waiting for a worker with tags …`.
+          schema: { $ref: "#/components/schemas/TagList" }
+        - name: notify_url
+          in: query
+          description: |
+            A webhook (or the multipart part of that name): when the job
+            completes, fails or is canceled, the Job object is POSTed there
+            once (retried up to 5 times with growing pauses on an error or
+            non-2xx answer; redirects are not followed), with headers
+            `X-Sunfarm-Event` (`job.completed`, …), `X-Sunfarm-Delivery`
+            (`ID:STATUS`, the same on every retry) and, with
+            `--webhook-secret`, `X-Sunfarm-Signature: sha256=HEX` (HMAC-SHA256
+            of the body). `http`/`https` only, no user name or password, at
+            most 2048 bytes (400/422); the host must be listed in the server's
+            `--webhook-allow-hosts` (422 otherwise, and always 422 when the
+            server has none).
+          schema: { type: string, maxLength: 2048 }
         - name: name
           in: query
           description: Job name (default the scene's file name); no control characters.
@@ -177,6 +203,12 @@ paths:
                   type: string
                   maxLength: 4096
                   description: A sequence's frame set (`1-240`, `1-240x2`, `1,5,10-20`); needs `scene_pattern`.
+                requires:
+                  $ref: "#/components/schemas/TagList"
+                notify_url:
+                  type: string
+                  maxLength: 2048
+                  description: A webhook for the final status (see the query parameter).
       responses:
         "201":
           description: Job created (queued).
@@ -620,6 +652,148 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
 
+  /v1/workers:
+    get:
+      tags: [workers]
+      operationId: listWorkers
+      summary: Every render process of the farm
+      description: |
+        The in-process render pool of each `sunfarm serve` with threads and
+        every `sunfarm worker`, by name, from the registry in the database
+        (every API replica lists the same). Each registers at start and
+        heartbeats every third of its lease time; one silent for its whole
+        lease time (or stopped) is `offline`. `buckets_per_second` and
+        `rays_per_second` cover the minute before its last heartbeat.
+      responses:
+        "200":
+          description: The workers.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [workers]
+                properties:
+                  workers:
+                    type: array
+                    items: { $ref: "#/components/schemas/Worker" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+
+  /v1/workers/{id}:
+    parameters:
+      - $ref: "#/components/parameters/WorkerId"
+    delete:
+      tags: [workers]
+      operationId: forgetWorker
+      summary: Forget an offline worker (409 while it is not offline)
+      responses:
+        "204": { description: Forgotten. }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/workers/{id}/drain:
+    parameters:
+      - $ref: "#/components/parameters/WorkerId"
+    post:
+      tags: [workers]
+      operationId: drainWorker
+      summary: Let a worker finish its buckets and take no more
+      description: |
+        The worker stores the buckets it holds (none is given back or lost)
+        and claims no more; status `draining`. A `sunfarm worker` then
+        exits (and shows `offline`); a server's in-process pool stays idle
+        until `undrain`. Takes effect at once where events reach the worker,
+        at its next heartbeat (a third of its lease time) otherwise. 409 for
+        an offline worker.
+      responses:
+        "200":
+          description: The worker.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Worker" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/workers/{id}/undrain:
+    parameters:
+      - $ref: "#/components/parameters/WorkerId"
+    post:
+      tags: [workers]
+      operationId: undrainWorker
+      summary: Let a draining worker take buckets again
+      responses:
+        "200":
+          description: The worker.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/Worker" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "404": { $ref: "#/components/responses/NotFound" }
+        "409": { $ref: "#/components/responses/Conflict" }
+
+  /v1/events:
+    get:
+      tags: [operations]
+      operationId: farmEvents
+      summary: Server-Sent Events for the whole farm, resumable with Last-Event-ID
+      description: |
+        Every event has an `id:`. A new stream opens with a `ready` event
+        (data `{}`) carrying the latest id. Then `job_created` and
+        `job_status` (data: the Job), `job_progress` (data: `{id,
+        buckets_done, buckets_total, progress}`, at most one a second per
+        job, the latest one sent when the second is over), `job_deleted`
+        (data `{id}`), and `worker_online`, `worker_offline`,
+        `worker_status` (data: the Worker; the registry is compared every
+        second).
+
+        Reconnecting with `Last-Event-ID` (browsers' `EventSource` does it
+        by itself) replays the events after that id, from the last 2048
+        this server kept. When that cannot be done (the id is older than
+        that, from another API replica or from before a restart, or the
+        client read too slowly) a `resync` event comes instead, with the id
+        to follow from: reload what you show. Ends at shutdown; comment
+        lines keep the connection alive.
+      parameters:
+        - name: Last-Event-ID
+          in: header
+          description: The id of the last event received.
+          schema: { type: string }
+      responses:
+        "200":
+          description: The event stream.
+          content:
+            text/event-stream:
+              schema:
+                type: object
+                required: [id, event, data]
+                properties:
+                  id: { type: string, pattern: "^[0-9]+$" }
+                  event:
+                    type: string
+                    enum: [ready, resync, job_created, job_status, job_progress, job_deleted,
+                           worker_online, worker_offline, worker_status]
+                  data:
+                    type: string
+                    contentMediaType: application/json
+        "401": { $ref: "#/components/responses/Unauthorized" }
+
+  /v1/farm:
+    get:
+      tags: [operations]
+      operationId: farmSummary
+      summary: The farm at a glance
+      responses:
+        "200":
+          description: The summary.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/FarmSummary" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+
   /healthz:
     get:
       tags: [operations]
@@ -673,6 +847,7 @@ paths:
         leased ahead, up to `sunfarm_render_threads` × 1.25),
         `sunfarm_render_threads`, `sunfarm_buckets_rendered_total`,
         `sunfarm_bucket_failures_total`, `sunfarm_rays_total`,
+        `sunfarm_workers{status}` (idle, rendering, draining, offline),
         `sunfarm_render_seconds_total`, `sunfarm_submissions_checking`,
         `sunfarm_submissions_abandoned_total`.
       responses:
@@ -751,6 +926,12 @@ components:
       scheme: bearer
 
   parameters:
+    WorkerId:
+      name: id
+      in: path
+      required: true
+      description: The worker's `id` (`worker:NAME` or `serve:NAME`).
+      schema: { type: string }
     JobId:
       name: id
       in: path
@@ -821,6 +1002,69 @@ components:
       maxLength: 256
       # No control characters (C0, DEL, C1).
       pattern: "^[^\\x00-\\x1f\\x7f-\\x9f]*$"
+
+    TagList:
+      type: string
+      maxLength: 544
+      description: Comma-separated tags, each of letters, digits, `-`, `_` and `.` (at most 16, 32 bytes each).
+      example: gpu,linux
+
+    Worker:
+      type: object
+      required: [id, name, kind, threads, tags, status, draining, started_at, last_seen,
+                 stopped_at, current_buckets, buckets_rendered, buckets_per_second,
+                 rays_per_second]
+      properties:
+        id: { type: string, description: "Its lease owner id: `worker:NAME` or `serve:NAME`." }
+        name: { type: string, description: "`--name`, default the host name (with PostgreSQL plus the process id)." }
+        kind: { type: string, enum: [serve, worker] }
+        threads: { type: integer }
+        tags: { type: array, items: { type: string } }
+        status: { type: string, enum: [idle, rendering, draining, offline] }
+        draining: { type: boolean }
+        started_at: { type: string, format: date-time }
+        last_seen: { type: string, format: date-time, description: Its last heartbeat. }
+        stopped_at: { type: [string, "null"], format: date-time }
+        current_buckets:
+          type: array
+          description: The buckets it holds leases of (rendering, or leased ahead).
+          items:
+            type: object
+            required: [job_id, frame, bucket]
+            properties:
+              job_id: { type: string }
+              frame: { type: [integer, "null"], description: "Sequences only." }
+              bucket: { type: integer }
+        buckets_rendered: { type: integer, description: Buckets it stored since it started. }
+        buckets_per_second: { type: number, description: Over the minute before its last heartbeat; 0 when offline. }
+        rays_per_second: { type: number }
+
+    FarmSummary:
+      type: object
+      required: [queue_depth, jobs, workers, buckets_per_second, rays_per_second, disk]
+      properties:
+        queue_depth: { type: integer, description: Buckets waiting to be rendered in queued or rendering jobs. }
+        jobs:
+          type: object
+          description: Jobs by status (every status, 0 if none).
+          additionalProperties: { type: integer }
+        workers:
+          type: object
+          description: Workers by status (idle, rendering, draining, offline).
+          additionalProperties: { type: integer }
+        buckets_per_second: { type: number, description: Summed over live workers, over the last minute. }
+        rays_per_second: { type: number }
+        disk:
+          type: object
+          required: [jobs_bytes, complete]
+          properties:
+            jobs_bytes:
+              type: integer
+              description: |
+                Bytes of job files (scenes, tiles, images): under the data
+                folder with SQLite, in the database with PostgreSQL. Measured
+                at most every 10 seconds.
+            complete: { type: boolean, description: "False: the walk stopped at a million entries (a lower bound)." }
 
     JobStatus:
       type: string
@@ -916,6 +1160,13 @@ components:
             image_png: { type: string }
             preview_png: { type: string }
             frames: { type: string, description: "Sequences only: the frame list." }
+        requires:
+          type: array
+          items: { type: string }
+          description: Tags a worker needs to render the job (empty - any worker).
+        notify_url:
+          type: string
+          description: The job's webhook (absent without one).
         frames:
           type: object
           description: |

@@ -58,6 +58,8 @@ async fn claim_throughput(workers: usize, processes: usize, connections: u32, bu
             .collect(),
         files: Vec::new(),
         sequence: None,
+        requires: String::new(),
+        notify_url: None,
     };
     setup.insert_job(&job).await.unwrap();
     setup.mark_rendering("bench", 0).await.unwrap();

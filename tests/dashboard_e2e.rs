@@ -599,4 +599,76 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
         short,
     )
     .await;
+
+    workers_page(browser, server).await;
+}
+
+/// The farm summary header and the live workers page: drain the server's
+/// pool, see a job wait, undrain it and watch it render.
+async fn workers_page(browser: &Client, server: &TestServer) {
+    let long = Duration::from_secs(60);
+    let short = Duration::from_secs(10);
+    wait_js(
+        browser,
+        "document.getElementById('sum-workers').textContent.includes('1 idle') && \
+         document.getElementById('sum-jobs').textContent.includes('2 completed')",
+        short,
+    )
+    .await;
+    css(browser, "a[href='#/workers']")
+        .await
+        .click()
+        .await
+        .unwrap();
+    wait_js(
+        browser,
+        "!document.getElementById('workers-view').hidden",
+        short,
+    )
+    .await;
+    let listed = server.get_json("/v1/workers").await;
+    let me = listed["workers"][0]["id"].as_str().unwrap().to_string();
+    let row = format!("#workers tr[data-id='{me}']");
+    let status =
+        |want: &str| format!("document.querySelector(\"{row}\")?.dataset.status === '{want}'");
+    wait_js(browser, &status("idle"), short).await;
+    let text = text_of(browser, &row).await;
+    assert!(text.contains("serve") && text.contains("Drain"), "{text}");
+    css(browser, &format!("{row} button"))
+        .await
+        .click()
+        .await
+        .unwrap();
+    wait_js(browser, &status("draining"), short).await;
+    assert_eq!(
+        server.get_json("/v1/workers").await["workers"][0]["draining"],
+        true
+    );
+    // Drained: a new job waits.
+    let held = server
+        .submit_ok(
+            &scene_with_floor(480, 360, (2, 3), "diff 0.5 0.5 0.5"),
+            "?name=held",
+        )
+        .await;
+    let held_id = held["id"].as_str().unwrap().to_string();
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    assert_eq!(server.job(&held_id).await["buckets_done"], 0);
+    assert!(text_of(browser, &row).await.contains("Undrain"));
+    css(browser, &format!("{row} button"))
+        .await
+        .click()
+        .await
+        .unwrap();
+    // Live: the page sees the pool start rendering the held job, then idle.
+    wait_js(browser, &status("rendering"), long).await;
+    server.wait_status(&held_id, "completed").await;
+    wait_js(browser, &status("idle"), short).await;
+    css(browser, "a[href='#/']").await.click().await.unwrap();
+    wait_js(
+        browser,
+        "!document.getElementById('list-view').hidden",
+        short,
+    )
+    .await;
 }

@@ -566,3 +566,177 @@ async fn cancel_on_one_replica_stops_the_workers() {
     );
     assert!(done < job["buckets_total"].as_i64().unwrap());
 }
+
+/// A `sunfarm worker` with more arguments (`--tags`, …).
+fn spawn_worker_with(db: &str, name: &str, more: &[&str]) -> Proc {
+    let mut args = vec![
+        "worker",
+        "--database-url",
+        db,
+        "--threads",
+        "1",
+        "--name",
+        name,
+        "--lease-seconds",
+        LEASE_SECONDS,
+    ];
+    args.extend_from_slice(more);
+    spawn(&args, "sunfarm worker ready")
+}
+
+async fn workers_of(client: &reqwest::Client, base: &str) -> Vec<Value> {
+    let r = client
+        .get(format!("{base}/v1/workers"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let body: Value = r.json().await.unwrap();
+    body["workers"].as_array().unwrap().clone()
+}
+
+/// Waits up to `limit` for the process to exit; its exit status.
+fn wait_exit(proc: &mut Proc, limit: Duration) -> std::process::ExitStatus {
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(status) = proc.child.try_wait().unwrap() {
+            return status;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the process did not exit:\n{}",
+            proc.log()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_drained_worker_exits_after_storing_its_buckets() {
+    let (db, pool) = database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let server = spawn_server(db.url(), &dir.path().join("server"));
+    let mut leaving = spawn_worker(db.url(), "leaving");
+    let _staying = spawn_worker(db.url(), "staying");
+    let client = reqwest::Client::new();
+    // Few, slow buckets: the drained worker is mid-bucket when told.
+    let text = scene(128, 96, (1, 2), 32);
+    let job = submit(&client, &server.base, &text).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while leased_by(&pool, &id, "worker:leaving").await.is_empty() {
+        assert!(Instant::now() < deadline, "it never claimed a bucket");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    let r = client
+        .post(format!("{}/v1/workers/worker:leaving/drain", server.base))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let w: Value = r.json().await.unwrap();
+    assert_eq!(w["status"], "draining", "{w}");
+    let status = wait_exit(&mut leaving, Duration::from_secs(120));
+    assert!(status.success(), "{status}:\n{}", leaving.log());
+    let log = leaving.log();
+    assert!(log.contains("drained"), "{log}");
+    // It stored what it held: no lease was given back for others to redo.
+    assert!(!log.contains("released bucket leases"), "{log}");
+    assert!(leased_by(&pool, &id, "worker:leaving").await.is_empty());
+    assert!(owners_with_progress(&pool, &id)
+        .await
+        .contains("worker:leaving"));
+
+    // The job still completes, on the other worker, every bucket once.
+    let done = wait_completed(&client, &server.base, &id).await;
+    assert_each_bucket_rendered_once(&done);
+    let rows = bucket_rows(&pool, &id).await;
+    assert!(
+        rows.iter()
+            .all(|&(_, attempts, renders)| attempts == 1 && renders == 1),
+        "{rows:?}"
+    );
+    let folder = scene_folder(&text);
+    assert_eq!(
+        exr_of(&client, &server.base, &id).await,
+        reference_render(&folder.path().join("floor.sc"))
+    );
+
+    // The registry shows it offline; an offline worker can be forgotten, a
+    // live one not.
+    let list = workers_of(&client, &server.base).await;
+    let find = |name: &str| list.iter().find(|w| w["name"] == name).cloned().unwrap();
+    assert_eq!(find("leaving")["status"], "offline", "{list:?}");
+    assert_ne!(find("staying")["status"], "offline", "{list:?}");
+    assert_eq!(find("staying")["kind"], "worker");
+    // The API-only server renders nothing and is not a worker.
+    assert_eq!(list.len(), 2, "{list:?}");
+    let forget = |who: &str| {
+        client
+            .delete(format!("{}/v1/workers/worker:{who}", server.base))
+            .send()
+    };
+    assert_eq!(forget("staying").await.unwrap().status(), 409);
+    assert_eq!(forget("leaving").await.unwrap().status(), 204);
+    assert_eq!(workers_of(&client, &server.base).await.len(), 1);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_tagged_job_is_rendered_only_by_the_tagged_worker() {
+    let (db, pool) = database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let server = spawn_server(db.url(), &dir.path().join("server"));
+    let _plain = spawn_worker(db.url(), "plain");
+    let _gpu = spawn_worker_with(db.url(), "gpu", &["--tags", "gpu,linux"]);
+    let client = reqwest::Client::new();
+    let text = scene(96, 64, (0, 1), 16);
+    let form = upload(&text).text("requires", "gpu");
+    let r = client
+        .post(format!("{}/v1/jobs", server.base))
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let job: Value = r.json().await.unwrap();
+    let id = job["id"].as_str().unwrap().to_string();
+    // A job no worker can take waits, and says why.
+    let form = upload(&text).text("requires", "gpu,mac");
+    let r = client
+        .post(format!("{}/v1/jobs", server.base))
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let stuck: Value = r.json().await.unwrap();
+    let stuck_id = stuck["id"].as_str().unwrap().to_string();
+
+    let done = wait_completed(&client, &server.base, &id).await;
+    assert_each_bucket_rendered_once(&done);
+    let owners = owners_with_progress(&pool, &id).await;
+    assert_eq!(
+        owners,
+        BTreeSet::from(["worker:gpu".to_string()]),
+        "rendered by {owners:?}"
+    );
+    let stuck = get_job(&client, &server.base, &stuck_id).await;
+    assert_eq!(stuck["status"], "queued", "{stuck}");
+    assert_eq!(stuck["buckets_done"], 0);
+    assert!(
+        stuck["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w["message"] == "waiting for a worker with tags gpu, mac"),
+        "{stuck}"
+    );
+    let list = workers_of(&client, &server.base).await;
+    let gpu = list.iter().find(|w| w["name"] == "gpu").unwrap();
+    assert_eq!(gpu["tags"], serde_json::json!(["gpu", "linux"]));
+    // Both workers sat idle on the stuck job: nothing claimed it.
+    assert!(bucket_rows(&pool, &stuck_id)
+        .await
+        .iter()
+        .all(|&(_, attempts, _)| attempts == 0));
+}

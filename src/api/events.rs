@@ -86,6 +86,7 @@ pub async fn stream(
                     yield Ok(Event::default().event("frame").data(data.to_string()));
                     continue;
                 }
+                Ok(FarmEvent::Created { .. } | FarmEvent::WorkerDrain { .. }) => continue,
                 Ok(FarmEvent::Deleted { .. }) => {
                     yield Ok(Event::default().event("deleted").data(serde_json::json!({ "id": id }).to_string()));
                     break;

@@ -22,6 +22,10 @@ pub struct SubmitQuery {
     /// A sequence (tar or multipart): see [`crate::sequence`].
     scene_pattern: Option<String>,
     frames: Option<String>,
+    /// Tags a worker needs (`a,b`); see [`crate::farm::tags`].
+    requires: Option<String>,
+    /// A webhook for the final status; see [`super::webhooks`].
+    notify_url: Option<String>,
 }
 
 const DEFAULT_PRIORITY: i64 = 50;
@@ -116,6 +120,16 @@ async fn submit_inner(
         None => DEFAULT_PRIORITY,
     };
     let media = media_type(req.headers());
+    let mut requires = query
+        .requires
+        .as_deref()
+        .map(upload::check_requires)
+        .transpose()?;
+    let mut notify_url = query
+        .notify_url
+        .as_deref()
+        .map(|u| state.webhooks.check(u))
+        .transpose()?;
     let mut submission = Submission::begin(&state.farm)?;
     let (mut scene_pattern, mut frames) = (query.scene_pattern.clone(), query.frames.clone());
     let is_tar = matches!(
@@ -149,6 +163,13 @@ async fn submit_inner(
                         scene_pattern = Some(upload::read_scene_pattern(&mut field, &limits).await?)
                     }
                     "frames" => frames = Some(upload::read_frames(&mut field, &limits).await?),
+                    "requires" => {
+                        requires = Some(upload::read_requires(&mut field, &limits).await?)
+                    }
+                    "notify_url" => {
+                        let raw = upload::read_notify_url(&mut field, &limits).await?;
+                        notify_url = Some(state.webhooks.check(&raw)?);
+                    }
                     "scene" | "asset" => {
                         let is_scene = part == "scene";
                         let rel = match (field.file_name(), is_scene) {
@@ -176,7 +197,7 @@ async fn submit_inner(
                     other => {
                         let shown: String = other.chars().take(64).collect();
                         return Err(AppError::BadRequest(format!(
-                            "unknown part {shown:?} (expected scene, asset, name, priority, scene_pattern, frames)"
+                            "unknown part {shown:?} (expected scene, asset, name, priority, scene_pattern, frames, requires, notify_url)"
                         )));
                     }
                 }
@@ -237,14 +258,22 @@ async fn submit_inner(
             ))
         }
     }
+    if let Some(tags) = requires {
+        submission.set_requires(tags);
+    }
+    if let Some(url) = notify_url {
+        submission.set_notify_url(url);
+    }
     // Every uploaded file on disk before the job can exist.
     submission.sync_files().await?;
     let job = submission.finish(name, priority).await?;
     let location = format!("/v1/jobs/{}", job.id);
+    let mut view = JobView::new(&job, None, None);
+    super::workers::warn_unmatched_tags(&state, std::slice::from_mut(&mut view), &[job]).await?;
     Ok((
         StatusCode::CREATED,
         [(header::LOCATION, location)],
-        Json(JobView::new(&job, None, None)),
+        Json(view),
     )
         .into_response())
 }
@@ -309,8 +338,10 @@ pub async fn list(
     } else {
         None
     };
+    let mut views: Vec<JobView> = jobs.iter().map(|j| JobView::new(j, None, None)).collect();
+    super::workers::warn_unmatched_tags(&state, &mut views, &jobs).await?;
     Ok(Json(JobPage {
-        jobs: jobs.iter().map(|j| JobView::new(j, None, None)).collect(),
+        jobs: views,
         next_cursor,
     }))
 }
@@ -340,7 +371,9 @@ pub async fn get_one(
     } else {
         None
     };
-    Ok(Json(JobView::new(&job, Some(summary), buckets.as_deref())))
+    let mut view = JobView::new(&job, Some(summary), buckets.as_deref());
+    super::workers::warn_unmatched_tags(&state, std::slice::from_mut(&mut view), &[job]).await?;
+    Ok(Json(view))
 }
 
 #[derive(Debug, Deserialize)]

@@ -26,6 +26,8 @@ mod dashboard;
 mod drain;
 mod error;
 mod events;
+mod farm_events;
+mod farm_summary;
 mod frames;
 mod guard;
 mod health;
@@ -37,6 +39,8 @@ mod server;
 mod tar_download;
 mod tar_upload;
 mod upload;
+pub mod webhooks;
+mod workers;
 
 pub use error::AppError;
 pub use health::probe_router;
@@ -64,6 +68,8 @@ pub struct ApiConfig {
     /// Origins (`scheme://host[:port]`) besides the server's own that may
     /// send state-changing requests from a browser.
     pub allowed_origins: Vec<String>,
+    /// Which `notify_url`s are accepted and how webhooks are signed.
+    pub webhooks: webhooks::WebhookPolicy,
 }
 
 impl Default for ApiConfig {
@@ -77,6 +83,7 @@ impl Default for ApiConfig {
             body_idle_timeout: Duration::from_secs(30),
             max_connections: 512,
             allowed_origins: Vec::new(),
+            webhooks: webhooks::WebhookPolicy::default(),
         }
     }
 }
@@ -89,6 +96,12 @@ pub struct AppState {
     upload_limits: upload::UploadLimits,
     allowed_origins: Arc<[String]>,
     previews: Arc<preview::PreviewCache>,
+    /// Farm-wide events for `GET /v1/events` (replay buffer and live feed).
+    journal: Arc<farm_events::Journal>,
+    /// The last measured disk use of `GET /v1/farm`.
+    disk_usage: Arc<farm_summary::DiskCache>,
+    /// Checks `notify_url`s at submit.
+    webhooks: Arc<webhooks::WebhookPolicy>,
 }
 
 /// One registered route.
@@ -178,6 +191,17 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
         true,
         get(preview::preview),
     )
+    .add("GET", "/v1/workers", true, get(workers::list))
+    .add("DELETE", "/v1/workers/{id}", true, delete(workers::forget))
+    .add("POST", "/v1/workers/{id}/drain", true, post(workers::drain))
+    .add(
+        "POST",
+        "/v1/workers/{id}/undrain",
+        true,
+        post(workers::undrain),
+    )
+    .add("GET", "/v1/events", true, get(farm_events::stream))
+    .add("GET", "/v1/farm", true, get(farm_summary::summary))
     .add("GET", "/metrics", true, get(health::metrics))
     .add("GET", "/healthz", false, get(health::healthz))
     .add("GET", "/readyz", false, get(health::readyz))
@@ -234,13 +258,17 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
 /// The router serving `farm`.
 pub fn router(farm: Farm, config: &ApiConfig) -> Router {
     let state = AppState {
-        farm,
         token: config.token.clone().map(Arc::from),
         max_upload_bytes: config.max_upload_bytes,
         upload_limits: upload::UploadLimits::from_config(config),
         allowed_origins: config.allowed_origins.clone().into(),
         previews: Arc::new(preview::PreviewCache::default()),
+        journal: farm_events::Journal::start(&farm),
+        disk_usage: Arc::new(farm_summary::DiskCache::default()),
+        webhooks: Arc::new(config.webhooks.clone()),
+        farm,
     };
+    webhooks::start(&state.farm, &config.webhooks);
     build(Some(state)).0
 }
 

@@ -27,6 +27,11 @@ pub struct JobView {
     /// A sequence job's frames; absent for a one-image job.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frames: Option<FramesView>,
+    /// Tags a worker needs to render the job (empty: any worker).
+    pub requires: Vec<String>,
+    /// Where the job object is POSTed when the job ends (a webhook).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub notify_url: Option<String>,
 }
 
 /// `frames` on a sequence job: its pattern and frame set as submitted, how
@@ -133,6 +138,10 @@ impl JobView {
                 frames: job.frames.as_ref().map(|_| format!("{base}/frames")),
                 this: base,
             },
+            notify_url: job.notify_url.clone(),
+            requires: crate::farm::tags::Tags::from_stored(&job.requires)
+                .as_slice()
+                .to_vec(),
             frames: job.frames.as_ref().map(|f| FramesView {
                 pattern: f.pattern.clone(),
                 spec: f.spec.clone(),

@@ -145,6 +145,34 @@ pub(super) async fn read_frames(
     read_text(field, "frames", crate::sequence::MAX_SPEC_BYTES, limits).await
 }
 
+/// The `requires` part: the tags a worker needs to render the job.
+pub(super) async fn read_requires(
+    field: &mut Field<'_>,
+    limits: &UploadLimits,
+) -> Result<crate::farm::tags::Tags, AppError> {
+    use crate::farm::tags::{MAX_TAGS, MAX_TAG_LEN};
+    let text = read_text(field, "requires", MAX_TAGS * (MAX_TAG_LEN + 2), limits).await?;
+    check_requires(&text)
+}
+
+/// The `notify_url` part (checked by [`super::webhooks::WebhookPolicy`]).
+pub(super) async fn read_notify_url(
+    field: &mut Field<'_>,
+    limits: &UploadLimits,
+) -> Result<String, AppError> {
+    read_text(field, "notify_url", super::webhooks::MAX_URL_BYTES, limits).await
+}
+
+/// Required tags (`a,b`): at most 16 of at most 32 bytes each (422), of
+/// letters, digits, `-`, `_` and `.` (400).
+pub(super) fn check_requires(raw: &str) -> Result<crate::farm::tags::Tags, AppError> {
+    use crate::farm::tags::{TagError, Tags};
+    Tags::parse(raw).map_err(|e| match e {
+        TagError::BadChar(_) => AppError::BadRequest(format!("requires: {e}")),
+        TagError::TooMany(_) | TagError::TooLong(_) => AppError::Invalid(format!("requires: {e}")),
+    })
+}
+
 /// A job name: at most [`MAX_NAME_CHARS`] characters, no control characters
 /// (it is shown in listings, logs and the dashboard).
 pub(super) fn check_name(name: String) -> Result<String, AppError> {

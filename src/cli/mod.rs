@@ -114,6 +114,13 @@ impl ExrArgs {
     }
 }
 
+/// `--tags a,b` of `serve` and `worker` (see [`crate::farm::tags`]).
+pub(crate) fn parse_tags(
+    raw: &str,
+) -> Result<crate::farm::tags::Tags, crate::farm::tags::TagError> {
+    crate::farm::tags::Tags::parse(raw)
+}
+
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {

@@ -32,6 +32,19 @@ pub struct ServeArgs {
     /// Render threads [default: one per core]; 0 = API only (workers render).
     #[arg(long, env = "SUNFARM_THREADS")]
     pub threads: Option<usize>,
+    /// Hosts a job's `notify_url` may name (`hooks.example.com,10.0.0.5`;
+    /// `*` for any host): the server calls them from inside your network, so
+    /// list only what it should reach. Without it webhooks are refused.
+    #[arg(long, env = "SUNFARM_WEBHOOK_ALLOW_HOSTS", value_delimiter = ',')]
+    pub webhook_allow_hosts: Vec<String>,
+    /// Sign webhooks: `X-Sunfarm-Signature: sha256=HEX`, the HMAC-SHA256 of
+    /// the body under this secret.
+    #[arg(long, env = "SUNFARM_WEBHOOK_SECRET", hide_env_values = true)]
+    pub webhook_secret: Option<String>,
+    /// Tags of this server's render pool (`gpu,linux`), as `sunfarm worker
+    /// --tags`: it renders only jobs whose `requires` tags it all has.
+    #[arg(long, env = "SUNFARM_TAGS", value_parser = super::parse_tags)]
+    pub tags: Option<crate::farm::tags::Tags>,
     /// Seconds a bucket lease lasts without renewal (a dead process's buckets
     /// go back to the queue after this).
     #[arg(long, env = "SUNFARM_LEASE_SECONDS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
@@ -172,6 +185,7 @@ pub fn run(args: ServeArgs) -> ExitCode {
         farm.threads = threads;
     }
     farm.lease = Duration::from_secs(args.lease_seconds);
+    farm.tags = args.tags.clone().unwrap_or_default();
     farm.max_pixels = args.max_pixels;
     farm.max_samples_per_pixel = args.max_samples;
     farm.max_frames = args.max_frames;
@@ -200,6 +214,15 @@ pub fn run(args: ServeArgs) -> ExitCode {
             .map(|o| o.trim().to_string())
             .filter(|o| !o.is_empty())
             .collect(),
+        webhooks: crate::api::webhooks::WebhookPolicy {
+            allow_hosts: args
+                .webhook_allow_hosts
+                .iter()
+                .map(|h| h.trim().to_string())
+                .filter(|h| !h.is_empty())
+                .collect(),
+            secret: args.webhook_secret.clone().filter(|s| !s.is_empty()),
+        },
     };
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -20,6 +20,11 @@ pub struct WorkerArgs {
     /// [default: HOSTNAME-PID].
     #[arg(long, env = "SUNFARM_WORKER_NAME")]
     pub name: Option<String>,
+    /// Tags of this worker (`gpu,linux`): it renders only jobs whose
+    /// `requires` tags it all has (jobs without `requires` too). At most 16
+    /// tags of letters, digits, `-`, `_` and `.`, 32 bytes each.
+    #[arg(long, env = "SUNFARM_WORKER_TAGS", value_parser = super::parse_tags)]
+    pub tags: Option<crate::farm::tags::Tags>,
     /// Seconds a bucket lease lasts without renewal; a killed worker's
     /// buckets are rendered again by others after this.
     #[arg(long, env = "SUNFARM_LEASE_SECONDS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
@@ -66,6 +71,7 @@ pub fn run(args: WorkerArgs) -> ExitCode {
     config.database_url = Some(args.database_url);
     config.kind = ProcessKind::Worker;
     config.name = args.name.filter(|n| !n.is_empty());
+    config.tags = args.tags.unwrap_or_default();
     if let Some(threads) = args.threads {
         config.threads = threads as usize;
     }

@@ -40,6 +40,10 @@ impl Farm {
                 ..
             } => self.shared.wake.notify_one(),
             FarmEvent::Deleted { job_id } => self.drop_slot(job_id),
+            FarmEvent::WorkerDrain {
+                worker_id,
+                draining,
+            } if *worker_id == self.shared.worker_id => self.apply_drain(*draining),
             _ => {}
         }
     }

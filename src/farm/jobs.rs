@@ -105,6 +105,10 @@ pub struct Submission {
     folders: HashMap<String, String>,
     /// Set for a sequence job (`scene_pattern` and `frames`).
     sequence: Option<super::sequence_check::SequenceRequest>,
+    /// Tags a worker needs to render the job.
+    requires: super::tags::Tags,
+    /// The webhook for the job's final status (checked by the API).
+    notify_url: Option<String>,
     done: bool,
 }
 
@@ -125,6 +129,8 @@ impl Submission {
             written: HashSet::new(),
             folders: HashMap::new(),
             sequence: None,
+            requires: super::tags::Tags::default(),
+            notify_url: None,
             done: false,
         })
     }
@@ -147,6 +153,17 @@ impl Submission {
             pattern, spec, max,
         )?);
         Ok(())
+    }
+
+    /// Only workers with all of `tags` may render the job.
+    pub fn set_requires(&mut self, tags: super::tags::Tags) {
+        self.requires = tags;
+    }
+
+    /// POST the job object to `url` when the job ends (already checked
+    /// against the server's webhook policy).
+    pub fn set_notify_url(&mut self, url: String) {
+        self.notify_url = Some(url);
     }
 
     /// Creates the file for an uploaded part at `rel` (already sanitized)
@@ -293,6 +310,8 @@ impl Submission {
             buckets,
             files: farm.files_to_store(&self.id)?,
             sequence: None,
+            requires: self.requires.stored(),
+            notify_url: self.notify_url.clone(),
         };
         self.record(new_job).await
     }
@@ -335,6 +354,8 @@ impl Submission {
             buckets: checked.buckets,
             files: farm.files_to_store(&self.id)?,
             sequence: Some(checked.sequence),
+            requires: self.requires.stored(),
+            notify_url: self.notify_url.clone(),
         };
         self.record(new_job).await
     }
@@ -347,6 +368,9 @@ impl Submission {
             .await
             .map_err(|e| SubmitError::Internal(e.to_string()))?;
         self.done = true;
+        farm.publish(super::FarmEvent::Created {
+            job_id: job.id.clone(),
+        });
         farm.job_changed(&job.id, None, JobStatus::Queued);
         farm.shared.wake.notify_one();
         Ok(job)

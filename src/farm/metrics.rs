@@ -22,6 +22,7 @@ struct StatusLabel {
 pub struct Metrics {
     registry: Registry,
     jobs: Family<StatusLabel, Gauge>,
+    workers: Family<StatusLabel, Gauge>,
     queue_depth: Gauge,
     pub(crate) leased: Gauge,
     threads: Gauge,
@@ -43,6 +44,7 @@ impl Metrics {
     pub fn new() -> Metrics {
         let mut registry = Registry::with_prefix("sunfarm");
         let jobs = Family::<StatusLabel, Gauge>::default();
+        let workers = Family::<StatusLabel, Gauge>::default();
         let queue_depth = Gauge::default();
         let leased = Gauge::default();
         let threads = Gauge::default();
@@ -53,6 +55,11 @@ impl Metrics {
         let submissions_abandoned = Counter::default();
         let submissions_checking = Gauge::default();
         registry.register("jobs", "Jobs by status", jobs.clone());
+        registry.register(
+            "workers",
+            "Render processes in the workers registry by status (idle, rendering, draining, offline)",
+            workers.clone(),
+        );
         registry.register(
             "queue_depth",
             "Buckets waiting to be rendered in queued or rendering jobs",
@@ -100,6 +107,7 @@ impl Metrics {
             submissions_abandoned,
             submissions_checking,
             jobs,
+            workers,
             queue_depth,
             leased,
             threads,
@@ -125,6 +133,24 @@ impl Metrics {
     pub async fn render(&self, store: &Store, format: Exposition) -> StoreResult<String> {
         for (status, n) in store.count_jobs_by_status().await? {
             self.jobs
+                .get_or_create(&StatusLabel {
+                    status: status.as_str().to_string(),
+                })
+                .set(n);
+        }
+        let now = crate::store::now_ms();
+        let mut by_status: Vec<(crate::store::WorkerStatus, i64)> = crate::store::WorkerStatus::ALL
+            .iter()
+            .map(|&s| (s, 0))
+            .collect();
+        for w in store.list_workers().await? {
+            let status = w.status(now);
+            if let Some(slot) = by_status.iter_mut().find(|(s, _)| *s == status) {
+                slot.1 += 1;
+            }
+        }
+        for (status, n) in by_status {
+            self.workers
                 .get_or_create(&StatusLabel {
                     status: status.as_str().to_string(),
                 })

@@ -31,12 +31,14 @@ pub mod health;
 pub mod jobs;
 pub mod metrics;
 mod recovery;
+mod registry;
 mod render_host;
 pub mod render_process;
 mod render_protocol;
 mod scheduler;
 mod sequence_check;
 pub mod storage;
+pub mod tags;
 pub mod tiles;
 mod worker;
 
@@ -130,6 +132,8 @@ pub struct FarmConfig {
     pub orphans: OrphanPolicy,
     /// How final `image.exr` files are written (compression, half floats).
     pub exr: crate::image_io::ExrOptions,
+    /// This worker's tags (`--tags`): it claims jobs whose `requires` it has.
+    pub tags: tags::Tags,
 }
 
 /// What start-up recovery does with job folders under `DATA/jobs/` that the
@@ -182,6 +186,7 @@ impl FarmConfig {
             health_probe_interval: Duration::from_secs(5),
             orphans: OrphanPolicy::Keep,
             exr: crate::image_io::ExrOptions::default(),
+            tags: tags::Tags::default(),
         }
     }
 }
@@ -216,6 +221,10 @@ pub enum FarmEvent {
     Status { job_id: String, status: JobStatus },
     /// The job and its files are gone.
     Deleted { job_id: String },
+    /// A job was submitted (followed by its `queued` status).
+    Created { job_id: String },
+    /// A worker was told to drain or undrain (`worker_id` acts on it).
+    WorkerDrain { worker_id: String, draining: bool },
 }
 
 impl FarmEvent {
@@ -224,7 +233,10 @@ impl FarmEvent {
             FarmEvent::Bucket { job_id, .. }
             | FarmEvent::Frame { job_id, .. }
             | FarmEvent::Status { job_id, .. }
-            | FarmEvent::Deleted { job_id } => job_id,
+            | FarmEvent::Deleted { job_id }
+            | FarmEvent::Created { job_id } => job_id,
+            // Not about a job: matches no job's stream.
+            FarmEvent::WorkerDrain { .. } => "",
         }
     }
 }
@@ -330,6 +342,8 @@ pub(crate) struct FarmShared {
     pub dispatcher_done: Mutex<Option<tokio::task::JoinHandle<()>>>,
     /// Degraded state, shared by the scheduler's backoff and `/readyz`.
     pub health: Health,
+    /// This process's workers-registry state (drain flag, counters).
+    pub registry: registry::Registry,
 }
 
 /// Handle to the running farm; cheap to clone.
@@ -443,6 +457,7 @@ impl Farm {
             shutdown: CancellationToken::new(),
             dispatcher_done: Mutex::new(None),
             health: Health::default(),
+            registry: registry::Registry::new(name.clone(), config.tags.stored()),
             config,
         });
         let farm = Farm { shared };

@@ -55,10 +55,8 @@ impl Farm {
         let store = self.store();
         let now = crate::store::now_ms();
         let me = &self.shared.worker_id;
-        let kind = self.shared.config.kind.as_str();
-        store
-            .register_worker(me, name, kind, self.shared.threads as i64, now)
-            .await?;
+        debug_assert_eq!(name, self.shared.registry.name);
+        self.register_self(now).await?;
         let mine = store.release_leases_of(me).await?;
         let expired = store.reclaim_expired_leases(now).await?;
         if mine + expired > 0 {

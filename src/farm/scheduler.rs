@@ -123,8 +123,18 @@ pub(super) async fn run(farm: Farm) {
     farm.resume_assemblies().await;
 
     loop {
+        let draining = shared.registry.draining.load(Ordering::SeqCst);
+        if draining
+            && in_flight == 0
+            && stopping_at.is_none()
+            && shared.config.kind == super::ProcessKind::Worker
+        {
+            // Drained: a remote worker exits once its buckets are stored.
+            tracing::info!("drained: every bucket in flight is stored; stopping");
+            shared.shutdown.cancel();
+        }
         if stopping_at.is_none() {
-            if pacing.may_claim(&farm) {
+            if !draining && pacing.may_claim(&farm) {
                 // After a fault, one bucket at a time until one is stored.
                 let limit = if pacing.backoff.failures() > 0 {
                     1
@@ -134,7 +144,12 @@ pub(super) async fn run(farm: Farm) {
                 while in_flight < limit {
                     match shared
                         .store
-                        .claim_bucket(&shared.worker_id, now_ms(), lease_ms)
+                        .claim_bucket_tagged(
+                            &shared.worker_id,
+                            &shared.registry.tags,
+                            now_ms(),
+                            lease_ms,
+                        )
                         .await
                     {
                         Ok(Some(claim)) => {
@@ -388,6 +403,7 @@ impl Farm {
                         status,
                     }) => {
                         shared.metrics.bucket_rendered(rays, millis);
+                        shared.registry.bucket_stored(rays);
                         self.publish(FarmEvent::Bucket {
                             job_id: id.to_string(),
                             index: claim.idx,
@@ -508,7 +524,9 @@ impl Farm {
             Ok(_) => {}
             Err(e) => tracing::error!(error = %e, "reclaiming leases failed"),
         }
-        // The heartbeat is written by the storage probe (see `health`).
+        // The heartbeat with counters and the drain flag (the storage
+        // probe writes a plain one too, see `health`).
+        self.heartbeat().await;
         self.resume_assemblies().await;
         // Forget in-memory state of jobs that ended by a path that raced with
         // a bucket start.

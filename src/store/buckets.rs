@@ -111,6 +111,25 @@ impl Store {
         now: i64,
         lease_ms: i64,
     ) -> StoreResult<Option<BucketClaim>> {
+        self.claim_bucket_tagged(owner, "", now, lease_ms).await
+    }
+
+    /// [`Store::claim_bucket`] by a worker with `tags` (stored form, see
+    /// [`crate::farm::tags`]): only jobs whose required tags it all has.
+    pub async fn claim_bucket_tagged(
+        &self,
+        owner: &str,
+        tags: &str,
+        now: i64,
+        lease_ms: i64,
+    ) -> StoreResult<Option<BucketClaim>> {
+        // Removing each of the worker's tags (`,t,` → `,`) from the job's
+        // `,a,b,` leaves `,` exactly when it has them all.
+        let tags = crate::farm::tags::Tags::from_stored(tags);
+        let mut requires = String::from("j.requires");
+        for i in 0..tags.as_slice().len() {
+            requires = format!("REPLACE({requires}, ${}, ',')", i + 3);
+        }
         // Row locks make concurrent PostgreSQL claimers skip each other's picks;
         // SQLite serialises writers anyway.
         let lock = match self.backend() {
@@ -125,6 +144,7 @@ impl Store {
                  WHERE b.state <> 'done' AND b.state = 'queued' AND b.job_id = (
                      SELECT j.id FROM jobs j
                      WHERE j.status IN ('queued', 'rendering')
+                       AND (j.requires = '' OR {requires} = ',')
                        AND EXISTS (SELECT 1 FROM buckets q
                                    WHERE q.job_id = j.id AND q.state <> 'done'
                                      AND q.state = 'queued')
@@ -134,11 +154,11 @@ impl Store {
                  LIMIT 1{lock})
              RETURNING job_id, idx, x, y, w, h, attempts, frame"
         );
-        let row = sqlx::query(&sql)
-            .bind(owner)
-            .bind(now + lease_ms)
-            .fetch_optional(self.lease_pool())
-            .await?;
+        let mut query = sqlx::query(&sql).bind(owner).bind(now + lease_ms);
+        for tag in tags.as_slice() {
+            query = query.bind(format!(",{tag},"));
+        }
+        let row = query.fetch_optional(self.lease_pool()).await?;
         let Some(row) = row else { return Ok(None) };
         Ok(Some(BucketClaim {
             job_id: row.try_get("job_id")?,

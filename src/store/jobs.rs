@@ -26,6 +26,10 @@ pub struct JobRecord {
     pub finished_at: Option<i64>,
     /// A sequence job's frames; `None` for a one-image job.
     pub frames: Option<super::FramesSummary>,
+    /// Tags a worker needs to render it (stored form `,a,b,`; '' for none).
+    pub requires: String,
+    /// Where its final status is POSTed (a webhook).
+    pub notify_url: Option<String>,
 }
 
 /// One bucket rectangle of a new job, in the scene's bucket order.
@@ -53,6 +57,11 @@ pub struct NewJob {
     pub files: Vec<(String, std::path::PathBuf)>,
     /// A sequence: its frames, whose buckets `buckets` holds frame after frame.
     pub sequence: Option<super::NewSequence>,
+    /// Tags a worker needs to claim its buckets (stored form, see
+    /// [`crate::farm::tags`]).
+    pub requires: String,
+    /// The webhook for its final status (checked by the API).
+    pub notify_url: Option<String>,
 }
 
 /// `GET /v1/jobs` query: newest first, optionally one status, keyset-paginated
@@ -69,7 +78,7 @@ pub struct ListFilter {
 /// of the job's per-owner counters (see the scale-out migration).
 pub(super) const JOB_COLUMNS: &str = "id, name, status, priority, scene_file, width, height, \
      buckets_total, warnings, error, created_at, started_at, finished_at, \
-     frame_pattern, frame_spec, \
+     frame_pattern, frame_spec, requires, notify_url, \
      (SELECT CAST(COUNT(*) AS BIGINT) FROM job_frames f WHERE f.job_id = jobs.id) \
         AS frames_count, \
      (SELECT CAST(COUNT(*) AS BIGINT) FROM job_frames f WHERE f.job_id = jobs.id \
@@ -118,6 +127,8 @@ fn job_from_row(row: &AnyRow) -> StoreResult<JobRecord> {
             }),
             _ => None,
         },
+        requires: row.try_get("requires")?,
+        notify_url: row.try_get("notify_url")?,
     })
 }
 
@@ -131,8 +142,9 @@ impl Store {
         let warnings = job.warnings.to_string();
         sqlx::query(
             "INSERT INTO jobs (id, name, status, priority, scene_file, width, height,
-                 buckets_total, warnings, created_at, frame_pattern, frame_spec)
-             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11)",
+                 buckets_total, warnings, created_at, frame_pattern, frame_spec, requires,
+                 notify_url)
+             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
         )
         .bind(&job.id)
         .bind(&job.name)
@@ -145,6 +157,8 @@ impl Store {
         .bind(job.created_at)
         .bind(job.sequence.as_ref().map(|q| q.pattern.clone()))
         .bind(job.sequence.as_ref().map(|q| q.spec.clone()))
+        .bind(&job.requires)
+        .bind(&job.notify_url)
         .execute(&mut *tx)
         .await?;
         let frames = job

@@ -28,6 +28,8 @@ mod jobs;
 mod notify;
 pub mod temp_db;
 mod transient;
+mod webhooks;
+mod workers;
 
 pub use buckets::{
     BucketClaim, BucketDone, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome,
@@ -36,6 +38,7 @@ pub use frames::{FrameRecord, FramesSummary, NewFrame, NewSequence};
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
 pub use notify::Listener;
 pub use transient::is_transient_io;
+pub use workers::{ForgetOutcome, LeasedBucket, WorkerRecord, WorkerReport, WorkerStatus};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {

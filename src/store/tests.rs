@@ -92,6 +92,8 @@ fn new_job(id: &str, priority: i64, created_at: i64, buckets: usize) -> NewJob {
             .collect(),
         files: Vec::new(),
         sequence: None,
+        requires: String::new(),
+        notify_url: None,
     }
 }
 

@@ -8,7 +8,7 @@ const $ = (id) => document.getElementById(id);
 const TOKEN_KEY = "sunfarm.token";
 const FINAL = new Set(["completed", "failed", "canceled"]);
 const PREVIEW_INTERVAL_MS = 400; // at most one preview.png per this while rendering
-const LIST_INTERVAL_MS = 2000;
+const SUMMARY_INTERVAL_MS = 5000;
 
 // ---------- API ----------
 
@@ -41,7 +41,9 @@ function authHeaders(extra = {}) {
   return t ? { ...extra, Authorization: `Bearer ${t}` } : extra;
 }
 
-async function errorOf(res) {
+// `sent`: the token the request went with (a 401 of a request sent before
+// the token was entered must not ask for it again).
+async function errorOf(res, sent = token()) {
   let body = null;
   try {
     body = await res.json();
@@ -49,11 +51,12 @@ async function errorOf(res) {
     /* not JSON */
   }
   const err = new ApiError(res.status, body);
-  if (res.status === 401) askForToken();
+  if (res.status === 401 && sent === token()) askForToken();
   return err;
 }
 
 async function api(path, { method = "GET", json, body, signal } = {}) {
+  const sent = token();
   const headers = authHeaders(json !== undefined ? { "Content-Type": "application/json" } : {});
   const res = await fetch(path, {
     method,
@@ -61,7 +64,7 @@ async function api(path, { method = "GET", json, body, signal } = {}) {
     signal,
     body: json !== undefined ? JSON.stringify(json) : body,
   });
-  if (!res.ok) throw await errorOf(res);
+  if (!res.ok) throw await errorOf(res, sent);
   return res.status === 204 ? null : res.json();
 }
 
@@ -71,14 +74,18 @@ async function blobOf(path, signal) {
   return res.blob();
 }
 
-// Server-Sent Events from a fetch() body: yields {event, data}.
-async function* events(path, signal) {
+// Server-Sent Events from a fetch() body: yields {event, data, id}.
+// `lastId` resumes a stream that sends ids (`Last-Event-ID`).
+async function* events(path, signal, lastId = null) {
+  const extra = { Accept: "text/event-stream" };
+  if (lastId) extra["Last-Event-ID"] = lastId;
+  const sent = token();
   const res = await fetch(path, {
-    headers: authHeaders({ Accept: "text/event-stream" }),
+    headers: authHeaders(extra),
     signal,
     cache: "no-store",
   });
-  if (!res.ok) throw await errorOf(res);
+  if (!res.ok) throw await errorOf(res, sent);
   const reader = res.body.pipeThrough(new TextDecoderStream()).getReader();
   let buffer = "";
   for (;;) {
@@ -91,6 +98,7 @@ async function* events(path, signal) {
       const block = buffer.slice(0, end);
       buffer = buffer.slice(end + 2);
       let event = "message";
+      let id = null;
       const data = [];
       for (const line of block.split("\n")) {
         if (line === "" || line.startsWith(":")) continue; // keep-alive comments
@@ -99,9 +107,10 @@ async function* events(path, signal) {
         let val = colon < 0 ? "" : line.slice(colon + 1);
         if (val.startsWith(" ")) val = val.slice(1);
         if (field === "event") event = val;
+        else if (field === "id") id = val;
         else if (field === "data") data.push(val);
       }
-      if (data.length) yield { event, data: data.join("\n") };
+      if (data.length) yield { event, data: data.join("\n"), id };
     }
   }
 }
@@ -263,16 +272,136 @@ $("status-filter").addEventListener("change", () => {
   refreshList();
 });
 
+// The list follows the farm-wide event stream (see `followFarm`) instead of
+// polling: a job created, changing status or deleted reloads the first page,
+// progress updates its row in place.
 function startList() {
+  list.timer = true;
   refreshList();
-  list.timer = setInterval(() => {
-    if (!document.hidden) refreshList();
-  }, LIST_INTERVAL_MS);
 }
 
 function stopList() {
-  clearInterval(list.timer);
   list.timer = null;
+}
+
+function showProgress(p) {
+  const row = document.querySelector(`#jobs tr[data-id="${CSS.escape(p.id)}"]`);
+  if (!row) return;
+  const bar = row.querySelector("progress");
+  const text = row.querySelector(".progress-cell span");
+  if (bar) bar.value = p.progress;
+  if (text) text.textContent = percent(p.progress);
+}
+
+// ---------- farm-wide events, summary, workers ----------
+
+const farm = { lastId: null, listTimer: null, workersTimer: null, summaryTimer: null };
+
+function soon(key, fn, ms) {
+  if (farm[key]) return;
+  farm[key] = setTimeout(() => {
+    farm[key] = null;
+    fn();
+  }, ms);
+}
+
+function onFarmEvent(ev) {
+  if (ev.id) farm.lastId = ev.id;
+  const name = ev.event;
+  const listShown = !$("list-view").hidden;
+  const workersShown = !$("workers-view").hidden;
+  if (name === "job_progress") {
+    if (listShown) showProgress(JSON.parse(ev.data));
+  } else if (name.startsWith("job_") || name === "ready" || name === "resync") {
+    if (listShown) soon("listTimer", refreshList, 200);
+  }
+  if ((name.startsWith("worker_") || name === "ready" || name === "resync") && workersShown) {
+    soon("workersTimer", refreshWorkers, 200);
+  }
+  if (name !== "job_progress") soon("summaryTimer", refreshSummary, 300);
+}
+
+// Follows `/v1/events` for as long as the page is open, resuming after a
+// dropped connection with the last id seen (a `resync` then reloads).
+async function followFarm() {
+  for (;;) {
+    try {
+      for await (const ev of events("/v1/events", undefined, farm.lastId)) onFarmEvent(ev);
+    } catch (_) {
+      /* reconnect below */
+    }
+    await new Promise((r) => setTimeout(r, 1000));
+  }
+}
+
+async function refreshSummary() {
+  try {
+    const f = await api("/v1/farm");
+    const counts = (o) =>
+      Object.entries(o)
+        .filter(([, n]) => n > 0)
+        .map(([k, n]) => `${n} ${k}`)
+        .join(", ") || "none";
+    $("sum-queue").textContent = String(f.queue_depth);
+    $("sum-jobs").textContent = counts(f.jobs);
+    $("sum-workers").textContent = counts(f.workers);
+    $("sum-rate").textContent = `${f.buckets_per_second.toFixed(1)} buckets/s, ${Math.round(f.rays_per_second).toLocaleString()} rays/s`;
+  } catch (_) {
+    /* the list shows what is wrong */
+  }
+}
+
+function workerRow(w) {
+  const current = w.current_buckets
+    .slice(0, 4)
+    .map((b) => `${b.job_id.slice(0, 8)}…${b.frame == null ? "" : ` f${b.frame}`} #${b.bucket}`)
+    .join(", ");
+  const more = w.current_buckets.length > 4 ? ` +${w.current_buckets.length - 4}` : "";
+  const actions = el("td", { class: "row-actions" });
+  const button = (label, path, method, cls) => {
+    const b = el("button", { type: "button", text: label });
+    if (cls) b.className = cls;
+    b.setAttribute("aria-label", `${label} ${w.name}`);
+    b.addEventListener("click", async () => {
+      showError($("workers-error"), null);
+      try {
+        await api(path, { method });
+      } catch (err) {
+        showError($("workers-error"), err);
+      }
+      refreshWorkers();
+    });
+    return b;
+  };
+  const base = `/v1/workers/${encodeURIComponent(w.id)}`;
+  if (w.status === "offline") actions.append(button("Forget", base, "DELETE", "danger"));
+  else if (w.draining) actions.append(button("Undrain", `${base}/undrain`, "POST"));
+  else actions.append(button("Drain", `${base}/drain`, "POST"));
+  return el(
+    "tr",
+    { "data-id": w.id, "data-status": w.status },
+    el("td", { text: w.name }),
+    el("td", {}, badge(w.status)),
+    el("td", { text: w.kind }),
+    el("td", { class: "num", text: String(w.threads) }),
+    el("td", { class: "tags" }, ...w.tags.map((t) => el("span", { text: t }))),
+    el("td", { text: current + more || "—" }),
+    el("td", { class: "num", text: String(w.buckets_rendered) }),
+    el("td", { class: "num", text: Math.round(w.rays_per_second).toLocaleString() }),
+    el("td", { text: when(w.last_seen) }),
+    actions,
+  );
+}
+
+async function refreshWorkers() {
+  try {
+    const { workers } = await api("/v1/workers");
+    $("workers").tBodies[0].replaceChildren(...workers.map(workerRow));
+    $("workers-empty").hidden = workers.length > 0;
+    showError($("workers-error"), null);
+  } catch (err) {
+    if (err.status !== 401) showError($("workers-error"), err);
+  }
 }
 
 // ---------- upload ----------
@@ -640,9 +769,16 @@ for (const id of ["download-exr", "download-png"]) {
 function route() {
   const m = location.hash.match(/^#\/jobs\/([^/]+)$/);
   const onJob = Boolean(m);
-  $("list-view").hidden = onJob;
+  const onWorkers = location.hash === "#/workers";
+  $("list-view").hidden = onJob || onWorkers;
   $("job-view").hidden = !onJob;
-  if (onJob) {
+  $("workers-view").hidden = !onWorkers;
+  if (onWorkers) {
+    stopList();
+    closeJob();
+    refreshWorkers();
+    document.title = "sunfarm: workers";
+  } else if (onJob) {
     stopList();
     clearNotice("info");
     openJob(decodeURIComponent(m[1]));
@@ -657,3 +793,9 @@ function route() {
 window.addEventListener("hashchange", route);
 showTokenState();
 route();
+refreshSummary();
+// Rates change without events: the summary is read again now and then.
+setInterval(() => {
+  if (!document.hidden) refreshSummary();
+}, SUMMARY_INTERVAL_MS);
+followFarm();
