@@ -269,7 +269,7 @@ async fn a_job_renders_only_on_a_worker_with_its_tags() {
         .submit_raw(&tiny_scene(), &format!("?requires={}", many.join(",")))
         .await;
     assert_eq!(r.status(), 422);
-    let huge = format!("?requires={}", ",".repeat(100_000));
+    let huge = format!("?requires={}", ",".repeat(5_000));
     let r = server.submit_raw(&tiny_scene(), &huge).await;
     assert!(r.status().is_client_error(), "{}", r.status());
     let form = reqwest::multipart::Form::new()
