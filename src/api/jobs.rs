@@ -22,6 +22,10 @@ pub struct SubmitQuery {
     /// A sequence (tar or multipart): see [`crate::sequence`].
     scene_pattern: Option<String>,
     frames: Option<String>,
+    /// Tags a worker needs (`a,b`); see [`crate::farm::tags`].
+    requires: Option<String>,
+    /// A webhook for the final status; see [`super::webhooks`].
+    notify_url: Option<String>,
 }
 
 const DEFAULT_PRIORITY: i64 = 50;
@@ -139,6 +143,16 @@ async fn submit_inner(
         None => DEFAULT_PRIORITY,
     };
     let media = media_type(req.headers());
+    let mut requires = query
+        .requires
+        .as_deref()
+        .map(upload::check_requires)
+        .transpose()?;
+    let mut notify_url = query
+        .notify_url
+        .as_deref()
+        .map(|u| state.webhooks.check(u))
+        .transpose()?;
     let mut submission = Submission::begin(&state.farm)?;
     let (mut scene_pattern, mut frames) = (query.scene_pattern.clone(), query.frames.clone());
     let is_tar = matches!(
@@ -179,6 +193,13 @@ async fn submit_inner(
                         let sha = upload::read_blob_ref(&mut field, &limits).await?;
                         submission.add_reference(&rel, sha.trim(), is_scene)?;
                     }
+                    "requires" => {
+                        requires = Some(upload::read_requires(&mut field, &limits).await?)
+                    }
+                    "notify_url" => {
+                        let raw = upload::read_notify_url(&mut field, &limits).await?;
+                        notify_url = Some(state.webhooks.check(&raw)?);
+                    }
                     "scene" | "asset" => {
                         let is_scene = part == "scene";
                         let rel = part_path(field.file_name(), is_scene)?;
@@ -194,7 +215,7 @@ async fn submit_inner(
                     other => {
                         let shown: String = other.chars().take(64).collect();
                         return Err(AppError::BadRequest(format!(
-                            "unknown part {shown:?} (expected scene, asset, scene_ref, asset_ref, name, priority, scene_pattern, frames)"
+                            "unknown part {shown:?} (expected scene, asset, scene_ref, asset_ref, name, priority, scene_pattern, frames, requires, notify_url)"
                         )));
                     }
                 }
@@ -257,6 +278,12 @@ async fn submit_inner(
     }
     // Files sent by reference are put in place from the blob store.
     submission.resolve_references(limit).await?;
+    if let Some(tags) = requires {
+        submission.set_requires(tags);
+    }
+    if let Some(url) = notify_url {
+        submission.set_notify_url(url);
+    }
     if mode == Mode::Check {
         let summary = submission.check(name, priority).await?;
         return Ok((StatusCode::OK, Json(summary)).into_response());
@@ -265,10 +292,12 @@ async fn submit_inner(
     submission.sync_files().await?;
     let job = submission.finish(name, priority).await?;
     let location = format!("/v1/jobs/{}", job.id);
+    let mut view = JobView::new(&job, None, None);
+    super::workers::warn_unmatched_tags(&state, std::slice::from_mut(&mut view), &[job]).await?;
     Ok((
         StatusCode::CREATED,
         [(header::LOCATION, location)],
-        Json(JobView::new(&job, None, None)),
+        Json(view),
     )
         .into_response())
 }
@@ -353,6 +382,7 @@ pub async fn list(
         view.eta_seconds = state.farm.eta_seconds(job).await?;
         views.push(view);
     }
+    super::workers::warn_unmatched_tags(&state, &mut views, &jobs).await?;
     Ok(Json(JobPage {
         jobs: views,
         next_cursor,
@@ -386,6 +416,7 @@ pub async fn get_one(
     };
     let mut view = JobView::new(&job, Some(summary), buckets.as_deref());
     view.eta_seconds = state.farm.eta_seconds(&job).await?;
+    super::workers::warn_unmatched_tags(&state, std::slice::from_mut(&mut view), &[job]).await?;
     Ok(Json(view))
 }
 

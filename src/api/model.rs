@@ -33,6 +33,11 @@ pub struct JobView {
     /// (see `farm::control::estimate_eta`); null otherwise or before a
     /// bucket finished.
     pub eta_seconds: Option<f64>,
+    /// Tags a worker needs to render the job (empty: any worker).
+    pub requires: Vec<String>,
+    /// Where the job object is POSTed when the job ends (a webhook).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub notify_url: Option<String>,
 }
 
 /// `frames` on a sequence job: its pattern and frame set as submitted, how
@@ -139,6 +144,10 @@ impl JobView {
                 frames: job.frames.as_ref().map(|_| format!("{base}/frames")),
                 this: base,
             },
+            notify_url: job.notify_url.clone(),
+            requires: crate::farm::tags::Tags::from_stored(&job.requires)
+                .as_slice()
+                .to_vec(),
             frames: job.frames.as_ref().map(|f| FramesView {
                 pattern: f.pattern.clone(),
                 spec: f.spec.clone(),

@@ -112,6 +112,10 @@ pub struct Submission {
     /// Files sent as blob references, by path: the blob, and its size once
     /// it is in place ([`Submission::resolve_references`]).
     references: HashMap<String, (String, Option<u64>)>,
+    /// Tags a worker needs to render the job.
+    requires: super::tags::Tags,
+    /// The webhook for the job's final status (checked by the API).
+    notify_url: Option<String>,
     done: bool,
 }
 
@@ -133,6 +137,8 @@ impl Submission {
             folders: HashMap::new(),
             sequence: None,
             references: HashMap::new(),
+            requires: super::tags::Tags::default(),
+            notify_url: None,
             done: false,
         })
     }
@@ -155,6 +161,17 @@ impl Submission {
             pattern, spec, max,
         )?);
         Ok(())
+    }
+
+    /// Only workers with all of `tags` may render the job.
+    pub fn set_requires(&mut self, tags: super::tags::Tags) {
+        self.requires = tags;
+    }
+
+    /// POST the job object to `url` when the job ends (already checked
+    /// against the server's webhook policy).
+    pub fn set_notify_url(&mut self, url: String) {
+        self.notify_url = Some(url);
     }
 
     /// Creates the file for an uploaded part at `rel` (already sanitized)
@@ -388,6 +405,8 @@ impl Submission {
             files: farm.files_to_store(&self.id)?,
             blobs: Vec::new(),
             sequence: None,
+            requires: self.requires.stored(),
+            notify_url: self.notify_url.clone(),
         };
         Ok((new_job, checked.estimate))
     }
@@ -431,6 +450,8 @@ impl Submission {
             files: farm.files_to_store(&self.id)?,
             blobs: Vec::new(),
             sequence: Some(checked.sequence),
+            requires: self.requires.stored(),
+            notify_url: self.notify_url.clone(),
         };
         Ok((new_job, checked.estimate))
     }
@@ -458,6 +479,9 @@ impl Submission {
             .await
             .map_err(internal)?;
         self.done = true;
+        farm.publish(super::FarmEvent::Created {
+            job_id: job.id.clone(),
+        });
         farm.job_changed(&job.id, None, JobStatus::Queued);
         farm.shared.wake.notify_one();
         Ok(job)

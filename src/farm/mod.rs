@@ -34,12 +34,14 @@ pub mod health;
 pub mod jobs;
 pub mod metrics;
 mod recovery;
+mod registry;
 mod render_host;
 pub mod render_process;
 mod render_protocol;
 mod scheduler;
 mod sequence_check;
 pub mod storage;
+pub mod tags;
 pub mod tiles;
 mod worker;
 
@@ -138,6 +140,8 @@ pub struct FarmConfig {
     /// `--retain-completed/failed/canceled`: finished jobs older than this
     /// are deleted with their files (by `serve` processes only).
     pub retention: Retention,
+    /// This worker's tags (`--tags`): it claims jobs whose `requires` it has.
+    pub tags: tags::Tags,
 }
 
 /// What start-up recovery does with job folders under `DATA/jobs/` that the
@@ -191,6 +195,7 @@ impl FarmConfig {
             orphans: OrphanPolicy::Keep,
             exr: crate::image_io::ExrOptions::default(),
             retention: Retention::default(),
+            tags: tags::Tags::default(),
         }
     }
 }
@@ -225,6 +230,10 @@ pub enum FarmEvent {
     Status { job_id: String, status: JobStatus },
     /// The job and its files are gone.
     Deleted { job_id: String },
+    /// A job was submitted (followed by its `queued` status).
+    Created { job_id: String },
+    /// A worker was told to drain or undrain (`worker_id` acts on it).
+    WorkerDrain { worker_id: String, draining: bool },
 }
 
 impl FarmEvent {
@@ -233,7 +242,10 @@ impl FarmEvent {
             FarmEvent::Bucket { job_id, .. }
             | FarmEvent::Frame { job_id, .. }
             | FarmEvent::Status { job_id, .. }
-            | FarmEvent::Deleted { job_id } => job_id,
+            | FarmEvent::Deleted { job_id }
+            | FarmEvent::Created { job_id } => job_id,
+            // Not about a job: matches no job's stream.
+            FarmEvent::WorkerDrain { .. } => "",
         }
     }
 }
@@ -342,6 +354,8 @@ pub(crate) struct FarmShared {
     /// File storage: held while blob files and their rows change together
     /// (one process owns a SQLite data folder), see [`content`].
     pub blob_lock: tokio::sync::Mutex<()>,
+    /// This process's workers-registry state (drain flag, counters).
+    pub registry: registry::Registry,
 }
 
 /// Handle to the running farm; cheap to clone.
@@ -456,6 +470,7 @@ impl Farm {
             dispatcher_done: Mutex::new(None),
             health: Health::default(),
             blob_lock: tokio::sync::Mutex::new(()),
+            registry: registry::Registry::new(name.clone(), config.tags.stored()),
             config,
         });
         let farm = Farm { shared };

@@ -94,6 +94,8 @@ fn new_job(id: &str, priority: i64, created_at: i64, buckets: usize) -> NewJob {
         files: Vec::new(),
         blobs: Vec::new(),
         sequence: None,
+        requires: String::new(),
+        notify_url: None,
     }
 }
 
