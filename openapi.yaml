@@ -10,6 +10,22 @@ info:
     need `Authorization: Bearer <token>` (the scheme name in any case);
     `/healthz`, `/readyz` and `/openapi.yaml` stay open.
 
+    Users and permissions (`--users users.toml`, env `SUNFARM_USERS`; the
+    `--token` is one more admin user): `admin` may do everything;
+    `submitter` submits and reads, cancels, deletes and re-prioritises its
+    own jobs only (another user's job answers 404, as if it did not exist,
+    and `GET /v1/jobs` lists only its own); `viewer` reads everything and
+    gets 403 on any change; `worker` reaches only `GET /v1/me`. `/metrics`
+    is for admins and viewers, `/v1/audit` for admins; any route not listed
+    here is admin-only. Every job has an `owner` (null on an open server).
+    429 (with `Retry-After`) answers too many submits of one user
+    (`--submits-per-minute`), too many failed authentications from one
+    address (`--auth-failures-per-minute`, then every request with a token
+    from it until the wait is over), and a submit over the user's
+    `max_active_jobs`. Quotas over size answer 413 (`max_upload_mb`,
+    `max_disk_mb`) or 422 (`max_pixels_per_job`, `max_priority`); the
+    message names the quota.
+
     Browser requests that change state (POST, PATCH, DELETE) whose `Origin`
     is neither this server's own (as named by `Host`) nor listed in
     `--allowed-origins` get 403; requests without `Origin` (curl, scripts,
@@ -195,6 +211,7 @@ paths:
         "415": { $ref: "#/components/responses/Error" }
         "422": { $ref: "#/components/responses/Unprocessable" }
         "503": { $ref: "#/components/responses/Error" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
     get:
       tags: [jobs]
       operationId: listJobs
@@ -203,6 +220,10 @@ paths:
         - name: status
           in: query
           schema: { $ref: "#/components/schemas/JobStatus" }
+        - name: owner
+          in: query
+          description: Only this user's jobs (a submitter only ever sees its own).
+          schema: { $ref: "#/components/schemas/UserName" }
         - name: limit
           in: query
           schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
@@ -230,6 +251,8 @@ paths:
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "422": { $ref: "#/components/responses/Unprocessable" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}:
     parameters:
@@ -252,6 +275,8 @@ paths:
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
     patch:
       tags: [jobs]
       operationId: updateJob
@@ -282,6 +307,7 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "422": { $ref: "#/components/responses/Unprocessable" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
     delete:
       tags: [jobs]
       operationId: deleteJob
@@ -291,6 +317,7 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/cancel:
     parameters:
@@ -309,6 +336,7 @@ paths:
         "403": { $ref: "#/components/responses/Forbidden" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/events:
     parameters:
@@ -343,6 +371,8 @@ paths:
                     description: "JSON: a Job (`status`), a BucketEvent (`bucket`), a FrameEvent (`frame`) or `{\"id\"}` (`deleted`)."
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/image.exr:
     parameters:
@@ -371,6 +401,8 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/image.png:
     parameters:
@@ -399,6 +431,8 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/frames:
     parameters:
@@ -434,6 +468,8 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "422": { $ref: "#/components/responses/Unprocessable" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/images.tar:
     parameters:
@@ -466,6 +502,8 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/frames/{n}:
     parameters:
@@ -485,6 +523,8 @@ paths:
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/frames/{n}/image.exr:
     parameters:
@@ -519,6 +559,8 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/frames/{n}/image.png:
     parameters:
@@ -553,6 +595,8 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/frames/{n}/preview.png:
     parameters:
@@ -587,6 +631,8 @@ paths:
         "404": { $ref: "#/components/responses/NotFound" }
         "409": { $ref: "#/components/responses/Conflict" }
         "416": { $ref: "#/components/responses/RangeNotSatisfiable" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /v1/jobs/{id}/preview.png:
     parameters:
@@ -619,6 +665,78 @@ paths:
         "400": { $ref: "#/components/responses/BadRequest" }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
+
+  /v1/me:
+    get:
+      tags: [operations]
+      operationId: getMe
+      summary: The caller's user, role, quotas and usage
+      responses:
+        "200":
+          description: Who the token belongs to.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [user, role, quotas, usage]
+                properties:
+                  user: { type: [string, "null"], description: Null on an open server. }
+                  role: { type: string, enum: [admin, submitter, viewer, worker] }
+                  quotas: { $ref: "#/components/schemas/Quotas" }
+                  usage:
+                    type: [object, "null"]
+                    description: Null on an open server.
+                    required: [active_jobs, jobs, disk_mb]
+                    properties:
+                      active_jobs: { type: integer }
+                      jobs: { type: integer }
+                      disk_mb:
+                        type: integer
+                        description: Job folders and the jobs' database rows, in MiB (rounded up).
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
+
+  /v1/audit:
+    get:
+      tags: [operations]
+      operationId: listAudit
+      summary: Audit log of state-changing requests, newest first (admins)
+      parameters:
+        - name: actor
+          in: query
+          schema: { type: string }
+        - name: job
+          in: query
+          schema: { type: string }
+        - name: limit
+          in: query
+          schema: { type: integer, minimum: 1, maximum: 1000, default: 100 }
+        - name: cursor
+          in: query
+          description: "`next_cursor` of the previous page; empty means the first page."
+          schema:
+            type: string
+            pattern: "^$|^[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}$"
+      responses:
+        "200":
+          description: One page of entries.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [entries, next_cursor]
+                properties:
+                  entries:
+                    type: array
+                    items: { $ref: "#/components/schemas/AuditEntry" }
+                  next_cursor: { type: [string, "null"] }
+        "400": { $ref: "#/components/responses/BadRequest" }
+        "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "422": { $ref: "#/components/responses/Unprocessable" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /healthz:
     get:
@@ -687,6 +805,8 @@ paths:
             application/openmetrics-text:
               schema: { type: string }
         "401": { $ref: "#/components/responses/Unauthorized" }
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
 
   /openapi.yaml:
     get:
@@ -785,12 +905,12 @@ components:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
     NotFound:
-      description: No such job.
+      description: No such job (also another user's job, for a submitter).
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
     Forbidden:
-      description: A browser request from an origin that is neither this server nor in `--allowed-origins`.
+      description: The caller's role may not do this (e.g. a viewer changing a job), or a browser request from an origin that is neither this server nor in `--allowed-origins`.
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
@@ -809,6 +929,18 @@ components:
       content:
         application/json:
           schema: { $ref: "#/components/schemas/Error" }
+    TooManyRequests:
+      description: |
+        Over a rate limit (submits per user, failed authentications per
+        address) or the `max_active_jobs` quota; try again after
+        `Retry-After` seconds.
+      headers:
+        Retry-After:
+          schema: { type: integer, minimum: 1 }
+          description: Seconds to wait.
+      content:
+        application/json:
+          schema: { $ref: "#/components/schemas/Error" }
     Unprocessable:
       description: Over the pixel/sample limits (`over_limits`), or a value out of range (`invalid`).
       content:
@@ -816,6 +948,38 @@ components:
           schema: { $ref: "#/components/schemas/Error" }
 
   schemas:
+    UserName:
+      type: string
+      minLength: 1
+      maxLength: 64
+      pattern: "^[A-Za-z0-9._@-]+$"
+
+    Quotas:
+      type: object
+      description: Absent fields are unlimited (the server-wide limits still apply).
+      properties:
+        max_active_jobs: { type: integer, minimum: 0, description: Jobs queued, rendering or paused at once. }
+        max_pixels_per_job: { type: integer, minimum: 0, description: Pixels of one image (each frame of a sequence). }
+        max_upload_mb: { type: integer, minimum: 0 }
+        max_disk_mb: { type: integer, minimum: 0, description: Disk used by all of the user's jobs. }
+        max_priority: { type: integer, minimum: 0, maximum: 100 }
+
+    AuditEntry:
+      type: object
+      required: [id, at, actor, role, action, method, path, job_id, status, client, detail]
+      properties:
+        id: { type: string, description: UUIDv7 (sorts by time). }
+        at: { type: string, format: date-time }
+        actor: { type: [string, "null"], description: The user; null on an open server and for reloads. }
+        role: { type: [string, "null"] }
+        action: { type: string, description: "submit, cancel, delete, priority, users.reload, or the route's last segment (pause, drain, ...)." }
+        method: { type: string }
+        path: { type: string, description: "The route, e.g. /v1/jobs/{id}/cancel." }
+        job_id: { type: [string, "null"] }
+        status: { type: integer, description: HTTP status of the answer. }
+        client: { type: [string, "null"], description: Client address. }
+        detail: { type: [string, "null"] }
+
     JobName:
       type: string
       maxLength: 256
@@ -839,7 +1003,7 @@ components:
               enum: [bad_scene, bad_request, unauthorized, forbidden, not_found, no_route,
                      method_not_allowed, request_timeout, conflict, payload_too_large,
                      unsupported_media_type, range_not_satisfiable, over_limits, invalid,
-                     unavailable, internal]
+                     unavailable, internal, too_many_requests]
             message: { type: string }
             file: { type: [string, "null"], description: Scene file (relative to the scene) of a scene error. }
             line: { type: [integer, "null"] }
@@ -866,6 +1030,9 @@ components:
       properties:
         id: { type: string, description: UUIDv7 (sorts by creation time). }
         name: { type: string }
+        owner:
+          type: [string, "null"]
+          description: The user who submitted it (users file or `--token`'s `admin`); null on an open server.
         status: { $ref: "#/components/schemas/JobStatus" }
         priority: { type: integer, minimum: 0, maximum: 100 }
         width: { type: integer }

@@ -14,3 +14,4 @@ pub mod render;
 pub mod scene;
 pub mod sequence;
 pub mod store;
+pub mod users;

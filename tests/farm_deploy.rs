@@ -649,3 +649,76 @@ fn kubernetes_workers_have_probes_and_prometheus_scrapes_with_the_token() {
         assert_eq!(credentials["key"], token["key"]);
     }
 }
+
+/// The server pods read the users file from a Secret mounted as a folder
+/// (a subPath mount would never see the Secret's updates, so reloads would
+/// not happen), and the compose override mounts it where SUNFARM_USERS
+/// points; every variable is one `sunfarm serve` knows.
+#[test]
+fn servers_read_the_users_file_from_a_secret() {
+    let known = env_of("serve");
+    assert!(known.iter().any(|v| v == "SUNFARM_USERS"));
+    for (file, deployment) in [
+        ("deploy/k8s/sunfarm.yaml", "sunfarm"),
+        ("deploy/k8s/scale.yaml", "sunfarm-server"),
+    ] {
+        let docs = YamlLoader::load_from_str(&read(file)).unwrap();
+        let Some(deploy) = docs.iter().find(|d| {
+            d["kind"].as_str() == Some("Deployment")
+                && d["metadata"]["name"]
+                    .as_str()
+                    .is_some_and(|n| n == deployment)
+        }) else {
+            panic!("{file}: no Deployment {deployment}");
+        };
+        let pod = &deploy["spec"]["template"]["spec"];
+        let container = &pod["containers"][0];
+        let path = env_entry(container, "SUNFARM_USERS")["value"]
+            .as_str()
+            .unwrap()
+            .to_string();
+        let mount = container["volumeMounts"]
+            .as_vec()
+            .unwrap()
+            .iter()
+            .find(|m| path.starts_with(&format!("{}/", m["mountPath"].as_str().unwrap())))
+            .unwrap_or_else(|| panic!("{file}: {path} is not in a mounted volume"));
+        assert!(
+            mount["subPath"].is_badvalue(),
+            "{file}: subPath mounts do not update"
+        );
+        assert_eq!(mount["readOnly"].as_bool(), Some(true), "{file}");
+        let volume = pod["volumes"]
+            .as_vec()
+            .unwrap()
+            .iter()
+            .find(|v| v["name"] == mount["name"])
+            .unwrap();
+        assert_eq!(
+            volume["secret"]["secretName"].as_str(),
+            Some("sunfarm-users"),
+            "{file}"
+        );
+        let key = path.rsplit('/').next().unwrap();
+        assert!(
+            read(file).contains(&format!("--from-file={key}")),
+            "{file} does not say how to create the secret with key {key}"
+        );
+    }
+    let docs = YamlLoader::load_from_str(&read("deploy/compose.users.yaml")).unwrap();
+    let svc = &docs[0]["services"]["sunfarm"];
+    for (name, _) in svc["environment"].as_hash().unwrap() {
+        let name = name.as_str().unwrap();
+        assert!(
+            known.iter().any(|v| v == name),
+            "{name} is not a serve variable"
+        );
+    }
+    let target = svc["secrets"][0]["target"].as_str().unwrap();
+    assert_eq!(
+        svc["environment"]["SUNFARM_USERS"].as_str(),
+        Some(format!("/run/secrets/{target}").as_str())
+    );
+    let source = svc["secrets"][0]["source"].as_str().unwrap();
+    assert!(docs[0]["secrets"][source]["file"].as_str().is_some());
+}

@@ -329,6 +329,10 @@ async fn random_requests_never_get_a_server_error() {
         header_timeout: Duration::from_secs(2),
         body_idle_timeout: Duration::from_secs(1),
         allowed_origins: vec!["https://allowed.example".into()],
+        // Wrong tokens are part of the fuzz: the limits (tests/users_quotas.rs)
+        // would turn the periodic valid submit into a 429.
+        submits_per_minute: 0,
+        auth_failures_per_minute: 0,
         ..ApiConfig::default()
     };
     let server = TestServer::start_with(

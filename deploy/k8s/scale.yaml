@@ -5,6 +5,7 @@
 #     --from-literal=password='<password>' \
 #     --from-literal=url='postgres://sunfarm:<password>@sunfarm-postgres:5432/sunfarm'
 #   kubectl create secret generic sunfarm --from-literal=token='<token>'
+#   kubectl create secret generic sunfarm-users --from-file=users.toml
 #   kubectl apply -f deploy/k8s/scale.yaml
 #
 # The API token is required (the servers listen on their pod addresses and
@@ -170,9 +171,17 @@ spec:
                 secretKeyRef:
                   name: sunfarm
                   key: token
+            # Users, roles and quotas (README "Users and permissions"), from
+            # the sunfarm-users secret. Mounted as a folder, not with subPath,
+            # so an updated secret reaches the pod and the server reloads it.
+            - name: SUNFARM_USERS
+              value: /etc/sunfarm/users/users.toml
           volumeMounts:
             - name: cache
               mountPath: /data
+            - name: users
+              mountPath: /etc/sunfarm/users
+              readOnly: true
             - name: tmp
               mountPath: /tmp
           startupProbe:
@@ -210,6 +219,9 @@ spec:
             sizeLimit: 10Gi
         - name: tmp
           emptyDir: {}
+        - name: users
+          secret:
+            secretName: sunfarm-users
 ---
 apiVersion: v1
 kind: Service

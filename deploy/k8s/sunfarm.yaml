@@ -1,4 +1,6 @@
 #   kubectl create secret generic sunfarm --from-literal=token='<token>'
+#   sunfarm user add alice --role submitter --file users.toml   # prints alice's token
+#   kubectl create secret generic sunfarm-users --from-file=users.toml
 #   kubectl apply -f deploy/k8s/sunfarm.yaml
 # The token is required: the server listens on the pod's address and
 # refuses to do so without one. Prometheus scraping with that token:
@@ -69,9 +71,17 @@ spec:
                 secretKeyRef:
                   name: sunfarm
                   key: token
+            # Users, roles and quotas (README "Users and permissions"), from
+            # the sunfarm-users secret. Mounted as a folder, not with subPath,
+            # so an updated secret reaches the pod and the server reloads it.
+            - name: SUNFARM_USERS
+              value: /etc/sunfarm/users/users.toml
           volumeMounts:
             - name: data
               mountPath: /data
+            - name: users
+              mountPath: /etc/sunfarm/users
+              readOnly: true
             # Scratch space for SQLite temporary files (the root filesystem is read-only).
             - name: tmp
               mountPath: /tmp
@@ -108,6 +118,9 @@ spec:
         - name: data
           persistentVolumeClaim:
             claimName: sunfarm-data
+        - name: users
+          secret:
+            secretName: sunfarm-users
         - name: tmp
           emptyDir: {}
 ---

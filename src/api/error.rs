@@ -55,6 +55,13 @@ pub enum AppError {
     /// 422: a well-formed value out of range.
     #[error("{0}")]
     Invalid(String),
+    /// 429: over a rate limit or a quota that frees up with time; the
+    /// answer carries `Retry-After`.
+    #[error("{message}")]
+    TooManyRequests {
+        message: String,
+        retry_after_secs: u64,
+    },
     /// 503: shutting down or database unreachable.
     #[error("{0}")]
     Unavailable(String),
@@ -79,6 +86,7 @@ impl AppError {
             AppError::OverLimits(_) | AppError::OverBudget(_) | AppError::Invalid(_) => {
                 StatusCode::UNPROCESSABLE_ENTITY
             }
+            AppError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             AppError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
@@ -101,6 +109,7 @@ impl AppError {
             AppError::UnsupportedMediaType(_) => "unsupported_media_type",
             AppError::OverLimits(_) | AppError::OverBudget(_) => "over_limits",
             AppError::Invalid(_) => "invalid",
+            AppError::TooManyRequests { .. } => "too_many_requests",
             AppError::Unavailable(_) => "unavailable",
             AppError::Internal(_) => "internal",
         }
@@ -110,6 +119,10 @@ impl AppError {
         AppError::NotFound(format!("no job {id:?}"))
     }
 }
+
+/// `Retry-After` of a submit over `max_active_jobs`: about how often a
+/// client may ask again without load (no estimate of when a job finishes).
+pub(crate) const ACTIVE_QUOTA_RETRY_SECS: u64 = 30;
 
 #[derive(Serialize)]
 struct ErrorBody<'a> {
@@ -162,6 +175,13 @@ impl IntoResponse for AppError {
                     .headers_mut()
                     .insert(header::WWW_AUTHENTICATE, "Bearer".parse().unwrap());
             }
+            AppError::TooManyRequests {
+                retry_after_secs, ..
+            } => {
+                response
+                    .headers_mut()
+                    .insert(header::RETRY_AFTER, retry_after_secs.max(1).into());
+            }
             AppError::RangeNotSatisfiable(len) => {
                 if let Ok(v) = format!("bytes */{len}").parse() {
                     response.headers_mut().insert(header::CONTENT_RANGE, v);
@@ -211,6 +231,12 @@ impl From<SubmitError> for AppError {
                 AppError::BadRequest(e.to_string())
             }
             SubmitError::TooManyFrames(_) => AppError::OverLimits(e.to_string()),
+            // Waiting helps: a job finishing frees the slot.
+            SubmitError::ActiveJobsQuota { .. } => AppError::TooManyRequests {
+                message: e.to_string(),
+                retry_after_secs: ACTIVE_QUOTA_RETRY_SECS,
+            },
+            SubmitError::PixelsQuota { .. } => AppError::OverLimits(e.to_string()),
             SubmitError::Busy(m) => AppError::Unavailable(m),
             // Nobody reads this answer; a 400 keeps it out of the 5xx counts.
             SubmitError::Abandoned => AppError::BadRequest(e.to_string()),

@@ -1,12 +1,11 @@
-//! Request guards: the bearer token on protected routes, and the `Origin`
-//! check that keeps other web sites' pages from changing anything here.
+//! Request guards: parsing the bearer token (checked in `access`), and the
+//! `Origin` check that keeps other web sites' pages from changing anything here.
 use super::{AppError, AppState};
 use axum::extract::{Request, State};
-use axum::http::header::{AUTHORIZATION, HOST, ORIGIN};
+use axum::http::header::{HOST, ORIGIN};
 use axum::http::{HeaderMap, Method};
 use axum::middleware::Next;
 use axum::response::Response;
-use subtle::ConstantTimeEq;
 
 /// The credentials of an `Authorization: Bearer <token>` header. The scheme
 /// name is case-insensitive (RFC 7235 §2.1); spaces or tabs separate it.
@@ -16,25 +15,6 @@ pub(super) fn bearer_token(value: &str) -> Option<&str> {
     scheme
         .eq_ignore_ascii_case("bearer")
         .then(|| rest.trim_matches([' ', '\t']))
-}
-
-pub(super) async fn require_token(
-    State(state): State<AppState>,
-    req: Request,
-    next: Next,
-) -> Result<Response, AppError> {
-    if let Some(token) = &state.token {
-        let given = req
-            .headers()
-            .get(AUTHORIZATION)
-            .and_then(|v| v.to_str().ok())
-            .and_then(bearer_token);
-        let ok = given.is_some_and(|g| bool::from(g.as_bytes().ct_eq(token.as_bytes())));
-        if !ok {
-            return Err(AppError::Unauthorized);
-        }
-    }
-    Ok(next.run(req).await)
 }
 
 /// Browsers send `Origin` with every cross-site POST (and with same-site

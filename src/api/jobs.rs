@@ -4,6 +4,7 @@ use super::upload::{self, multipart_error, too_large, UploadTracker};
 use super::{AppError, AppState};
 use crate::farm::{sanitize_asset_path, Submission};
 use crate::store::{JobStatus, ListFilter};
+use crate::users::{Caller, Role};
 use axum::extract::rejection::QueryRejection;
 use axum::extract::{FromRequest, Multipart, Path, Query, Request, State};
 use axum::http::{header, HeaderMap, StatusCode};
@@ -99,8 +100,31 @@ async fn submit_inner(
     query: Result<Query<SubmitQuery>, QueryRejection>,
     req: Request,
 ) -> Result<Response, AppError> {
+    let caller =
+        req.extensions().get::<Caller>().cloned().ok_or_else(|| {
+            AppError::Internal("a submit reached its handler unauthenticated".into())
+        })?;
+    let declared = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    let quota = super::quota::before_upload(&state, &caller, declared).await?;
+    submit_upload(state, query, req, &caller, quota)
+        .await
+        .map_err(|e| quota.explain(e, &caller))
+}
+
+async fn submit_upload(
+    state: AppState,
+    query: Result<Query<SubmitQuery>, QueryRejection>,
+    req: Request,
+    caller: &Caller,
+    quota: super::quota::SubmitQuota,
+) -> Result<Response, AppError> {
     let Query(query) = query.map_err(|e| AppError::BadRequest(e.body_text()))?;
-    let limits = state.upload_limits;
+    let mut limits = state.upload_limits;
+    limits.max_upload_bytes = quota.upload_bytes(limits.max_upload_bytes);
     let limit = limits.max_upload_bytes;
     let declared = req
         .headers()
@@ -112,8 +136,8 @@ async fn submit_inner(
     }
     let mut name = query.name.map(upload::check_name).transpose()?;
     let mut priority = match &query.priority {
-        Some(p) => parse_priority(p)?,
-        None => DEFAULT_PRIORITY,
+        Some(p) => Some(parse_priority(p)?),
+        None => None,
     };
     let media = media_type(req.headers());
     let mut submission = Submission::begin(&state.farm)?;
@@ -142,8 +166,9 @@ async fn submit_inner(
                 match part.as_str() {
                     "name" => name = Some(upload::read_name(&mut field, &limits).await?),
                     "priority" => {
-                        priority =
-                            parse_priority(&upload::read_priority(&mut field, &limits).await?)?
+                        priority = Some(parse_priority(
+                            &upload::read_priority(&mut field, &limits).await?,
+                        )?)
                     }
                     "scene_pattern" => {
                         scene_pattern = Some(upload::read_scene_pattern(&mut field, &limits).await?)
@@ -237,6 +262,14 @@ async fn submit_inner(
             ))
         }
     }
+    let priority = quota.priority(priority, DEFAULT_PRIORITY, caller)?;
+    submission.set_owner(
+        crate::store::JobOwner {
+            name: caller.name().map(str::to_string),
+            max_active_jobs: caller.quotas.max_active_jobs,
+        },
+        caller.quotas.max_pixels_per_job,
+    );
     // Every uploaded file on disk before the job can exist.
     submission.sync_files().await?;
     let job = submission.finish(name, priority).await?;
@@ -256,6 +289,8 @@ fn store_io(e: std::io::Error) -> AppError {
 #[derive(Debug, Deserialize)]
 pub struct ListQuery {
     status: Option<String>,
+    /// Only this user's jobs.
+    owner: Option<String>,
     limit: Option<i64>,
     cursor: Option<String>,
 }
@@ -270,9 +305,25 @@ pub struct JobPage {
 /// `GET /v1/jobs?status=&limit=&cursor=`: newest first.
 pub async fn list(
     State(state): State<AppState>,
+    axum::Extension(caller): axum::Extension<Caller>,
     query: Result<Query<ListQuery>, QueryRejection>,
 ) -> Result<Json<JobPage>, AppError> {
     let Query(query) = query.map_err(|e| AppError::BadRequest(e.body_text()))?;
+    let mut owner = query.owner.filter(|o| !o.is_empty());
+    if let Some(o) = &owner {
+        crate::users::check_name(o).map_err(|e| AppError::BadRequest(e.to_string()))?;
+    }
+    // A submitter sees its own jobs only: any other owner lists nothing.
+    if caller.role == Role::Submitter {
+        let me = caller.name().unwrap_or_default().to_string();
+        if owner.as_ref().is_some_and(|o| *o != me) {
+            return Ok(Json(JobPage {
+                jobs: Vec::new(),
+                next_cursor: None,
+            }));
+        }
+        owner = Some(me);
+    }
     let status = query
         .status
         .as_deref()
@@ -300,6 +351,7 @@ pub async fn list(
             status,
             before: cursor,
             limit: limit + 1,
+            owner,
         })
         .await?;
     let more = jobs.len() as i64 > limit;
@@ -354,6 +406,7 @@ pub struct JobPatch {
 pub async fn update(
     State(state): State<AppState>,
     Path(id): Path<String>,
+    axum::Extension(caller): axum::Extension<Caller>,
     body: axum::body::Bytes,
 ) -> Result<Json<JobView>, AppError> {
     let patch: JobPatch = serde_json::from_slice(&body)
@@ -366,6 +419,7 @@ pub async fn update(
         .or_else(|| priority.as_f64().and_then(integral))
         .ok_or_else(|| AppError::Invalid(format!("priority {priority} is not an integer")))?;
     let priority = check_priority(priority)?;
+    super::quota::SubmitQuota::default().priority(Some(priority), DEFAULT_PRIORITY, &caller)?;
     let job = state
         .farm
         .set_priority(&id, priority)

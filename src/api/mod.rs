@@ -11,6 +11,7 @@
 //! the rest of a request's body so the client sees the answer), `server` (the
 //! accept loop with its timeouts and connection cap).
 use crate::farm::{Farm, FarmConfig, FarmError};
+use crate::users::Directory;
 use axum::extract::{DefaultBodyLimit, Request};
 use axum::middleware;
 use axum::response::Response;
@@ -22,6 +23,8 @@ use std::time::Duration;
 use tower_http::timeout::TimeoutBody;
 use tower_http::trace::TraceLayer;
 
+mod access;
+mod audit;
 mod dashboard;
 mod drain;
 mod error;
@@ -31,13 +34,17 @@ mod guard;
 mod health;
 mod images;
 mod jobs;
+mod limiter;
+mod me;
 mod model;
 mod preview;
+mod quota;
 mod server;
 mod tar_download;
 mod tar_upload;
 mod upload;
 
+pub use access::{allows, rule, Need};
 pub use error::AppError;
 pub use health::probe_router;
 pub use model::JobView;
@@ -45,8 +52,18 @@ pub use model::JobView;
 /// HTTP settings of `sunfarm serve`.
 #[derive(Clone, Debug)]
 pub struct ApiConfig {
-    /// With a token, `/v1/*` and `/metrics` need `Authorization: Bearer <token>`.
+    /// With a token, `/v1/*` and `/metrics` need `Authorization: Bearer <token>`
+    /// (the token is a single admin user).
     pub token: Option<String>,
+    /// The users (`--users`, with `--token` added); when set, `token` is
+    /// not looked at.
+    pub users: Option<Arc<Directory>>,
+    /// Submits per user (per client address on an open server) and minute,
+    /// up to as many at once; 0 = no limit.
+    pub submits_per_minute: u32,
+    /// Failed authentications per client address and minute before that
+    /// address gets 429; 0 = no limit.
+    pub auth_failures_per_minute: u32,
     /// Largest request body accepted (uploads).
     pub max_upload_bytes: u64,
     /// Most parts in one multipart upload (scene, assets and text fields).
@@ -70,6 +87,9 @@ impl Default for ApiConfig {
     fn default() -> Self {
         ApiConfig {
             token: None,
+            users: None,
+            submits_per_minute: 120,
+            auth_failures_per_minute: 10,
             max_upload_bytes: 256 << 20,
             max_upload_parts: 4096,
             max_upload_folders: 256,
@@ -84,7 +104,7 @@ impl Default for ApiConfig {
 #[derive(Clone)]
 pub struct AppState {
     pub farm: Farm,
-    token: Option<Arc<str>>,
+    access: Arc<access::Access>,
     max_upload_bytes: u64,
     upload_limits: upload::UploadLimits,
     allowed_origins: Arc<[String]>,
@@ -178,6 +198,8 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
         true,
         get(preview::preview),
     )
+    .add("GET", "/v1/me", true, get(me::me))
+    .add("GET", "/v1/audit", true, get(audit::list))
     .add("GET", "/metrics", true, get(health::metrics))
     .add("GET", "/healthz", false, get(health::healthz))
     .add("GET", "/readyz", false, get(health::readyz))
@@ -189,7 +211,7 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
     };
     let protected = table.protected.route_layer(middleware::from_fn_with_state(
         state.clone(),
-        guard::require_token,
+        access::authorize,
     ));
     let max_body = usize::try_from(state.max_upload_bytes).unwrap_or(usize::MAX);
     let body_idle = state.upload_limits.body_idle_timeout;
@@ -233,9 +255,17 @@ fn build(state: Option<AppState>) -> (Router, Vec<RouteInfo>) {
 
 /// The router serving `farm`.
 pub fn router(farm: Farm, config: &ApiConfig) -> Router {
+    let directory = config
+        .users
+        .clone()
+        .unwrap_or_else(|| Arc::new(Directory::from_token(config.token.clone())));
     let state = AppState {
         farm,
-        token: config.token.clone().map(Arc::from),
+        access: Arc::new(access::Access::new(
+            directory,
+            config.submits_per_minute,
+            config.auth_failures_per_minute,
+        )),
         max_upload_bytes: config.max_upload_bytes,
         upload_limits: upload::UploadLimits::from_config(config),
         allowed_origins: config.allowed_origins.clone().into(),
@@ -268,10 +298,33 @@ pub async fn serve(
         listen = %listener.local_addr()?,
         threads = farm.threads(),
         id = %farm.worker_id(),
-        auth = api_config.token.is_some(),
+        auth = api_config.token.is_some() || api_config.users.is_some(),
         "sunfarm serve ready"
     );
     let stop = farm.shutdown_token();
+    if let Some(directory) = &api_config.users {
+        let store = farm.store().clone();
+        crate::users::watch(directory.clone(), stop.clone(), move |trigger, result| {
+            let entry = crate::store::AuditEntry {
+                id: uuid::Uuid::now_v7().to_string(),
+                at: crate::store::now_ms(),
+                actor: None,
+                role: None,
+                action: "users.reload".into(),
+                method: "SIGNAL".into(),
+                path: trigger.as_str().into(),
+                job_id: None,
+                status: if result.is_ok() { 200 } else { 500 },
+                client: None,
+                detail: Some(match result {
+                    Ok(set) => format!("{} users", set.len()),
+                    Err(e) => e.to_string(),
+                }),
+            };
+            let store = store.clone();
+            tokio::spawn(async move { audit::record(&store, &entry).await });
+        });
+    }
     let app = router(farm.clone(), &api_config);
     server::ensure_fd_headroom(api_config.max_connections);
     let limits = server::ConnLimits {

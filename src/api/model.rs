@@ -7,6 +7,8 @@ use std::time::{Duration, UNIX_EPOCH};
 pub struct JobView {
     pub id: String,
     pub name: String,
+    /// The user who submitted it; null on an open server.
+    pub owner: Option<String>,
     pub status: JobStatus,
     pub priority: i64,
     pub width: i64,
@@ -103,6 +105,7 @@ impl JobView {
         JobView {
             id: job.id.clone(),
             name: job.name.clone(),
+            owner: job.owner.clone(),
             status: job.status,
             priority: job.priority,
             width: job.width,

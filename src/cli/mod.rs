@@ -1,4 +1,4 @@
-//! Command line: `sunfarm serve | render | check | worker | submit | healthcheck`. Each subcommand's flags are
+//! Command line: `sunfarm serve | render | check | worker | submit | healthcheck | user`. Each subcommand's flags are
 //! declared here (so `--help` documents all of them) and handled in its own file.
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -10,6 +10,7 @@ mod render_process;
 mod serve;
 mod submit;
 mod submit_sequence;
+mod user;
 mod worker;
 
 pub use check::CheckArgs;
@@ -18,6 +19,7 @@ pub use render::RenderArgs;
 pub use render_process::RenderProcessArgs;
 pub use serve::ServeArgs;
 pub use submit::SubmitArgs;
+pub use user::UserArgs;
 pub use worker::WorkerArgs;
 
 #[derive(Parser, Debug)]
@@ -47,6 +49,8 @@ pub enum Command {
     /// Probe a URL (default http://127.0.0.1:8080/healthz): exit 0 when it
     /// answers 2xx within the timeout, 1 otherwise (container health checks).
     Healthcheck(HealthcheckArgs),
+    /// Manage the users file of `serve --users` (`user add NAME --role R`).
+    User(UserArgs),
     /// Internal: the render process that `serve` and `worker` start.
     #[command(hide = true)]
     RenderProcess(RenderProcessArgs),
@@ -123,6 +127,7 @@ pub fn main() -> ExitCode {
         Command::Worker(args) => worker::run(args),
         Command::Submit(args) => submit::run(args),
         Command::Healthcheck(args) => healthcheck::run(args),
+        Command::User(args) => user::run(args),
         Command::RenderProcess(args) => render_process::run(args),
     }
 }

@@ -39,6 +39,19 @@ pub struct ServeArgs {
     /// Require `Authorization: Bearer <TOKEN>` on /v1/* and /metrics.
     #[arg(long, env = "SUNFARM_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// Users file (TOML: users, roles, token hashes, quotas; see `sunfarm user
+    /// add`). Reloaded on SIGHUP and when it changes. With --token as well,
+    /// that token is one more admin user.
+    #[arg(long, env = "SUNFARM_USERS")]
+    pub users: Option<PathBuf>,
+    /// Submits per user and minute (up to that many at once); more get 429
+    /// with Retry-After. 0 = no limit.
+    #[arg(long, env = "SUNFARM_SUBMITS_PER_MINUTE", default_value_t = 120)]
+    pub submits_per_minute: u32,
+    /// Failed authentications per client address and minute; past that the
+    /// address gets 429 with Retry-After. 0 = no limit.
+    #[arg(long, env = "SUNFARM_AUTH_FAILURES_PER_MINUTE", default_value_t = 10)]
+    pub auth_failures_per_minute: u32,
     /// Listen on a non-loopback address without a token (anyone who can
     /// reach it may submit and delete jobs). Without it, such a `--listen`
     /// with no `--token` is refused.
@@ -142,18 +155,20 @@ pub(super) async fn shutdown_signal() {
 
 /// Why `serve` will not listen where it was asked to: a non-loopback
 /// address with neither a token nor `--allow-open`.
+/// A users file (`--users`) guards it as a token does.
 pub fn open_listen_refusal(
     listen: SocketAddr,
     token: Option<&str>,
+    users: bool,
     allow_open: bool,
 ) -> Option<String> {
-    let has_token = token.is_some_and(|t| !t.is_empty());
+    let has_token = users || token.is_some_and(|t| !t.is_empty());
     if has_token || allow_open || listen.ip().is_loopback() {
         return None;
     }
     Some(format!(
         "refusing to listen on {listen} without a token: anyone who can reach it could submit, \
-         cancel and delete jobs. Set --token (SUNFARM_TOKEN), listen on a loopback address \
+         cancel and delete jobs. Set --token (SUNFARM_TOKEN) or --users (SUNFARM_USERS), listen on a loopback address \
          (--listen 127.0.0.1:{port}), or pass --allow-open (SUNFARM_ALLOW_OPEN=true) when \
          something else guards the address",
         port = listen.port()
@@ -161,11 +176,36 @@ pub fn open_listen_refusal(
 }
 
 pub fn run(args: ServeArgs) -> ExitCode {
-    if let Some(why) = open_listen_refusal(args.listen, args.token.as_deref(), args.allow_open) {
+    let users_path = args.users.clone().filter(|p| !p.as_os_str().is_empty());
+    if let Some(why) = open_listen_refusal(
+        args.listen,
+        args.token.as_deref(),
+        users_path.is_some(),
+        args.allow_open,
+    ) {
         eprintln!("sunfarm serve: {why}");
         return ExitCode::from(2);
     }
+    let users = match users_path {
+        Some(path) => match crate::users::Directory::new(Some(path), args.token.clone()) {
+            Ok(dir) => Some(std::sync::Arc::new(dir)),
+            Err(e) => {
+                eprintln!("sunfarm serve: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        None => None,
+    };
     init_logging(args.log_format);
+    if users.is_none()
+        && args.token.as_deref().is_none_or(str::is_empty)
+        && !args.listen.ip().is_loopback()
+    {
+        tracing::warn!(
+            listen = %args.listen,
+            "OPEN SERVER: no --users and no --token; anyone who can reach this address may submit, cancel and delete jobs"
+        );
+    }
     let mut farm = FarmConfig::new(&args.data);
     farm.database_url = args.database_url.filter(|u| !u.is_empty());
     if let Some(threads) = args.threads {
@@ -188,6 +228,9 @@ pub fn run(args: ServeArgs) -> ExitCode {
     let count = |n: u64| usize::try_from(n).unwrap_or(usize::MAX);
     let api = ApiConfig {
         token: args.token.filter(|t| !t.is_empty()),
+        users,
+        submits_per_minute: args.submits_per_minute,
+        auth_failures_per_minute: args.auth_failures_per_minute,
         max_upload_bytes: args.max_upload_mb.saturating_mul(1 << 20),
         max_upload_parts: count(http.max_upload_parts),
         max_upload_folders: count(http.max_upload_folders),

@@ -55,6 +55,19 @@ pub enum SubmitError {
     /// More frames than `--max-frames` (422).
     #[error(transparent)]
     TooManyFrames(crate::sequence::FrameSpecError),
+    /// The submitter already has `max_active_jobs` jobs queued, rendering
+    /// or paused (429: one finishing makes room).
+    #[error("quota max_active_jobs: {user} already has {max} active jobs (queued, rendering or paused); wait for one to finish or cancel one")]
+    ActiveJobsQuota { user: String, max: u64 },
+    /// An image larger than the submitter's `max_pixels_per_job` (422).
+    #[error("quota max_pixels_per_job: the image is {width}x{height} = {pixels} pixels; {user} may submit at most {max}")]
+    PixelsQuota {
+        user: String,
+        width: i64,
+        height: i64,
+        pixels: u64,
+        max: u64,
+    },
 }
 
 impl From<std::io::Error> for SubmitError {
@@ -105,6 +118,9 @@ pub struct Submission {
     folders: HashMap<String, String>,
     /// Set for a sequence job (`scene_pattern` and `frames`).
     sequence: Option<super::sequence_check::SequenceRequest>,
+    /// Who submits it, and the quotas checked when the job is recorded.
+    owner: crate::store::JobOwner,
+    max_pixels: Option<u64>,
     done: bool,
 }
 
@@ -125,8 +141,41 @@ impl Submission {
             written: HashSet::new(),
             folders: HashMap::new(),
             sequence: None,
+            owner: crate::store::JobOwner::default(),
+            max_pixels: None,
             done: false,
         })
+    }
+
+    /// The job's owner, with its `max_active_jobs` (checked atomically with
+    /// the insert) and `max_pixels_per_job` (each image; each frame of a
+    /// sequence).
+    pub fn set_owner(&mut self, owner: crate::store::JobOwner, max_pixels: Option<u64>) {
+        self.owner = owner;
+        self.max_pixels = max_pixels;
+    }
+
+    fn check_pixels(&self, job: &NewJob) -> Result<(), SubmitError> {
+        let Some(max) = self.max_pixels else {
+            return Ok(());
+        };
+        let sizes: Vec<(i64, i64)> = match &job.sequence {
+            Some(q) => q.frames.iter().map(|f| (f.width, f.height)).collect(),
+            None => vec![(job.width, job.height)],
+        };
+        for (width, height) in sizes {
+            let pixels = width.max(0) as u64 * height.max(0) as u64;
+            if pixels > max {
+                return Err(SubmitError::PixelsQuota {
+                    user: self.owner.name.clone().unwrap_or_default(),
+                    width,
+                    height,
+                    pixels,
+                    max,
+                });
+            }
+        }
+        Ok(())
     }
 
     pub fn id(&self) -> &str {
@@ -340,12 +389,17 @@ impl Submission {
     }
 
     async fn record(mut self, new_job: NewJob) -> Result<JobRecord, SubmitError> {
+        self.check_pixels(&new_job)?;
         let farm = self.farm.clone();
         let job = farm
             .store()
-            .insert_job(&new_job)
+            .insert_job_as(&new_job, &self.owner)
             .await
-            .map_err(|e| SubmitError::Internal(e.to_string()))?;
+            .map_err(|e| SubmitError::Internal(e.to_string()))?
+            .ok_or_else(|| SubmitError::ActiveJobsQuota {
+                user: self.owner.name.clone().unwrap_or_default(),
+                max: self.owner.max_active_jobs.unwrap_or(0),
+            })?;
         self.done = true;
         farm.job_changed(&job.id, None, JobStatus::Queued);
         farm.shared.wake.notify_one();

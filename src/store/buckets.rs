@@ -102,8 +102,10 @@ pub enum FailOutcome {
 }
 
 impl Store {
-    /// Leases the next bucket: highest-priority, oldest active job first, then
-    /// the job's bucket order. One atomic statement, so concurrent claimers never
+    /// Leases the next bucket: highest-priority job first; among equal
+    /// priorities the user served longest ago (fair share, see
+    /// `users::FAIR_SHARE_ORDER`), then the oldest job; then the job's bucket
+    /// order. One atomic statement, so concurrent claimers never
     /// get the same bucket.
     pub async fn claim_bucket(
         &self,
@@ -128,11 +130,12 @@ impl Store {
                        AND EXISTS (SELECT 1 FROM buckets q
                                    WHERE q.job_id = j.id AND q.state <> 'done'
                                      AND q.state = 'queued')
-                     ORDER BY j.priority DESC, j.created_at, j.id
+                     ORDER BY j.priority DESC, {fair}, j.created_at, j.id
                      LIMIT 1)
                  ORDER BY b.idx
                  LIMIT 1{lock})
-             RETURNING job_id, idx, x, y, w, h, attempts, frame"
+             RETURNING job_id, idx, x, y, w, h, attempts, frame",
+            fair = super::users::FAIR_SHARE_ORDER
         );
         let row = sqlx::query(&sql)
             .bind(owner)
@@ -140,8 +143,13 @@ impl Store {
             .fetch_optional(self.lease_pool())
             .await?;
         let Some(row) = row else { return Ok(None) };
+        let job_id: String = row.try_get("job_id")?;
+        // Fair share bookkeeping; the claim stands even if this fails.
+        if let Err(e) = self.take_turn(&job_id).await {
+            tracing::warn!(error = %e, job = %job_id, "recording the fair-share turn failed");
+        }
         Ok(Some(BucketClaim {
-            job_id: row.try_get("job_id")?,
+            job_id,
             idx: row.try_get("idx")?,
             x: row.try_get("x")?,
             y: row.try_get("y")?,

@@ -26,6 +26,8 @@ pub struct JobRecord {
     pub finished_at: Option<i64>,
     /// A sequence job's frames; `None` for a one-image job.
     pub frames: Option<super::FramesSummary>,
+    /// The user who submitted it; `None` on an open server.
+    pub owner: Option<String>,
 }
 
 /// One bucket rectangle of a new job, in the scene's bucket order.
@@ -63,13 +65,15 @@ pub struct ListFilter {
     /// Only jobs whose id sorts before this one (the previous page's last id).
     pub before: Option<String>,
     pub limit: i64,
+    /// Only the jobs of this user.
+    pub owner: Option<String>,
 }
 
 /// The columns of [`JobRecord`], for `SELECT … FROM jobs`. Progress is the sum
 /// of the job's per-owner counters (see the scale-out migration).
 pub(super) const JOB_COLUMNS: &str = "id, name, status, priority, scene_file, width, height, \
      buckets_total, warnings, error, created_at, started_at, finished_at, \
-     frame_pattern, frame_spec, \
+     frame_pattern, frame_spec, submitted_by, \
      (SELECT CAST(COUNT(*) AS BIGINT) FROM job_frames f WHERE f.job_id = jobs.id) \
         AS frames_count, \
      (SELECT CAST(COUNT(*) AS BIGINT) FROM job_frames f WHERE f.job_id = jobs.id \
@@ -118,6 +122,7 @@ fn job_from_row(row: &AnyRow) -> StoreResult<JobRecord> {
             }),
             _ => None,
         },
+        owner: row.try_get("submitted_by")?,
     })
 }
 
@@ -127,12 +132,30 @@ const BUCKET_INSERT_CHUNK: usize = 200;
 impl Store {
     /// Inserts a queued job and all its buckets in one transaction.
     pub async fn insert_job(&self, job: &NewJob) -> StoreResult<JobRecord> {
+        let owner = super::JobOwner::default();
+        self.insert_job_as(job, &owner)
+            .await?
+            .ok_or_else(|| StoreError::Corrupt("a job without owner has no quota".into()))
+    }
+
+    /// [`Store::insert_job`] for `owner`; `Ok(None)` (and nothing written)
+    /// when the owner already has `max_active_jobs` active jobs.
+    pub async fn insert_job_as(
+        &self,
+        job: &NewJob,
+        owner: &super::JobOwner,
+    ) -> StoreResult<Option<JobRecord>> {
         let mut tx = self.pool().begin().await?;
+        if let (Some(name), Some(max)) = (&owner.name, owner.max_active_jobs) {
+            if !Store::active_slot_free(&mut tx, name, max).await? {
+                return Ok(None);
+            }
+        }
         let warnings = job.warnings.to_string();
         sqlx::query(
             "INSERT INTO jobs (id, name, status, priority, scene_file, width, height,
-                 buckets_total, warnings, created_at, frame_pattern, frame_spec)
-             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11)",
+                 buckets_total, warnings, created_at, frame_pattern, frame_spec, submitted_by)
+             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)",
         )
         .bind(&job.id)
         .bind(&job.name)
@@ -145,6 +168,7 @@ impl Store {
         .bind(job.created_at)
         .bind(job.sequence.as_ref().map(|q| q.pattern.clone()))
         .bind(job.sequence.as_ref().map(|q| q.spec.clone()))
+        .bind(owner.name.as_deref())
         .execute(&mut *tx)
         .await?;
         let frames = job
@@ -199,6 +223,7 @@ impl Store {
         self.job(&job.id)
             .await?
             .ok_or_else(|| StoreError::Corrupt("inserted job vanished".into()))
+            .map(Some)
     }
 
     pub async fn job(&self, id: &str) -> StoreResult<Option<JobRecord>> {
@@ -222,6 +247,10 @@ impl Store {
             n += 1;
             sql.push_str(&format!(" AND id < ${n}"));
         }
+        if filter.owner.is_some() {
+            n += 1;
+            sql.push_str(&format!(" AND submitted_by = ${n}"));
+        }
         sql.push_str(&format!(" ORDER BY id DESC LIMIT ${}", n + 1));
         let mut query = sqlx::query(&sql);
         if let Some(status) = filter.status {
@@ -229,6 +258,9 @@ impl Store {
         }
         if let Some(before) = &filter.before {
             query = query.bind(before.as_str());
+        }
+        if let Some(owner) = &filter.owner {
+            query = query.bind(owner.as_str());
         }
         let rows = query.bind(filter.limit).fetch_all(self.pool()).await?;
         rows.iter().map(job_from_row).collect()

@@ -28,6 +28,7 @@ mod jobs;
 mod notify;
 pub mod temp_db;
 mod transient;
+mod users;
 
 pub use buckets::{
     BucketClaim, BucketDone, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome,
@@ -36,6 +37,7 @@ pub use frames::{FrameRecord, FramesSummary, NewFrame, NewSequence};
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
 pub use notify::Listener;
 pub use transient::is_transient_io;
+pub use users::{AuditEntry, AuditFilter, JobOwner, UsageCounts};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {

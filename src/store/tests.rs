@@ -362,6 +362,7 @@ async fn list_filters_and_paginates_newest_first(db: Db) {
             limit: 10,
             before: Some("j4".into()),
             status: Some(JobStatus::Queued),
+            ..Default::default()
         })
         .await
         .unwrap();

@@ -3,6 +3,8 @@
 //! render through the library, SSE parsing.
 #![allow(dead_code)]
 
+pub mod users;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

@@ -178,13 +178,58 @@ $("token-form").addEventListener("submit", (e) => {
   $("token").value = "";
   showTokenState();
   showNotice("");
+  loadMe();
   route();
 });
 
 $("token-clear").addEventListener("click", () => {
   localStorage.removeItem(TOKEN_KEY);
   showTokenState();
+  loadMe();
 });
+
+// ---------- who is signed in (GET /v1/me) ----------
+
+// The caller's role decides which actions are shown; the server checks
+// every request anyway, so this only spares clicks that would get a 403.
+const me = { user: null, role: "admin", quotas: {}, usage: null };
+
+function may(action) {
+  if (action === "submit") return me.role === "admin" || me.role === "submitter";
+  // A submitter only ever sees its own jobs, which it may change.
+  if (action === "change") return me.role === "admin" || me.role === "submitter";
+  return true;
+}
+
+function usageText() {
+  const u = me.usage;
+  if (!u) return "";
+  const q = me.quotas || {};
+  const of = (n, max, unit = "") => (max === undefined ? `${n}${unit}` : `${n} of ${max}${unit}`);
+  return ` · active jobs ${of(u.active_jobs, q.max_active_jobs)} · disk ${of(u.disk_mb, q.max_disk_mb, " MiB")}`;
+}
+
+function applyRole() {
+  $("whoami").hidden = !me.user;
+  $("me-name").textContent = me.user || "";
+  $("me-role").textContent = me.role;
+  $("me-usage").textContent = usageText();
+  $("upload").hidden = !may("submit");
+  for (const id of ["priority-form", "cancel-button", "delete-button"]) {
+    $(id).hidden = !may("change");
+  }
+}
+
+async function loadMe() {
+  try {
+    const m = await api("/v1/me");
+    Object.assign(me, { user: m.user, role: m.role, quotas: m.quotas || {}, usage: m.usage });
+  } catch (err) {
+    // No (valid) token yet: show everything; the server answers 401.
+    Object.assign(me, { user: null, role: "admin", quotas: {}, usage: null });
+  }
+  applyRole();
+}
 
 // ---------- job list ----------
 
@@ -228,6 +273,7 @@ async function refreshList() {
     const jobs = first.jobs.concat(list.extra.filter((j) => !first.jobs.some((p) => p.id === j.id)));
     const shown = JSON.stringify(jobs);
     if (shown !== list.shown) {
+      if (me.user) loadMe(); // usage changes with the jobs
       // Keep keyboard focus on the same job's link across the refresh.
       const focused = document.activeElement?.closest?.("#jobs tr")?.dataset.id;
       $("jobs").tBodies[0].replaceChildren(...jobs.map(jobRow));
@@ -441,6 +487,7 @@ function showJob(job) {
   $("job-facts").replaceChildren(
     ...fact("Status", badge(job.status)),
     ...fact("Priority", String(job.priority)),
+    ...(job.owner ? fact("Owner", job.owner) : []),
     ...fact("Size", `${job.width} × ${job.height}`),
     ...fact("Buckets", `${job.buckets_done} of ${job.buckets_total}`),
     ...fact("Created", when(job.created_at)),
@@ -656,4 +703,5 @@ function route() {
 
 window.addEventListener("hashchange", route);
 showTokenState();
+loadMe();
 route();
