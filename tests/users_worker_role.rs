@@ -46,10 +46,18 @@ fn spawn(args: &[&str], ready: &str) -> (Proc, String) {
         }
     });
     let deadline = Instant::now() + Duration::from_secs(30);
+    let mut seen = Vec::new();
     loop {
         let line = rx
             .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-            .unwrap_or_else(|_| panic!("`sunfarm {}` never got ready", args.join(" ")));
+            .unwrap_or_else(|_| {
+                panic!(
+                    "`sunfarm {}` never got ready:\n{}",
+                    args.join(" "),
+                    seen.join("\n")
+                )
+            });
+        seen.push(line.clone());
         if line.contains(ready) {
             return (Proc(child), line);
         }

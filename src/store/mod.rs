@@ -171,7 +171,7 @@ impl Store {
                 .execute(&pool)
                 .await?;
         }
-        MIGRATOR.run(&pool).await?;
+        Store::migrate(&pool).await?;
         let lease_pool = match backend {
             Backend::Sqlite => pool.clone(),
             Backend::Postgres => {
@@ -198,6 +198,37 @@ impl Store {
             backend,
             notify_pool,
         })
+    }
+
+    /// Applies pending migrations. A role that may not change the schema
+    /// (the worker role of deploy/postgres-worker-role.sql) gets "permission
+    /// denied" even when there is nothing to apply; it may go on if every
+    /// migration is applied already (the servers migrate).
+    async fn migrate(pool: &AnyPool) -> StoreResult<()> {
+        let err = match MIGRATOR.run(pool).await {
+            Ok(()) => return Ok(()),
+            Err(e) => e,
+        };
+        let denied = match &err {
+            sqlx::migrate::MigrateError::Execute(sqlx::Error::Database(d))
+            | sqlx::migrate::MigrateError::ExecuteMigration(sqlx::Error::Database(d), _) => {
+                d.code().as_deref() == Some("42501")
+            }
+            _ => false,
+        };
+        if !denied {
+            return Err(err.into());
+        }
+        let applied: Vec<i64> =
+            sqlx::query_scalar("SELECT version FROM _sqlx_migrations WHERE success")
+                .fetch_all(pool)
+                .await?;
+        if MIGRATOR.iter().all(|m| applied.contains(&m.version)) {
+            tracing::info!("no schema privileges; every migration is applied already");
+            Ok(())
+        } else {
+            Err(err.into())
+        }
     }
 
     fn pool_options(backend: Backend, max_connections: u32) -> AnyPoolOptions {
