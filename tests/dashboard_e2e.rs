@@ -600,3 +600,91 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     )
     .await;
 }
+
+/// With a users file: the page names the signed-in user and role, shows
+/// usage against the quotas, and hides what the role may not do (a viewer
+/// neither submits nor changes jobs; a submitter does both).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn dashboard_shows_the_user_and_hides_what_the_role_cannot_do() {
+    let (Some(chromium), Some(chromedriver)) = (
+        find_program("SUNFARM_CHROMIUM", &["chromium", "chromium-browser"]),
+        find_program("SUNFARM_CHROMEDRIVER", &["chromedriver"]),
+    ) else {
+        assert!(!in_ci(), "chromium and chromedriver are needed in CI");
+        eprintln!(
+            "\n!!!!!!!! SKIPPED dashboard_shows_the_user…: no chromium/chromedriver !!!!!!!!\n"
+        );
+        return;
+    };
+    let users = tempfile::tempdir().unwrap();
+    let path = common::users::write_users(
+        users.path(),
+        &common::users::entry("sam", "submitter", "tok-sam", "max_active_jobs = 5"),
+    );
+    let server =
+        TestServer::start_with(|f| f.threads = 0, common::users::api_with_users(&path)).await;
+    let job: Value = server
+        .client
+        .post(server.url("/v1/jobs"))
+        .bearer_auth("tok-sam")
+        .header("content-type", "text/plain")
+        .body(tiny_scene())
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let id = job["id"].as_str().unwrap().to_string();
+    let profile = tempfile::tempdir().unwrap();
+    let downloads = tempfile::tempdir().unwrap();
+    let driver = start_driver(&chromedriver).await;
+    let browser = open_browser(&driver, &chromium, profile.path(), downloads.path()).await;
+    let short = Duration::from_secs(10);
+    let result = {
+        use futures_util::FutureExt;
+        std::panic::AssertUnwindSafe(async {
+            for (token, name, role, may_change) in [
+                (common::users::token_of("vic"), "vic", "viewer", false),
+                ("tok-sam", "sam", "submitter", true),
+            ] {
+                browser.goto(&server.url("/")).await.unwrap();
+                js(
+                    &browser,
+                    &format!("localStorage.setItem('sunfarm.token', '{token}')"),
+                )
+                .await;
+                browser
+                    .goto(&server.url(&format!("/#/jobs/{id}")))
+                    .await
+                    .unwrap();
+                browser.refresh().await.unwrap();
+                wait_js(&browser, "!document.getElementById('whoami').hidden", short).await;
+                let who = text_of(&browser, "#whoami").await;
+                assert!(who.contains(name) && who.contains(role), "{who}");
+                if role == "submitter" {
+                    assert!(who.contains("active jobs 1 of 5"), "{who}");
+                }
+                wait_js(
+                    &browser,
+                    "document.getElementById('job-name').textContent",
+                    short,
+                )
+                .await;
+                for id in ["upload", "cancel-button", "delete-button", "priority-form"] {
+                    let hidden =
+                        js(&browser, &format!("document.getElementById('{id}').hidden")).await;
+                    assert_eq!(hidden, Value::Bool(!may_change), "{role}: #{id}");
+                }
+            }
+        })
+        .catch_unwind()
+        .await
+    };
+    let _ = browser.close().await;
+    drop(driver);
+    server.stop().await;
+    if let Err(panic) = result {
+        std::panic::resume_unwind(panic);
+    }
+}
