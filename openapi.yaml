@@ -222,8 +222,11 @@ paths:
           schema: { $ref: "#/components/schemas/JobStatus" }
         - name: owner
           in: query
-          description: Only this user's jobs (a submitter only ever sees its own).
-          schema: { $ref: "#/components/schemas/UserName" }
+          description: Only this user's jobs (a submitter only ever sees its own); empty means every owner.
+          schema:
+            type: string
+            maxLength: 64
+            pattern: "^$|^[A-Za-z0-9._@-]+$"
         - name: limit
           in: query
           schema: { type: integer, minimum: 1, maximum: 500, default: 50 }
@@ -948,12 +951,6 @@ components:
           schema: { $ref: "#/components/schemas/Error" }
 
   schemas:
-    UserName:
-      type: string
-      minLength: 1
-      maxLength: 64
-      pattern: "^[A-Za-z0-9._@-]+$"
-
     Quotas:
       type: object
       description: Absent fields are unlimited (the server-wide limits still apply).
