@@ -241,12 +241,15 @@ impl Farm {
 
     /// Records a new job whose scene folder holds `files`: with file storage
     /// each file is made the blob's hard link (or the blob's first copy),
-    /// all under the blob lock together with the job's insertion.
+    /// all under the blob lock together with the job's insertion. `None`
+    /// (nothing recorded, no blob left behind) when `owner`'s active-jobs
+    /// quota is full.
     pub(crate) async fn insert_job_with_blobs(
         &self,
         mut job: crate::store::NewJob,
         files: Vec<(SubmittedFile, String, u64)>,
-    ) -> Result<crate::store::JobRecord, FarmError> {
+        owner: &crate::store::JobOwner,
+    ) -> Result<Option<crate::store::JobRecord>, FarmError> {
         job.blobs = files
             .iter()
             .map(|(f, sha, size)| JobBlob {
@@ -257,14 +260,15 @@ impl Farm {
             })
             .collect();
         if self.storage() == Storage::Database {
-            return Ok(self.store().insert_job(&job).await?);
+            return Ok(self.store().insert_job_as(&job, owner).await?);
         }
         let _held = self.shared.blob_lock.lock().await;
         let placed: Vec<(PathBuf, PathBuf, bool)> = files
             .iter()
             .map(|(f, sha, _)| (f.path.clone(), self.blob_path(sha), f.reference.is_some()))
             .collect();
-        tokio::task::spawn_blocking(move || -> std::io::Result<()> {
+        let created = tokio::task::spawn_blocking(move || -> std::io::Result<Vec<PathBuf>> {
+            let mut created = Vec::new();
             for (file, blob, _reference) in placed {
                 if blob.is_file() {
                     // Already stored: the job's copy becomes a link to it
@@ -284,13 +288,21 @@ impl Farm {
                         std::fs::create_dir_all(parent)?;
                     }
                     link_or_copy(&file, &blob)?;
+                    created.push(blob);
                 }
             }
-            Ok(())
+            Ok(created)
         })
         .await
         .map_err(|e| FarmError::Pool(e.to_string()))??;
-        Ok(self.store().insert_job(&job).await?)
+        let inserted = self.store().insert_job_as(&job, owner).await?;
+        if inserted.is_none() {
+            // Refused by the quota: the blobs first stored for it have no row.
+            for blob in created {
+                let _ = std::fs::remove_file(blob);
+            }
+        }
+        Ok(inserted)
     }
 
     /// Deletes a job's rows, and the blobs only it used (rows, then files).

@@ -59,6 +59,19 @@ pub enum SubmitError {
     /// More frames than `--max-frames` (422).
     #[error(transparent)]
     TooManyFrames(crate::sequence::FrameSpecError),
+    /// The submitter already has `max_active_jobs` jobs queued, rendering
+    /// or paused (429: one finishing makes room).
+    #[error("quota max_active_jobs: {user} already has {max} active jobs (queued, rendering or paused); wait for one to finish or cancel one")]
+    ActiveJobsQuota { user: String, max: u64 },
+    /// An image larger than the submitter's `max_pixels_per_job` (422).
+    #[error("quota max_pixels_per_job: the image is {width}x{height} = {pixels} pixels; {user} may submit at most {max}")]
+    PixelsQuota {
+        user: String,
+        width: i64,
+        height: i64,
+        pixels: u64,
+        max: u64,
+    },
 }
 
 impl From<std::io::Error> for SubmitError {
@@ -116,6 +129,9 @@ pub struct Submission {
     requires: super::tags::Tags,
     /// The webhook for the job's final status (checked by the API).
     notify_url: Option<String>,
+    /// Who submits it, and the quotas checked when the job is recorded.
+    owner: crate::store::JobOwner,
+    max_pixels: Option<u64>,
     done: bool,
 }
 
@@ -139,8 +155,41 @@ impl Submission {
             references: HashMap::new(),
             requires: super::tags::Tags::default(),
             notify_url: None,
+            owner: crate::store::JobOwner::default(),
+            max_pixels: None,
             done: false,
         })
+    }
+
+    /// The job's owner, with its `max_active_jobs` (checked atomically with
+    /// the insert) and `max_pixels_per_job` (each image; each frame of a
+    /// sequence).
+    pub fn set_owner(&mut self, owner: crate::store::JobOwner, max_pixels: Option<u64>) {
+        self.owner = owner;
+        self.max_pixels = max_pixels;
+    }
+
+    fn check_pixels(&self, job: &NewJob) -> Result<(), SubmitError> {
+        let Some(max) = self.max_pixels else {
+            return Ok(());
+        };
+        let sizes: Vec<(i64, i64)> = match &job.sequence {
+            Some(q) => q.frames.iter().map(|f| (f.width, f.height)).collect(),
+            None => vec![(job.width, job.height)],
+        };
+        for (width, height) in sizes {
+            let pixels = width.max(0) as u64 * height.max(0) as u64;
+            if pixels > max {
+                return Err(SubmitError::PixelsQuota {
+                    user: self.owner.name.clone().unwrap_or_default(),
+                    width,
+                    height,
+                    pixels,
+                    max,
+                });
+            }
+        }
+        Ok(())
     }
 
     pub fn id(&self) -> &str {
@@ -457,6 +506,7 @@ impl Submission {
     }
 
     async fn record(mut self, new_job: NewJob) -> Result<JobRecord, SubmitError> {
+        self.check_pixels(&new_job)?;
         let farm = self.farm.clone();
         let root = self.paths.scene_dir();
         let mut files: Vec<super::content::SubmittedFile> = self
@@ -475,9 +525,13 @@ impl Submission {
         let internal = |e: super::FarmError| SubmitError::Internal(e.to_string());
         let files = farm.blobs_of(files).await.map_err(internal)?;
         let job = farm
-            .insert_job_with_blobs(new_job, files)
+            .insert_job_with_blobs(new_job, files, &self.owner)
             .await
-            .map_err(internal)?;
+            .map_err(internal)?
+            .ok_or_else(|| SubmitError::ActiveJobsQuota {
+                user: self.owner.name.clone().unwrap_or_default(),
+                max: self.owner.max_active_jobs.unwrap_or(0),
+            })?;
         self.done = true;
         farm.publish(super::FarmEvent::Created {
             job_id: job.id.clone(),
