@@ -566,7 +566,6 @@ async fn cancel_on_one_replica_stops_the_workers() {
     );
     assert!(done < job["buckets_total"].as_i64().unwrap());
 }
-
 /// Per frame of a sequence: the multipart form of `files` (no `scene` part).
 fn sequence_upload(files: &[(String, Vec<u8>)], frames: &str) -> reqwest::multipart::Form {
     let mut form = reqwest::multipart::Form::new()
@@ -665,6 +664,161 @@ async fn a_worker_killed_mid_frame_of_a_sequence_resumes_and_blobs_go_with_both_
     let r = client
         .post(format!("{}/v1/jobs", server.base))
         .multipart(sequence_upload(&files, "1-3"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let again = r.json::<Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert_eq!(
+        count(&pool, "SELECT COUNT(*) FROM blobs WHERE refs = 2").await,
+        4
+    );
+    assert!(count(&pool, "SELECT COUNT(*) FROM blob_parts").await >= 4);
+    for job in [&id, &again] {
+        let r = client
+            .delete(format!("{}/v1/jobs/{job}", server.base))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 204);
+    }
+    assert_eq!(count(&pool, "SELECT COUNT(*) FROM blobs").await, 0);
+    assert_eq!(count(&pool, "SELECT COUNT(*) FROM blob_parts").await, 0);
+    assert_eq!(count(&pool, "SELECT COUNT(*) FROM job_blobs").await, 0);
+}
+/// Job control with two real workers: pause holds every worker, resume
+/// goes on, and a canceled job requeued renders only its missing buckets
+/// (the workers dropped the job when it was canceled and take it up
+/// again); the bucket timeline names the worker that stored each bucket.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn workers_pause_resume_and_requeue_and_the_timeline_names_them() {
+    let (db, pool) = database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let server = spawn_server(db.url(), &dir.path().join("server"));
+    let _workers: Vec<Proc> = ["w1", "w2"]
+        .iter()
+        .map(|n| spawn_worker(db.url(), n))
+        .collect();
+    let client = reqwest::Client::new();
+    let base = server.base.clone();
+    let text = scene(192, 128, (1, 2), 16);
+    let job = submit(&client, &base, &text).await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let total = job["buckets_total"].as_i64().unwrap();
+    let post = |action: &str| {
+        let url = format!("{base}/v1/jobs/{id}/{action}");
+        let client = client.clone();
+        async move {
+            let r = client.post(url).send().await.unwrap();
+            let status = r.status().as_u16();
+            (status, r.json::<Value>().await.unwrap())
+        }
+    };
+    let done_now = || async {
+        get_job(&client, &base, &id).await["buckets_done"]
+            .as_i64()
+            .unwrap()
+    };
+    let leased = || async {
+        sqlx::query("SELECT COUNT(*) AS n FROM buckets WHERE job_id = $1 AND state = 'leased'")
+            .bind(&id)
+            .fetch_one(&pool)
+            .await
+            .unwrap()
+            .get::<i64, _>("n")
+    };
+    let wait_until = |what: &'static str, deadline: Duration| {
+        let until = Instant::now() + deadline;
+        move || assert!(Instant::now() < until, "timed out waiting for {what}")
+    };
+    let check = wait_until("a quarter of the buckets", Duration::from_secs(120));
+    while done_now().await < total / 4 {
+        check();
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let (status, paused) = post("pause").await;
+    assert_eq!((status, paused["status"].as_str()), (200, Some("paused")));
+    let check = wait_until("in-flight buckets after pause", Duration::from_secs(30));
+    while leased().await > 0 {
+        check();
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let held = done_now().await;
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    assert_eq!(done_now().await, held, "a worker rendered a paused job");
+    assert_eq!(leased().await, 0);
+    assert!(held < total);
+
+    assert_eq!(post("resume").await.0, 200);
+    let check = wait_until("half the buckets", Duration::from_secs(120));
+    while done_now().await < total / 2 {
+        check();
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert_eq!(post("cancel").await.0, 200);
+    let check = wait_until("in-flight buckets after cancel", Duration::from_secs(30));
+    while leased().await > 0 {
+        check();
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    // Give the workers time to drop the canceled job (its event).
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let kept = done_now().await;
+    assert!(kept < total);
+    let (status, requeued) = post("requeue").await;
+    assert_eq!(status, 200, "{requeued}");
+    assert_eq!(requeued["attempts"], 2);
+    let done = wait_completed(&client, &base, &id).await;
+    assert_each_bucket_rendered_once(&done);
+
+    let folder = scene_folder(&text);
+    let out = folder.path().join("out.exr");
+    let status = Command::new(sunfarm_bin())
+        .args(["render", "--quiet", "-o"])
+        .arg(&out)
+        .arg(folder.path().join("floor.sc"))
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let farm = exr_of(&client, &base, &id).await;
+    assert_eq!(farm, decode_exr(&std::fs::read(&out).unwrap()));
+
+    // The timeline's workers are the lease owners that stored the buckets.
+    let timeline: Value = client
+        .get(format!("{base}/v1/jobs/{id}/buckets"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let mut by_worker = std::collections::BTreeMap::<String, i64>::new();
+    for b in timeline["buckets"].as_array().unwrap() {
+        assert_eq!(b["status"], "done", "{b}");
+        *by_worker
+            .entry(b["worker"].as_str().unwrap().to_string())
+            .or_default() += 1;
+    }
+    let stored: std::collections::BTreeMap<String, i64> =
+        sqlx::query("SELECT owner, buckets_done FROM job_progress WHERE job_id = $1")
+            .bind(&id)
+            .fetch_all(&pool)
+            .await
+            .unwrap()
+            .iter()
+            .map(|r| (r.get("owner"), r.get("buckets_done")))
+            .filter(|(_, n): &(String, i64)| *n > 0)
+            .collect();
+    assert_eq!(by_worker, stored);
+    assert_eq!(
+        by_worker.keys().cloned().collect::<Vec<_>>(),
+        vec!["worker:w1".to_string(), "worker:w2".to_string()],
+        "both workers rendered"
+    );
+}
 /// A `sunfarm worker` with more arguments (`--tags`, …).
 fn spawn_worker_with(db: &str, name: &str, more: &[&str]) -> Proc {
     let mut args = vec![
@@ -796,155 +950,6 @@ async fn a_tagged_job_is_rendered_only_by_the_tagged_worker() {
         .await
         .unwrap();
     assert_eq!(r.status(), 201);
-    let again = r.json::<Value>().await.unwrap()["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
-    assert_eq!(
-        count(&pool, "SELECT COUNT(*) FROM blobs WHERE refs = 2").await,
-        4
-    );
-    assert!(count(&pool, "SELECT COUNT(*) FROM blob_parts").await >= 4);
-    for job in [&id, &again] {
-        let r = client
-            .delete(format!("{}/v1/jobs/{job}", server.base))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(r.status(), 204);
-    }
-    assert_eq!(count(&pool, "SELECT COUNT(*) FROM blobs").await, 0);
-    assert_eq!(count(&pool, "SELECT COUNT(*) FROM blob_parts").await, 0);
-    assert_eq!(count(&pool, "SELECT COUNT(*) FROM job_blobs").await, 0);
-/// Job control with two real workers: pause holds every worker, resume
-/// goes on, and a canceled job requeued renders only its missing buckets
-/// (the workers dropped the job when it was canceled and take it up
-/// again); the bucket timeline names the worker that stored each bucket.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn workers_pause_resume_and_requeue_and_the_timeline_names_them() {
-    let (db, pool) = database().await;
-    let dir = tempfile::tempdir().unwrap();
-    let server = spawn_server(db.url(), &dir.path().join("server"));
-    let _workers: Vec<Proc> = ["w1", "w2"]
-        .iter()
-        .map(|n| spawn_worker(db.url(), n))
-        .collect();
-    let client = reqwest::Client::new();
-    let base = server.base.clone();
-    let text = scene(192, 128, (1, 2), 16);
-    let job = submit(&client, &base, &text).await;
-    let id = job["id"].as_str().unwrap().to_string();
-    let total = job["buckets_total"].as_i64().unwrap();
-    let post = |action: &str| {
-        let url = format!("{base}/v1/jobs/{id}/{action}");
-        let client = client.clone();
-        async move {
-            let r = client.post(url).send().await.unwrap();
-            let status = r.status().as_u16();
-            (status, r.json::<Value>().await.unwrap())
-        }
-    };
-    let done_now = || async {
-        get_job(&client, &base, &id).await["buckets_done"]
-            .as_i64()
-            .unwrap()
-    };
-    let leased = || async {
-        sqlx::query("SELECT COUNT(*) AS n FROM buckets WHERE job_id = $1 AND state = 'leased'")
-            .bind(&id)
-            .fetch_one(&pool)
-            .await
-            .unwrap()
-            .get::<i64, _>("n")
-    };
-    let wait_until = |what: &'static str, deadline: Duration| {
-        let until = Instant::now() + deadline;
-        move || assert!(Instant::now() < until, "timed out waiting for {what}")
-    };
-    let check = wait_until("a quarter of the buckets", Duration::from_secs(120));
-    while done_now().await < total / 4 {
-        check();
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-    let (status, paused) = post("pause").await;
-    assert_eq!((status, paused["status"].as_str()), (200, Some("paused")));
-    let check = wait_until("in-flight buckets after pause", Duration::from_secs(30));
-    while leased().await > 0 {
-        check();
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-    let held = done_now().await;
-    tokio::time::sleep(Duration::from_secs(3)).await;
-    assert_eq!(done_now().await, held, "a worker rendered a paused job");
-    assert_eq!(leased().await, 0);
-    assert!(held < total);
-
-    assert_eq!(post("resume").await.0, 200);
-    let check = wait_until("half the buckets", Duration::from_secs(120));
-    while done_now().await < total / 2 {
-        check();
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-    assert_eq!(post("cancel").await.0, 200);
-    let check = wait_until("in-flight buckets after cancel", Duration::from_secs(30));
-    while leased().await > 0 {
-        check();
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-    // Give the workers time to drop the canceled job (its event).
-    tokio::time::sleep(Duration::from_millis(500)).await;
-    let kept = done_now().await;
-    assert!(kept < total);
-    let (status, requeued) = post("requeue").await;
-    assert_eq!(status, 200, "{requeued}");
-    assert_eq!(requeued["attempts"], 2);
-    let done = wait_completed(&client, &base, &id).await;
-    assert_each_bucket_rendered_once(&done);
-
-    let folder = scene_folder(&text);
-    let out = folder.path().join("out.exr");
-    let status = Command::new(sunfarm_bin())
-        .args(["render", "--quiet", "-o"])
-        .arg(&out)
-        .arg(folder.path().join("floor.sc"))
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let farm = exr_of(&client, &base, &id).await;
-    assert_eq!(farm, decode_exr(&std::fs::read(&out).unwrap()));
-
-    // The timeline's workers are the lease owners that stored the buckets.
-    let timeline: Value = client
-        .get(format!("{base}/v1/jobs/{id}/buckets"))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    let mut by_worker = std::collections::BTreeMap::<String, i64>::new();
-    for b in timeline["buckets"].as_array().unwrap() {
-        assert_eq!(b["status"], "done", "{b}");
-        *by_worker
-            .entry(b["worker"].as_str().unwrap().to_string())
-            .or_default() += 1;
-    }
-    let stored: std::collections::BTreeMap<String, i64> =
-        sqlx::query("SELECT owner, buckets_done FROM job_progress WHERE job_id = $1")
-            .bind(&id)
-            .fetch_all(&pool)
-            .await
-            .unwrap()
-            .iter()
-            .map(|r| (r.get("owner"), r.get("buckets_done")))
-            .filter(|(_, n): &(String, i64)| *n > 0)
-            .collect();
-    assert_eq!(by_worker, stored);
-    assert_eq!(
-        by_worker.keys().cloned().collect::<Vec<_>>(),
-        vec!["worker:w1".to_string(), "worker:w2".to_string()],
-        "both workers rendered"
-    );
     let job: Value = r.json().await.unwrap();
     let id = job["id"].as_str().unwrap().to_string();
     // A job no worker can take waits, and says why.

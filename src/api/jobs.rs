@@ -137,7 +137,7 @@ async fn submit_inner(
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.parse::<u64>().ok());
     let quota = super::quota::before_upload(&state, &caller, declared).await?;
-    submit_upload(state, query, req, &caller, quota)
+    submit_upload(state, query, req, &caller, quota, mode)
         .await
         .map_err(|e| quota.explain(e, &caller))
 }
@@ -148,6 +148,7 @@ async fn submit_upload(
     req: Request,
     caller: &Caller,
     quota: super::quota::SubmitQuota,
+    mode: Mode,
 ) -> Result<Response, AppError> {
     let Query(query) = query.map_err(|e| AppError::BadRequest(e.body_text()))?;
     let mut limits = state.upload_limits;
@@ -309,10 +310,6 @@ async fn submit_upload(
     if let Some(url) = notify_url {
         submission.set_notify_url(url);
     }
-    if mode == Mode::Check {
-        let summary = submission.check(name, priority).await?;
-        return Ok((StatusCode::OK, Json(summary)).into_response());
-    }
     let priority = quota.priority(priority, DEFAULT_PRIORITY, caller)?;
     submission.set_owner(
         crate::store::JobOwner {
@@ -321,6 +318,10 @@ async fn submit_upload(
         },
         caller.quotas.max_pixels_per_job,
     );
+    if mode == Mode::Check {
+        let summary = submission.check(name, priority).await?;
+        return Ok((StatusCode::OK, Json(summary)).into_response());
+    }
     // Every uploaded file on disk before the job can exist.
     submission.sync_files().await?;
     let job = submission.finish(name, priority).await?;
