@@ -487,6 +487,12 @@ async fn the_eta_converges_by_half_the_buckets() {
         .unwrap();
     let last = last.duration_since(UNIX_EPOCH).unwrap().as_secs_f64();
     assert!(samples.len() >= 3, "too few ETA samples: {samples:?}");
+    let mut signed: Vec<f64> = samples
+        .iter()
+        .map(|(at, eta)| (eta - (last - at).max(0.05)) / (last - at).max(0.05))
+        .collect();
+    signed.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    println!("ETA signed relative errors (+: too long): {signed:.2?}");
     let mut errors: Vec<f64> = samples
         .iter()
         .map(|(at, eta)| {
