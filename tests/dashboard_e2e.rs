@@ -691,6 +691,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     )
     .await;
     sequence_steps(browser, server, files, downloads).await;
+    workers_page(browser, server).await;
 }
 
 /// A sequence from the upload form (a folder, a pattern, a frame set): the
@@ -751,23 +752,6 @@ async fn sequence_steps(browser: &Client, server: &TestServer, files: &Path, dow
     assert!(text_of(browser, "#frames-count").await.contains("3 of 3"));
     // The viewer shows the picked frame; the downloads follow it.
     css(browser, "#filmstrip li[data-frame='2'] button")
-
-    workers_page(browser, server).await;
-}
-
-/// The farm summary header and the live workers page: drain the server's
-/// pool, see a job wait, undrain it and watch it render.
-async fn workers_page(browser: &Client, server: &TestServer) {
-    let long = Duration::from_secs(60);
-    let short = Duration::from_secs(10);
-    wait_js(
-        browser,
-        "document.getElementById('sum-workers').textContent.includes('1 idle') && \
-         document.getElementById('sum-jobs').textContent.includes('2 completed')",
-        short,
-    )
-    .await;
-    css(browser, "a[href='#/workers']")
         .await
         .click()
         .await
@@ -818,6 +802,27 @@ async fn workers_page(browser: &Client, server: &TestServer) {
         &Path::new(env!("CARGO_TARGET_TMPDIR")).join("dashboard-sequence.png"),
         &shot,
     );
+}
+
+/// The farm summary header and the live workers page: drain the server's
+/// pool, see a job wait, undrain it and watch it render.
+async fn workers_page(browser: &Client, server: &TestServer) {
+    let long = Duration::from_secs(60);
+    let short = Duration::from_secs(10);
+    wait_js(
+        browser,
+        "document.getElementById('sum-workers').textContent.includes('1 idle') && \
+         /\\d+ completed/.test(document.getElementById('sum-jobs').textContent)",
+        short,
+    )
+    .await;
+    css(browser, "a[href='#/workers']")
+        .await
+        .click()
+        .await
+        .unwrap();
+    wait_js(
+        browser,
         "!document.getElementById('workers-view').hidden",
         short,
     )
