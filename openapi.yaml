@@ -331,6 +331,7 @@ paths:
           description: "RFC 3339 time, `Z` or `±HH:MM` (e.g. `2026-01-31T00:00:00Z`); anything else is a 400."
           schema: { type: string, format: date-time }
       responses:
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: How many jobs were deleted.
           content:
@@ -482,6 +483,7 @@ paths:
                 scene_pattern: { type: string, maxLength: 1024 }
                 frames: { type: string, maxLength: 4096 }
       responses:
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The submission passes; what the job would be.
           content:
@@ -509,6 +511,7 @@ paths:
         paused job can be resumed, canceled, deleted or given another
         priority. Pausing a paused job answers it unchanged.
       responses:
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The paused job.
           content:
@@ -528,6 +531,7 @@ paths:
       summary: Resume a paused job
       description: "Back to `rendering` (or `queued` when no bucket of it is done yet). 409 unless paused."
       responses:
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The resumed job.
           content:
@@ -557,6 +561,7 @@ paths:
           description: Render every bucket again (`true` or `false`; anything else is a 400).
           schema: { type: boolean, default: false }
       responses:
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The requeued job (`queued`, or `rendering` when buckets of it are kept).
           content:
@@ -594,6 +599,8 @@ paths:
           in: query
           schema: { type: integer, minimum: 1, maximum: 10000, default: 10000 }
       responses:
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: One page of the timeline.
           content:
@@ -1020,6 +1027,8 @@ paths:
         the file with this SHA-256, from an upload or any job's files; 404
         otherwise. Lets a client send only the files the server lacks.
       responses:
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The server has the blob.
           headers:
@@ -1049,6 +1058,7 @@ paths:
           application/octet-stream:
             schema: { type: string, format: binary }
       responses:
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The server already had the blob.
           content:
@@ -1077,6 +1087,8 @@ paths:
         lease time (or stopped) is `offline`. `buckets_per_second` and
         `rays_per_second` cover the minute before its last heartbeat.
       responses:
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The workers.
           content:
@@ -1098,6 +1110,7 @@ paths:
       operationId: forgetWorker
       summary: Forget an offline worker (409 while it is not offline)
       responses:
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "204": { description: Forgotten. }
         "401": { $ref: "#/components/responses/Unauthorized" }
         "403": { $ref: "#/components/responses/Forbidden" }
@@ -1119,6 +1132,7 @@ paths:
         at its next heartbeat (a third of its lease time) otherwise. 409 for
         an offline worker.
       responses:
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The worker.
           content:
@@ -1137,6 +1151,7 @@ paths:
       operationId: undrainWorker
       summary: Let a draining worker take buckets again
       responses:
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The worker.
           content:
@@ -1175,6 +1190,8 @@ paths:
           description: The id of the last event received.
           schema: { type: string }
       responses:
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The event stream.
           content:
@@ -1199,6 +1216,8 @@ paths:
       operationId: farmSummary
       summary: The farm at a glance
       responses:
+        "403": { $ref: "#/components/responses/Forbidden" }
+        "429": { $ref: "#/components/responses/TooManyRequests" }
         "200":
           description: The summary.
           content:
@@ -1510,8 +1529,14 @@ components:
         rays_per_second: { type: number }
         disk:
           type: object
-          required: [jobs_bytes, complete]
+          required: [jobs_bytes, blobs_bytes, complete]
           properties:
+            blobs_bytes:
+              type: integer
+              description: |
+                Bytes of the stored blobs, each uploaded file once however
+                many jobs share it (with SQLite a job's files are hard links
+                to them, so `jobs_bytes` counts them again per job).
             jobs_bytes:
               type: integer
               description: |

@@ -39,7 +39,7 @@ GRANT UPDATE (status, started_at, finished_at, error, warnings, assembler, assem
 -- Buckets: lease, renew, complete, fail, release (never insert or delete).
 GRANT SELECT ON buckets TO sunfarm_worker;
 GRANT UPDATE (state, owner, lease_expires, attempts, failures, renders, rays, render_ms,
-              last_error, finished_at)
+              last_error, finished_at, worker, started_at)
     ON buckets TO sunfarm_worker;
 
 -- Progress counters, tiles, scene files and result images.
@@ -47,6 +47,9 @@ GRANT SELECT, INSERT, UPDATE ON job_progress TO sunfarm_worker;
 GRANT SELECT, INSERT, UPDATE ON tiles TO sunfarm_worker;
 -- DELETE: a result image is replaced whole when it is written again.
 GRANT SELECT, INSERT, DELETE ON job_files TO sunfarm_worker;
+
+-- Content-addressed scene files (blobs): read only; submissions store them.
+GRANT SELECT ON blobs, job_blobs, blob_parts TO sunfarm_worker;
 
 -- Sequences: frame assembly.
 GRANT SELECT ON job_frames TO sunfarm_worker;

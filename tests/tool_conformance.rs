@@ -147,7 +147,14 @@ fn schemathesis_finds_no_failure_in_a_bounded_run() {
     ) else {
         return;
     };
-    let server = ServeProcess::start(&[]);
+    // Schemathesis sends wrong tokens on purpose: without these limits its
+    // address would soon get only 429s and the run would test nothing else.
+    let server = ServeProcess::start(&[
+        "--auth-failures-per-minute",
+        "0",
+        "--submits-per-minute",
+        "0",
+    ]);
     // A fixed seed keeps CI reproducible; set one to explore further.
     let seed = std::env::var("SUNFARM_SCHEMATHESIS_SEED").unwrap_or_else(|_| "17".into());
     let examples = std::env::var("SUNFARM_SCHEMATHESIS_EXAMPLES").unwrap_or_else(|_| "50".into());

@@ -107,6 +107,64 @@ const TABLE: &[(&str, &str, [u16; 7])] = &[
         "/v1/jobs/{id}/preview.png",
         [200, 200, 404, 200, 403, 401, 401],
     ),
+    // Job control (the job is queued: resume and requeue do not apply).
+    (
+        "POST",
+        "/v1/jobs/{id}/pause",
+        [200, 200, 404, 403, 403, 401, 401],
+    ),
+    (
+        "POST",
+        "/v1/jobs/{id}/resume",
+        [409, 409, 404, 403, 403, 401, 401],
+    ),
+    (
+        "POST",
+        "/v1/jobs/{id}/requeue",
+        [409, 409, 404, 403, 403, 401, 401],
+    ),
+    (
+        "GET",
+        "/v1/jobs/{id}/buckets",
+        [200, 200, 404, 200, 403, 401, 401],
+    ),
+    (
+        "POST",
+        "/v1/jobs/check",
+        [200, 200, 200, 403, 403, 401, 401],
+    ),
+    // Bulk delete without `status`: 400 for the admin, the only one allowed.
+    ("DELETE", "/v1/jobs", [400, 403, 403, 403, 403, 401, 401]),
+    // Blobs: `{sha256}` is not a SHA-256, so those allowed get 400.
+    (
+        "HEAD",
+        "/v1/blobs/{sha256}",
+        [400, 400, 400, 403, 403, 401, 401],
+    ),
+    (
+        "PUT",
+        "/v1/blobs/{sha256}",
+        [400, 400, 400, 403, 403, 401, 401],
+    ),
+    // Workers: `{id}` is the job's id, so no such worker (404) for the admin.
+    ("GET", "/v1/workers", [200, 403, 403, 200, 403, 401, 401]),
+    (
+        "DELETE",
+        "/v1/workers/{id}",
+        [404, 403, 403, 403, 403, 401, 401],
+    ),
+    (
+        "POST",
+        "/v1/workers/{id}/drain",
+        [404, 403, 403, 403, 403, 401, 401],
+    ),
+    (
+        "POST",
+        "/v1/workers/{id}/undrain",
+        [404, 403, 403, 403, 403, 401, 401],
+    ),
+    ("GET", "/v1/events", [200, 403, 403, 200, 403, 401, 401]),
+    ("GET", "/v1/farm", [200, 200, 200, 200, 403, 401, 401]),
     ("GET", "/v1/me", [200, 200, 200, 200, 200, 401, 401]),
     ("GET", "/v1/audit", [200, 403, 403, 403, 403, 401, 401]),
     ("GET", "/metrics", [200, 403, 403, 200, 403, 401, 401]),
@@ -195,7 +253,9 @@ fn request(
         r = r.header("authorization", h);
     }
     match (method.as_str(), route) {
-        ("POST", "/v1/jobs") => r.header("content-type", "text/plain").body(tiny_scene()),
+        ("POST", "/v1/jobs") | ("POST", "/v1/jobs/check") => {
+            r.header("content-type", "text/plain").body(tiny_scene())
+        }
         ("PATCH", _) => r
             .header("content-type", "application/json")
             .body(r#"{"priority": 70}"#),

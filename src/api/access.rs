@@ -55,8 +55,15 @@ pub fn rule(method: &str, path: &str) -> Need {
     let read = method == "GET";
     match (method, path) {
         ("GET", "/v1/me") => Need::SignedIn,
-        ("POST", "/v1/jobs") => Need::Submit,
+        ("POST", "/v1/jobs") | ("POST", "/v1/jobs/check") => Need::Submit,
+        // Blobs are a submission's files: whoever submits sends them.
+        ("GET", "/v1/blobs/{sha256}") | ("PUT", "/v1/blobs/{sha256}") => Need::Submit,
         ("GET", "/v1/jobs") => Need::ReadJobs,
+        // Counts only, no job ids: the dashboard's header for every reader.
+        ("GET", "/v1/farm") => Need::ReadJobs,
+        // Every job's ids and progress, and the workers: readers of the
+        // whole farm (a submitter sees only its own jobs).
+        ("GET", "/v1/events") | ("GET", "/v1/workers") => Need::Observe,
         ("GET", "/metrics") => Need::Observe,
         _ if is_job_route(path) && read => Need::ReadJobs,
         _ if is_job_route(path) => Need::ChangeJob,

@@ -30,6 +30,10 @@ pub struct DiskUse {
     /// Bytes of job files: scenes, tiles and images (on disk with SQLite,
     /// in the database with PostgreSQL).
     pub jobs_bytes: i64,
+    /// Bytes of the stored blobs (each uploaded file once, however many
+    /// jobs share it). With file storage a job's files are hard links to
+    /// its blobs, so `jobs_bytes` counts those bytes again per job.
+    pub blobs_bytes: i64,
     /// False when the walk stopped at its entry bound (a lower bound).
     pub complete: bool,
 }
@@ -87,6 +91,7 @@ async fn disk_use(state: &AppState) -> Result<DiskUse, AppError> {
     let usage = match state.farm.storage() {
         Storage::Database => DiskUse {
             jobs_bytes: state.farm.store().job_bytes_in_database().await?,
+            blobs_bytes: 0,
             complete: true,
         },
         Storage::Files => {
@@ -96,6 +101,8 @@ async fn disk_use(state: &AppState) -> Result<DiskUse, AppError> {
                 .map_err(|e| AppError::Internal(format!("measuring disk use: {e}")))?
         }
     };
+    let mut usage = usage;
+    usage.blobs_bytes = state.farm.store().blob_bytes_total().await?;
     *state.disk_usage.last.lock().unwrap() = Some((Instant::now(), usage));
     Ok(usage)
 }
@@ -114,6 +121,7 @@ fn walk(root: &Path) -> DiskUse {
             if entries > MAX_WALK_ENTRIES {
                 return DiskUse {
                     jobs_bytes: i64::try_from(bytes).unwrap_or(i64::MAX),
+                    blobs_bytes: 0,
                     complete: false,
                 };
             }
@@ -129,6 +137,7 @@ fn walk(root: &Path) -> DiskUse {
     }
     DiskUse {
         jobs_bytes: i64::try_from(bytes).unwrap_or(i64::MAX),
+        blobs_bytes: 0,
         complete: true,
     }
 }

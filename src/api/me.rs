@@ -53,25 +53,32 @@ fn folder_bytes(dir: &Path, depth: usize) -> u64 {
     total
 }
 
-/// The usage of `name`'s jobs. Counts job folders and database rows that
-/// belong to a job; content-addressed blobs shared between jobs (when they
-/// exist) are to be added here.
+/// The usage of `name`'s jobs: job folders, database rows that belong to a
+/// job, and the blobs its scene files are (each job counts every blob it
+/// uses, also one shared with other jobs).
 pub(super) async fn usage_of(state: &AppState, name: &str) -> Result<Usage, AppError> {
     let store = state.farm.store();
     let counts = store.usage_of(name).await?;
-    let dirs: Vec<_> = store
-        .job_ids_of(name)
-        .await?
-        .iter()
-        .map(|id| state.farm.job_paths(id).dir)
-        .collect();
+    let ids = store.job_ids_of(name).await?;
+    // With database storage a job's scene files are blobs in the database
+    // (a blob two jobs share counts for both); with file storage they are
+    // hard links in the job folders the walk below counts.
+    let mut blob_bytes = 0u64;
+    if state.farm.storage() == crate::farm::Storage::Database {
+        for id in &ids {
+            blob_bytes = blob_bytes.saturating_add(store.job_blob_bytes(id).await?.max(0) as u64);
+        }
+    }
+    let dirs: Vec<_> = ids.iter().map(|id| state.farm.job_paths(id).dir).collect();
     let files = tokio::task::spawn_blocking(move || {
         dirs.iter()
             .fold(0u64, |sum, d| sum.saturating_add(folder_bytes(d, 0)))
     })
     .await
     .map_err(|e| AppError::Internal(format!("adding up job folders: {e}")))?;
-    let bytes = files.saturating_add(counts.database_bytes.max(0) as u64);
+    let bytes = files
+        .saturating_add(counts.database_bytes.max(0) as u64)
+        .saturating_add(blob_bytes);
     Ok(Usage {
         active_jobs: counts.active_jobs,
         jobs: counts.jobs,

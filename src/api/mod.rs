@@ -24,10 +24,10 @@ use std::time::Duration;
 use tower_http::timeout::TimeoutBody;
 use tower_http::trace::TraceLayer;
 
-mod blobs;
-mod control;
 mod access;
 mod audit;
+mod blobs;
+mod control;
 mod dashboard;
 mod drain;
 mod error;

@@ -228,6 +228,14 @@ impl Store {
         Ok(removed)
     }
 
+    /// Bytes of every stored blob, each counted once however many jobs use it.
+    pub async fn blob_bytes_total(&self) -> StoreResult<i64> {
+        let row = sqlx::query("SELECT CAST(COALESCE(SUM(size), 0) AS BIGINT) AS n FROM blobs")
+            .fetch_one(self.pool())
+            .await?;
+        Ok(row.try_get("n")?)
+    }
+
     /// Bytes of the blobs no job uses (put by clients ahead of a submission).
     pub async fn unused_blob_bytes(&self) -> StoreResult<i64> {
         let row = sqlx::query(

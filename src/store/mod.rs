@@ -30,9 +30,9 @@ mod jobs;
 mod notify;
 pub mod temp_db;
 mod transient;
+mod users;
 mod webhooks;
 mod workers;
-mod users;
 
 pub use buckets::{
     BucketClaim, BucketDone, BucketRecord, BucketSummary, CompleteOutcome, FailOutcome,
@@ -43,8 +43,8 @@ pub use frames::{FrameRecord, FramesSummary, NewFrame, NewSequence};
 pub use jobs::{JobRecord, ListFilter, NewBucket, NewJob};
 pub use notify::Listener;
 pub use transient::is_transient_io;
-pub use workers::{ForgetOutcome, LeasedBucket, WorkerRecord, WorkerReport, WorkerStatus};
 pub use users::{AuditEntry, AuditFilter, JobOwner, UsageCounts};
+pub use workers::{ForgetOutcome, LeasedBucket, WorkerRecord, WorkerReport, WorkerStatus};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
