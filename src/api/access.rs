@@ -296,7 +296,14 @@ mod tests {
     #[test]
     fn unknown_routes_are_admin_only_and_job_routes_are_owned() {
         assert_eq!(rule("POST", "/v1/workers/{id}/drain"), Need::Admin);
-        assert_eq!(rule("GET", "/v1/workers"), Need::Admin);
+        assert_eq!(rule("DELETE", "/v1/workers/{id}"), Need::Admin);
+        assert_eq!(rule("GET", "/v1/workers"), Need::Observe);
+        assert_eq!(rule("GET", "/v1/events"), Need::Observe);
+        assert_eq!(rule("GET", "/v1/farm"), Need::ReadJobs);
+        assert_eq!(rule("POST", "/v1/jobs/check"), Need::Submit);
+        assert_eq!(rule("HEAD", "/v1/blobs/{sha256}"), Need::Submit);
+        assert_eq!(rule("DELETE", "/v1/jobs"), Need::Admin);
+        assert_eq!(rule("GET", "/v1/unknown"), Need::Admin);
         assert_eq!(rule("POST", "/v1/jobs/{id}/pause"), Need::ChangeJob);
         assert_eq!(rule("GET", "/v1/jobs/{id}/timeline"), Need::ReadJobs);
         assert_eq!(rule("GET", "/v1/jobsx"), Need::Admin);
