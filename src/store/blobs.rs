@@ -19,12 +19,14 @@ pub const RESULT_PREFIX: &str = "result/";
 /// at submission), in `job_files.path`.
 pub const EXR_CAMERA_FILE: &str = "meta/exr-camera.json";
 
-/// Writes the file at `source` as `path` of job `job_id`, part by part, on
-/// `conn` (inside the caller's transaction).
-pub(super) async fn put_file(
+/// Writes the file at `source` in parts of at most [`PART_BYTES`] with
+/// `insert`, whose placeholders are `keys` first, then the part number and
+/// its bytes (inside the caller's transaction). An empty file still gets its
+/// (empty) part 0, so it exists.
+pub(super) async fn write_parts(
     conn: &mut sqlx::AnyConnection,
-    job_id: &str,
-    path: &str,
+    insert: &str,
+    keys: &[&str],
     source: &Path,
 ) -> StoreResult<()> {
     let mut file = tokio::fs::File::open(source).await?;
@@ -35,21 +37,52 @@ pub(super) async fn put_file(
             .take(PART_BYTES as u64)
             .read_to_end(&mut buf)
             .await?;
-        // An empty file still gets its (empty) part 0, so it exists.
         if buf.is_empty() && part > 0 {
             break;
         }
-        sqlx::query("INSERT INTO job_files (job_id, path, part, data) VALUES ($1, $2, $3, $4)")
-            .bind(job_id)
-            .bind(path)
-            .bind(part)
-            .bind(&buf)
-            .execute(&mut *conn)
-            .await?;
+        let mut query = sqlx::query(insert);
+        for key in keys {
+            query = query.bind(*key);
+        }
+        query.bind(part).bind(&buf).execute(&mut *conn).await?;
         if buf.len() < PART_BYTES {
             break;
         }
         part += 1;
+    }
+    Ok(())
+}
+
+/// Writes the file at `source` as `path` of job `job_id` (inside the
+/// caller's transaction).
+pub(super) async fn put_file(
+    conn: &mut sqlx::AnyConnection,
+    job_id: &str,
+    path: &str,
+    source: &Path,
+) -> StoreResult<()> {
+    write_parts(
+        conn,
+        "INSERT INTO job_files (job_id, path, part, data) VALUES ($1, $2, $3, $4)",
+        &[job_id, path],
+        source,
+    )
+    .await
+}
+
+/// [`put_file`] for each of `files`, replacing any earlier version.
+pub(super) async fn replace_files(
+    conn: &mut sqlx::AnyConnection,
+    job_id: &str,
+    files: &[(String, &Path)],
+) -> StoreResult<()> {
+    for (path, source) in files {
+        sqlx::query("DELETE FROM job_files WHERE job_id = $1 AND path = $2")
+            .bind(job_id)
+            .bind(path.as_str())
+            .execute(&mut *conn)
+            .await?;
+        put_file(conn, job_id, path, source).await?;
     }
     Ok(())
 }
@@ -59,14 +92,7 @@ impl Store {
     /// any earlier version, in one transaction.
     pub async fn put_job_files(&self, job_id: &str, files: &[(String, &Path)]) -> StoreResult<()> {
         let mut tx = self.pool().begin().await?;
-        for (path, source) in files {
-            sqlx::query("DELETE FROM job_files WHERE job_id = $1 AND path = $2")
-                .bind(job_id)
-                .bind(path.as_str())
-                .execute(&mut *tx)
-                .await?;
-            put_file(&mut tx, job_id, path, source).await?;
-        }
+        replace_files(&mut tx, job_id, files).await?;
         tx.commit().await?;
         Ok(())
     }
@@ -166,14 +192,7 @@ impl Store {
             tx.rollback().await?;
             return Ok(false);
         }
-        for (path, source) in files {
-            sqlx::query("DELETE FROM job_files WHERE job_id = $1 AND path = $2")
-                .bind(id)
-                .bind(path.as_str())
-                .execute(&mut *tx)
-                .await?;
-            put_file(&mut tx, id, path, source).await?;
-        }
+        replace_files(&mut tx, id, files).await?;
         tx.commit().await?;
         Ok(true)
     }

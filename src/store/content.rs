@@ -8,11 +8,9 @@
 //! the deletion of a blob's last job either finds the row (and keeps it
 //! alive) or finds it gone and stores the bytes again from its own copy, so a
 //! job row never names missing bytes.
-use super::blobs::PART_BYTES;
 use super::{Store, StoreError, StoreResult};
 use sqlx::Row;
 use std::path::{Path, PathBuf};
-use tokio::io::AsyncReadExt;
 
 /// One file of a new job's scene folder, as a blob.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -52,30 +50,13 @@ async fn put_parts(conn: &mut sqlx::AnyConnection, sha256: &str, source: &Path) 
     if row.try_get::<i64, _>("n")? > 0 {
         return Ok(());
     }
-    let mut file = tokio::fs::File::open(source).await?;
-    let mut part = 0i64;
-    loop {
-        let mut buf = Vec::with_capacity(PART_BYTES);
-        (&mut file)
-            .take(PART_BYTES as u64)
-            .read_to_end(&mut buf)
-            .await?;
-        // An empty blob still gets its (empty) part 0.
-        if buf.is_empty() && part > 0 {
-            break;
-        }
-        sqlx::query("INSERT INTO blob_parts (sha256, part, data) VALUES ($1, $2, $3)")
-            .bind(sha256)
-            .bind(part)
-            .bind(&buf)
-            .execute(&mut *conn)
-            .await?;
-        if buf.len() < PART_BYTES {
-            break;
-        }
-        part += 1;
-    }
-    Ok(())
+    super::blobs::write_parts(
+        conn,
+        "INSERT INTO blob_parts (sha256, part, data) VALUES ($1, $2, $3)",
+        &[sha256],
+        source,
+    )
+    .await
 }
 
 /// Records the blobs of a new job inside its inserting transaction: one

@@ -103,28 +103,11 @@ pub(super) async fn insert_frames(
     let mut first_idx = 0i64;
     let mut ordinal = 0i64;
     for chunk in frames.chunks(FRAME_INSERT_CHUNK) {
-        let mut sql = String::from(
+        let sql = format!(
             "INSERT INTO job_frames (job_id, frame, ordinal, scene_file, width, height, \
-             first_idx, buckets, camera) VALUES ",
+             first_idx, buckets, camera) VALUES {}",
+            super::values_list(chunk.len(), 9, "")
         );
-        for i in 0..chunk.len() {
-            let p = i * 9;
-            if i > 0 {
-                sql.push(',');
-            }
-            sql.push_str(&format!(
-                "(${}, ${}, ${}, ${}, ${}, ${}, ${}, ${}, ${})",
-                p + 1,
-                p + 2,
-                p + 3,
-                p + 4,
-                p + 5,
-                p + 6,
-                p + 7,
-                p + 8,
-                p + 9
-            ));
-        }
         let mut query = sqlx::query(&sql);
         for f in chunk {
             query = query
@@ -281,14 +264,7 @@ impl Store {
             tx.rollback().await?;
             return Ok(false);
         }
-        for (path, source) in files {
-            sqlx::query("DELETE FROM job_files WHERE job_id = $1 AND path = $2")
-                .bind(job_id)
-                .bind(path.as_str())
-                .execute(&mut *tx)
-                .await?;
-            super::blobs::put_file(&mut tx, job_id, path, source).await?;
-        }
+        super::blobs::replace_files(&mut tx, job_id, files).await?;
         tx.commit().await?;
         Ok(true)
     }

@@ -203,24 +203,10 @@ impl Store {
             super::frames::insert_frames(&mut tx, &job.id, &q.frames).await?;
         }
         for (chunk_no, chunk) in job.buckets.chunks(BUCKET_INSERT_CHUNK).enumerate() {
-            let mut sql =
-                String::from("INSERT INTO buckets (job_id, idx, x, y, w, h, frame, state) VALUES ");
-            for i in 0..chunk.len() {
-                let p = i * 7;
-                if i > 0 {
-                    sql.push(',');
-                }
-                sql.push_str(&format!(
-                    "(${}, ${}, ${}, ${}, ${}, ${}, ${}, 'queued')",
-                    p + 1,
-                    p + 2,
-                    p + 3,
-                    p + 4,
-                    p + 5,
-                    p + 6,
-                    p + 7
-                ));
-            }
+            let sql = format!(
+                "INSERT INTO buckets (job_id, idx, x, y, w, h, frame, state) VALUES {}",
+                super::values_list(chunk.len(), 7, ", 'queued'")
+            );
             let mut query = sqlx::query(&sql);
             for (i, b) in chunk.iter().enumerate() {
                 let idx = (chunk_no * BUCKET_INSERT_CHUNK + i) as i64;

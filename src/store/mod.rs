@@ -376,3 +376,25 @@ impl Store {
 
 #[cfg(test)]
 mod tests;
+
+/// The `VALUES` rows of a multi-row INSERT: `rows` tuples of `cols`
+/// numbered placeholders (`($1, $2),($3, $4)`), each followed by `tail`
+/// (constant columns, e.g. `, 'queued'`).
+pub(super) fn values_list(rows: usize, cols: usize, tail: &str) -> String {
+    let mut sql = String::with_capacity(rows * cols * 5);
+    for row in 0..rows {
+        if row > 0 {
+            sql.push(',');
+        }
+        sql.push('(');
+        for col in 0..cols {
+            if col > 0 {
+                sql.push_str(", ");
+            }
+            sql.push_str(&format!("${}", row * cols + col + 1));
+        }
+        sql.push_str(tail);
+        sql.push(')');
+    }
+    sql
+}

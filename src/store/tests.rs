@@ -761,3 +761,13 @@ async fn sqlite_full_in_a_transaction_then_room_again() {
     assert!(store.job("big0").await.unwrap().is_none());
     assert_eq!(store.job("a").await.unwrap().unwrap().buckets_done, 1);
 }
+
+#[test]
+fn values_list_numbers_every_placeholder_once() {
+    assert_eq!(values_list(1, 2, ""), "($1, $2)");
+    assert_eq!(
+        values_list(2, 3, ", 'queued'"),
+        "($1, $2, $3, 'queued'),($4, $5, $6, 'queued')"
+    );
+    assert_eq!(values_list(0, 3, ""), "");
+}
