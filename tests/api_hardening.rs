@@ -1,7 +1,7 @@
 //! HTTP hardening against a real server (port 0): slow or stalled clients,
 //! upload limits, cheap previews, ranges, auth details, the Origin check and
 //! error messages without server paths (issue 13, items 5, 7, 8 and 10).
-mod common;
+use crate::common;
 
 use common::*;
 use reqwest::Method;

@@ -1,7 +1,7 @@
 //! The HTTP API against a real server (port 0, fresh data folder): job
 //! lifecycle with uploads, results, SSE, every error status, auth, and the
 //! router ↔ openapi.yaml check.
-mod common;
+use crate::common;
 
 use common::*;
 use reqwest::Method;

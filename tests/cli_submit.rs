@@ -2,7 +2,7 @@
 //! files a scene references are found by the parser and sent, `--wait`
 //! follows the job to the end and downloads the result, and failures exit 1
 //! with a message that names the place.
-mod common;
+use crate::common;
 
 use common::*;
 use std::path::Path;

@@ -2,7 +2,7 @@
 //! and timeout), `serve` refusing a non-loopback listen without a token
 //! unless `--allow-open`, and `worker --health-listen` probes; `sunfarm
 //! check` of a sequence's frame pattern.
-mod conformance;
+use crate::conformance;
 
 use conformance::{run_with_limit, skip_notice, sunfarm_bin, ServeProcess};
 use std::io::{BufRead, BufReader};

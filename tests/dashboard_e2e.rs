@@ -15,7 +15,7 @@
 //! loudly and skips, except in CI (the environment variable `CI` set, as
 //! `.ci/run` and CI services do, and not `0` or `false`), where it fails.
 //! `SUNFARM_CHROMIUM` / `SUNFARM_CHROMEDRIVER` override the paths.
-mod common;
+use crate::common;
 
 use common::*;
 use fantoccini::{key::Key, Client, ClientBuilder, Locator};
@@ -176,8 +176,34 @@ async fn css(browser: &Client, selector: &str) -> fantoccini::elements::Element 
         .unwrap_or_else(|e| panic!("finding {selector}: {e}"))
 }
 
+/// Runs `$op` on the element `$selector` names. The pages re-render rows on
+/// live events, so an element found a moment ago may have been replaced: a
+/// stale reference is found again (for up to 5 s) instead of failing.
+macro_rules! on_element {
+    ($browser:expr, $selector:expr, |$el:ident| $op:expr) => {{
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            let $el = css($browser, $selector).await;
+            match $op.await {
+                Ok(v) => break v,
+                Err(fantoccini::error::CmdError::Standard(e))
+                    if e.error == fantoccini::error::ErrorStatus::StaleElementReference
+                        && Instant::now() < deadline =>
+                {
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                }
+                Err(e) => panic!("{}: {e}", $selector),
+            }
+        }
+    }};
+}
+
+async fn click(browser: &Client, selector: &str) {
+    on_element!(browser, selector, |el| el.click())
+}
+
 async fn text_of(browser: &Client, selector: &str) -> String {
-    css(browser, selector).await.text().await.unwrap()
+    on_element!(browser, selector, |el| el.text())
 }
 
 fn save_png(path: &Path, png: &[u8]) {
@@ -314,7 +340,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
         .send_keys("textured floor")
         .await
         .unwrap();
-    css(browser, "#submit-button").await.click().await.unwrap();
+    click(browser, "#submit-button").await;
 
     // The form leads to the job page, which follows the job to the end.
     let hash = wait_js(
@@ -355,7 +381,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     assert!(facts.contains("64 × 48"), "{facts}");
     assert!(facts.contains(&id), "{facts}");
     // The render-cost heatmap of the finished job: every bucket drawn.
-    css(browser, "#heatmap-toggle").await.click().await.unwrap();
+    click(browser, "#heatmap-toggle").await;
     wait_js(
         browser,
         "(() => { const c = document.getElementById('bucket-map'); \
@@ -366,7 +392,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     assert!(text_of(browser, "#bucket-legend")
         .await
         .contains("render time per bucket"));
-    css(browser, "#heatmap-toggle").await.click().await.unwrap();
+    click(browser, "#heatmap-toggle").await;
     for (link, route) in [
         ("#download-exr", "image.exr"),
         ("#download-png", "image.png"),
@@ -401,7 +427,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     );
 
     // The download link, token and all: the saved file is the served EXR.
-    css(browser, "#download-exr").await.click().await.unwrap();
+    click(browser, "#download-exr").await;
     let saved = downloads.join("textured floor.exr");
     let deadline = Instant::now() + short;
     while std::fs::read(&saved).ok().as_deref() != Some(&exr[..]) {
@@ -427,7 +453,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     }
 
     // Back to the list (a real link), where the job is listed as completed.
-    css(browser, "a[href='#/']").await.click().await.unwrap();
+    click(browser, "a[href='#/']").await;
     let row = format!("#jobs tr[data-id='{id}']");
     wait_js(
         browser,
@@ -450,7 +476,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
         .send_keys(files.join("broken.sc").to_str().unwrap())
         .await
         .unwrap();
-    css(browser, "#submit-button").await.click().await.unwrap();
+    click(browser, "#submit-button").await;
     let error = wait_js(
         browser,
         "!document.getElementById('upload-error').hidden && document.getElementById('upload-error').textContent",
@@ -489,7 +515,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
         js(browser, "document.getElementById('upload-error').hidden").await,
         true
     );
-    css(browser, "#submit-button").await.click().await.unwrap();
+    click(browser, "#submit-button").await;
     let hash = wait_js(
         browser,
         "location.hash.startsWith('#/jobs/') && location.hash",
@@ -512,7 +538,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     let uploaded = server.data_dir().join(format!("jobs/{folder_id}/scene"));
     assert!(uploaded.join("tex/checker.png").is_file());
     assert!(!uploaded.join(".hidden").exists());
-    css(browser, "a[href='#/']").await.click().await.unwrap();
+    click(browser, "a[href='#/']").await;
 
     // A second, slower job: follow its live preview, raise its priority, cancel it.
     // 960x720 at 256 samples per pixel: tens of seconds on two threads, so
@@ -527,7 +553,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
         short,
     )
     .await;
-    css(browser, &slow_row).await.click().await.unwrap();
+    click(browser, &slow_row).await;
     wait_js(
         browser,
         "document.getElementById('job-view').dataset.status === 'rendering'",
@@ -556,11 +582,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     let priority = css(browser, "#job-priority").await;
     priority.clear().await.unwrap();
     priority.send_keys("80").await.unwrap();
-    css(browser, "#priority-form button")
-        .await
-        .click()
-        .await
-        .unwrap();
+    click(browser, "#priority-form button").await;
     wait_js(
         browser,
         "document.getElementById('job-facts').textContent.includes('Priority80')",
@@ -587,7 +609,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     )
     .await;
     // Pause holds it, resume goes on.
-    css(browser, "#pause-button").await.click().await.unwrap();
+    click(browser, "#pause-button").await;
     wait_js(
         browser,
         "document.getElementById('job-view').dataset.status === 'paused' && \
@@ -597,7 +619,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     )
     .await;
     assert_eq!(server.job(&slow_id).await["status"], "paused");
-    css(browser, "#resume-button").await.click().await.unwrap();
+    click(browser, "#resume-button").await;
     wait_js(
         browser,
         "document.getElementById('job-view').dataset.status === 'rendering'",
@@ -606,7 +628,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     .await;
     assert_eq!(server.job(&slow_id).await["status"], "rendering");
 
-    css(browser, "#cancel-button").await.click().await.unwrap();
+    click(browser, "#cancel-button").await;
     wait_js(
         browser,
         "document.getElementById('job-view').dataset.status === 'canceled'",
@@ -622,7 +644,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
         .await
         .unwrap());
     // Requeued from the page, then canceled again.
-    css(browser, "#requeue-button").await.click().await.unwrap();
+    click(browser, "#requeue-button").await;
     wait_js(
         browser,
         "['queued', 'rendering'].includes(document.getElementById('job-view').dataset.status)",
@@ -630,7 +652,7 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     )
     .await;
     assert_eq!(server.job(&slow_id).await["attempts"], 2);
-    css(browser, "#cancel-button").await.click().await.unwrap();
+    click(browser, "#cancel-button").await;
     wait_js(
         browser,
         "document.getElementById('job-view').dataset.status === 'canceled'",
@@ -639,14 +661,14 @@ async fn steps(browser: &Client, server: &TestServer, files: &Path, downloads: &
     .await;
 
     // Delete it through the confirmation dialog; the page returns to the list.
-    css(browser, "#delete-button").await.click().await.unwrap();
+    click(browser, "#delete-button").await;
     wait_js(
         browser,
         "document.getElementById('delete-dialog').open",
         short,
     )
     .await;
-    css(browser, "#delete-confirm").await.click().await.unwrap();
+    click(browser, "#delete-confirm").await;
     wait_js(browser, "location.hash === '#/'", short).await;
     wait_js(
         browser,
@@ -715,7 +737,7 @@ async fn sequence_steps(browser: &Client, server: &TestServer, files: &Path, dow
         .send_keys(files.join("shot").to_str().unwrap())
         .await
         .unwrap();
-    css(browser, "#submit-button").await.click().await.unwrap();
+    click(browser, "#submit-button").await;
     let hash = wait_js(
         browser,
         "location.hash.startsWith('#/jobs/') && location.hash",
@@ -751,11 +773,7 @@ async fn sequence_steps(browser: &Client, server: &TestServer, files: &Path, dow
     .await;
     assert!(text_of(browser, "#frames-count").await.contains("3 of 3"));
     // The viewer shows the picked frame; the downloads follow it.
-    css(browser, "#filmstrip li[data-frame='2'] button")
-        .await
-        .click()
-        .await
-        .unwrap();
+    click(browser, "#filmstrip li[data-frame='2'] button").await;
     wait_js(
         browser,
         "(() => { const i = document.getElementById('job-image'); \
@@ -778,7 +796,7 @@ async fn sequence_steps(browser: &Client, server: &TestServer, files: &Path, dow
         .get_bytes(&format!("/v1/jobs/{id}/frames/2/image.exr"))
         .await;
     assert_eq!(status, 200);
-    css(browser, "#download-exr").await.click().await.unwrap();
+    click(browser, "#download-exr").await;
     let saved = downloads.join("shot.0002.exr");
     let deadline = Instant::now() + short;
     while std::fs::read(&saved).ok().as_deref() != Some(&exr[..]) {
@@ -789,7 +807,7 @@ async fn sequence_steps(browser: &Client, server: &TestServer, files: &Path, dow
         );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    css(browser, "#download-tar").await.click().await.unwrap();
+    click(browser, "#download-tar").await;
     let tar = downloads.join("shot.tar");
     let (_, served) = server.get_bytes(&format!("/v1/jobs/{id}/images.tar")).await;
     let deadline = Instant::now() + short;
@@ -816,11 +834,7 @@ async fn workers_page(browser: &Client, server: &TestServer) {
         short,
     )
     .await;
-    css(browser, "a[href='#/workers']")
-        .await
-        .click()
-        .await
-        .unwrap();
+    click(browser, "a[href='#/workers']").await;
     wait_js(
         browser,
         "!document.getElementById('workers-view').hidden",
@@ -835,11 +849,7 @@ async fn workers_page(browser: &Client, server: &TestServer) {
     wait_js(browser, &status("idle"), short).await;
     let text = text_of(browser, &row).await;
     assert!(text.contains("serve") && text.contains("Drain"), "{text}");
-    css(browser, &format!("{row} button"))
-        .await
-        .click()
-        .await
-        .unwrap();
+    click(browser, &format!("{row} button")).await;
     wait_js(browser, &status("draining"), short).await;
     assert_eq!(
         server.get_json("/v1/workers").await["workers"][0]["draining"],
@@ -856,16 +866,12 @@ async fn workers_page(browser: &Client, server: &TestServer) {
     tokio::time::sleep(Duration::from_millis(500)).await;
     assert_eq!(server.job(&held_id).await["buckets_done"], 0);
     assert!(text_of(browser, &row).await.contains("Undrain"));
-    css(browser, &format!("{row} button"))
-        .await
-        .click()
-        .await
-        .unwrap();
+    click(browser, &format!("{row} button")).await;
     // Live: the page sees the pool start rendering the held job, then idle.
     wait_js(browser, &status("rendering"), long).await;
     server.wait_status(&held_id, "completed").await;
     wait_js(browser, &status("idle"), short).await;
-    css(browser, "a[href='#/']").await.click().await.unwrap();
+    click(browser, "a[href='#/']").await;
     wait_js(
         browser,
         "!document.getElementById('list-view').hidden",

@@ -1,7 +1,7 @@
 //! The dashboard's routes over HTTP (no browser): served without a token,
 //! with the right types and a same-origin Content-Security-Policy, and
 //! self-contained (nothing loaded from another host).
-mod common;
+use crate::common;
 
 use common::*;
 use sunfarm::api::ApiConfig;

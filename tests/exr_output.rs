@@ -3,7 +3,7 @@
 //! `oiiotool --info -v` (installed by `.ci/run`; under `CI` a missing
 //! oiiotool fails, elsewhere that part is skipped loudly), for `sunfarm
 //! render` and for the farm's final `image.exr`.
-mod conformance;
+use crate::conformance;
 
 use conformance::{require_tool, sunfarm_bin, tiny_scene, ServeProcess};
 use exr::meta::attribute::{AttributeValue, SampleType, Text};

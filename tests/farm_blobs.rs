@@ -5,7 +5,7 @@
 //! last job (also while a submission races the deletion), and `sunfarm
 //! submit` sending only the files the server lacks. Also: each frame's EXR
 //! carries its own camera.
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::Value;

@@ -1,7 +1,7 @@
 //! The real `sunfarm` binary: SIGKILL mid-render and restart on the same
 //! data folder (the job completes, no finished bucket is rendered again, the
 //! image equals an uninterrupted render); SIGTERM exits 0 cleanly.
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::Value;

@@ -4,7 +4,7 @@
 //! bucket stored once and the same image as an uninterrupted render. Render
 //! panics still fail the job, once. Start-up recovery never deletes job
 //! folders the database does not know.
-mod common;
+use crate::common;
 
 use common::*;
 use reqwest::Method;

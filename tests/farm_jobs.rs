@@ -1,6 +1,6 @@
 //! Scheduling through the real server: cancel, delete, priority order, many
 //! concurrent jobs, retries of failing buckets.
-mod common;
+use crate::common;
 
 use common::*;
 use reqwest::Method;

@@ -4,7 +4,7 @@
 //! renders that frame's file; missing and broken frames and bad frame sets
 //! are refused naming them; a server killed with SIGKILL mid-sequence
 //! resumes with every bucket rendered once.
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::Value;

@@ -1,6 +1,6 @@
 //! Webhooks against a local receiver over real HTTP: one per final status,
 //! signed, retried after a refusal; and the `notify_url` checks.
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::Value;

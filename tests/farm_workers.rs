@@ -2,7 +2,7 @@
 //! over real HTTP against an in-process `sunfarm serve` on a real SQLite
 //! file. The same with real `sunfarm worker` processes on PostgreSQL is in
 //! tests/scale_out.rs.
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::Value;

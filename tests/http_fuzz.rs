@@ -8,7 +8,7 @@
 //! Seeded and bounded: `SUNFARM_FUZZ_SEED` picks the seed (printed on
 //! failure, with the request), `SUNFARM_FUZZ_SECONDS` the time budget
 //! (default 25 s, at most 60), `SUNFARM_FUZZ_REQUESTS` the request count.
-mod common;
+use crate::common;
 
 use common::*;
 use std::fmt::Write as _;

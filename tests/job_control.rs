@@ -2,7 +2,7 @@
 //! restart and for sequences), requeue of canceled and failed jobs, the dry
 //! run, the bucket timeline, the ETA, retention and bulk delete, and the new
 //! metrics. (Remote workers: `tests/scale_out.rs`.)
-mod common;
+use crate::common;
 
 use common::*;
 use reqwest::Method;

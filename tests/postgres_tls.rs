@@ -7,7 +7,7 @@
 //! server's own `ssl_cert_file` when this machine can read it (a
 //! self-signed certificate such as Debian's snakeoil one). Under `CI` a
 //! server without TLS fails the test; elsewhere it is skipped loudly.
-mod common;
+use crate::common;
 
 use common::{sunfarm_bin, tiny_scene, TestServer};
 use sqlx::postgres::PgConnection;

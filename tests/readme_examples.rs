@@ -22,7 +22,7 @@
 //! on the line before its fence; no block is marked today. A job object
 //! printed by a command is compared with the README's sample JSON after the
 //! block (name, status, priority, size and bucket count).
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::Value;

@@ -6,7 +6,7 @@
 //! the same size, put the image through the same PNG quantisation and
 //! downscale, and require a PSNR of the sRGB encodings of at least 30 dB
 //! (GI is noisier than direct light, and our sample patterns differ).
-mod golden_suite;
+use crate::golden_suite;
 
 const MIN_PSNR: f64 = 30.0;
 

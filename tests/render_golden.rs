@@ -5,7 +5,7 @@
 //! test renders the scene at the same resolution, puts it through the same
 //! PNG quantisation and downscale, and requires a PSNR of the sRGB
 //! encodings of at least 35 dB.
-mod golden_suite;
+use crate::golden_suite;
 
 const MIN_PSNR: f64 = 35.0;
 

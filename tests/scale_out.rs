@@ -4,7 +4,7 @@
 //!
 //! Needs PostgreSQL (`.ci/run` starts it; `SUNFARM_TEST_POSTGRES_URL` names
 //! another server than the local default).
-mod common;
+use crate::common;
 
 use common::*;
 use serde_json::Value;

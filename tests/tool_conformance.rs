@@ -2,7 +2,7 @@
 //! `sunfarm serve` process: `promtool check metrics` on `/metrics`, and a
 //! bounded schemathesis run of `openapi.yaml`. CI installs both (`.ci/run`);
 //! under `CI` a missing tool fails the test, elsewhere it is skipped loudly.
-mod conformance;
+use crate::conformance;
 
 use conformance::{repo, require_tool, run_with_limit, tiny_scene, ServeProcess};
 use std::process::{Command, Stdio};

@@ -1,6 +1,6 @@
 //! Quotas at submit (the concurrent-submit race on SQLite and PostgreSQL,
 //! size quotas), rate limits, and fair share between users, over real HTTP.
-mod common;
+use crate::common;
 
 use common::users::{api_with_users, entry, token_of, write_users};
 use common::{scene_with_floor, tiny_scene, TestServer};

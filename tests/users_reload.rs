@@ -2,7 +2,7 @@
 //! editing the file add and remove users without disturbing a request in
 //! flight; failed logins are logged with the client address and never the
 //! token; `sunfarm user add` writes a working user.
-mod common;
+use crate::common;
 
 use common::sunfarm_bin;
 use common::users::{entry, token_of, write_users};

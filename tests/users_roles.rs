@@ -2,7 +2,7 @@
 //! route of the router, the status each kind of caller gets. A route added
 //! to the router without a row here fails `every_route_has_a_row`. Also the
 //! audit log of those requests.
-mod common;
+use crate::common;
 
 use common::users::{api_with_users, token_of, write_users};
 use common::{tiny_scene, TestServer};

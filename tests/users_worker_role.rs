@@ -2,7 +2,7 @@
 //! connected as that role renders a job to completion, and the role cannot
 //! do what workers never need (submit, re-prioritise, delete, read the audit
 //! log).
-mod common;
+use crate::common;
 
 use common::{sunfarm_bin, tiny_scene};
 use serde_json::Value;

@@ -91,7 +91,7 @@ impl Store {
     /// Stores files of a job (`(path in job_files, local file)`), replacing
     /// any earlier version, in one transaction.
     pub async fn put_job_files(&self, job_id: &str, files: &[(String, &Path)]) -> StoreResult<()> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin_write(self.pool()).await?;
         replace_files(&mut tx, job_id, files).await?;
         tx.commit().await?;
         Ok(())
@@ -175,7 +175,7 @@ impl Store {
         now: i64,
         files: &[(String, &Path)],
     ) -> StoreResult<bool> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin_write(self.pool()).await?;
         let mine = sqlx::query(
             "UPDATE jobs SET status = 'completed', finished_at = $3, assembler = NULL,
                  assemble_expires = NULL

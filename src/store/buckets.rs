@@ -276,7 +276,7 @@ impl Store {
         done: &BucketDone<'_>,
         persist: impl FnOnce() -> std::io::Result<()>,
     ) -> StoreResult<bool> {
-        let mut tx = self.lease_pool().begin().await?;
+        let mut tx = self.begin_write(self.lease_pool()).await?;
         let mine = sqlx::query(
             "UPDATE buckets SET state = 'done', owner = NULL, lease_expires = NULL,
                  renders = renders + 1, rays = $4, render_ms = $5, finished_at = $6
@@ -385,7 +385,7 @@ impl Store {
         max_failures: i64,
         now: i64,
     ) -> StoreResult<FailOutcome> {
-        let mut tx = self.lease_pool().begin().await?;
+        let mut tx = self.begin_write(self.lease_pool()).await?;
         let row = sqlx::query(
             "UPDATE buckets SET state = 'queued', owner = NULL, lease_expires = NULL,
                  failures = failures + 1, last_error = $4

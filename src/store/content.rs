@@ -169,7 +169,7 @@ impl Store {
         source: Option<&Path>,
         now: i64,
     ) -> StoreResult<()> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin_write(self.pool()).await?;
         sqlx::query(
             "INSERT INTO blobs (sha256, size, refs, created_at, touched_at)
              VALUES ($1, $2, 0, $3, $3)
@@ -190,7 +190,7 @@ impl Store {
     /// Removes blobs no job uses that were last put before `before` (ms),
     /// rows and parts; returns their names.
     pub async fn sweep_unused_blobs(&self, before: i64) -> StoreResult<Vec<String>> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin_write(self.pool()).await?;
         let rows =
             sqlx::query("DELETE FROM blobs WHERE refs = 0 AND touched_at < $1 RETURNING sha256")
                 .bind(before)

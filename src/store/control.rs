@@ -96,7 +96,7 @@ impl Store {
         what: Requeue,
         now: i64,
     ) -> StoreResult<Option<(JobRecord, bool)>> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin_write(self.pool()).await?;
         let row = sqlx::query("SELECT status FROM jobs WHERE id = $1")
             .bind(id)
             .fetch_optional(&mut *tx)

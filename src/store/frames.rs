@@ -246,7 +246,7 @@ impl Store {
         now: i64,
         files: &[(String, &Path)],
     ) -> StoreResult<bool> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin_write(self.pool()).await?;
         let mine = sqlx::query(
             "UPDATE job_frames SET status = 'done', finished_at = $4, assembler = NULL,
                  assemble_expires = NULL

@@ -161,7 +161,7 @@ impl Store {
         job: &NewJob,
         owner: &super::JobOwner,
     ) -> StoreResult<Option<JobRecord>> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin_write(self.pool()).await?;
         if let (Some(name), Some(max)) = (&owner.name, owner.max_active_jobs) {
             if !Store::active_slot_free(&mut tx, name, max).await? {
                 return Ok(None);
@@ -310,7 +310,7 @@ impl Store {
     /// [`Store::delete_job`], also removing the blobs only this job used:
     /// returns whether the job existed and the removed blobs' names.
     pub async fn delete_job_and_blobs(&self, id: &str) -> StoreResult<(bool, Vec<String>)> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin_write(self.pool()).await?;
         let removed = super::content::drop_job_blobs(&mut tx, id).await?;
         // Explicit, so it does not depend on the backend enforcing the cascade.
         for table in [
@@ -349,7 +349,7 @@ impl Store {
     /// render process that builds the scene reports the same ones). False
     /// when the job is gone.
     pub async fn add_warnings(&self, id: &str, more: &[serde_json::Value]) -> StoreResult<bool> {
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin_write(self.pool()).await?;
         let row = sqlx::query("SELECT warnings FROM jobs WHERE id = $1")
             .bind(id)
             .fetch_optional(&mut *tx)

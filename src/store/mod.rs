@@ -315,6 +315,22 @@ impl Store {
         &self.lease_pool
     }
 
+    /// A transaction that writes. On SQLite it takes the write lock at its
+    /// start (`BEGIN IMMEDIATE`): a deferred transaction that reads first
+    /// and writes later fails at once with "database is locked" when another
+    /// connection committed in between (its snapshot is stale, and the busy
+    /// timeout does not apply to that case), while an immediate one waits
+    /// for the lock under the busy timeout.
+    pub(crate) async fn begin_write(
+        &self,
+        pool: &AnyPool,
+    ) -> StoreResult<sqlx::Transaction<'static, sqlx::Any>> {
+        Ok(match self.backend {
+            Backend::Sqlite => pool.begin_with("BEGIN IMMEDIATE").await?,
+            Backend::Postgres => pool.begin().await?,
+        })
+    }
+
     /// Readiness probe: one round trip to the database.
     pub async fn ping(&self) -> StoreResult<()> {
         sqlx::query("SELECT 1").execute(&self.pool).await?;
