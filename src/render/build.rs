@@ -1,132 +1,23 @@
 //! Scene description → render objects: shapes (meshes with BVHs, analytic
 //! primitives, tessellated patches), instances, lights, shaders with their
 //! textures, modifiers, camera and the sampling plan.
-use super::bucket::{order::bucket_sequence, AaPlan};
+use super::bucket::order::bucket_sequence;
 use super::camera::Camera;
+use super::data::{AaPlan, Depths, Modifier, RenderData};
 use super::geometry::analytic::PlaneShape;
 use super::geometry::mesh::Mesh;
 use super::geometry::{
     bezier, filemesh, hair, julia, particles, sphereflake, Instance, Motion, Shape, World,
 };
 use super::lights::{ibl, sunsky, CornellBox, Light, TriangleLight};
-use super::math::{Onb, Rgb, Xform};
+use super::math::{Rgb, Xform};
 use super::shaders::{Shader, Tex};
-use super::state::ShadingState;
-use super::textures::{self, Texture, TextureCache, TextureMode};
-use super::trace::Ctx;
+use super::textures::{Texture, TextureCache, TextureMode};
 use super::{BucketRect, BuildOptions, BuiltScene, RenderControl, RenderError};
 use crate::scene::{self, GeometryKind, LightKind, MeshAttr, PlaneDesc, Scene, ShaderKind};
-use glam::{Mat3, Mat4, Vec3};
+use glam::{Mat4, Vec3};
 use std::sync::Arc;
 use std::time::Instant;
-
-pub enum Modifier {
-    Bump {
-        tex: Arc<Texture>,
-        scale: f32,
-    },
-    NormalMap {
-        tex: Arc<Texture>,
-    },
-    Perlin {
-        function: i32,
-        size: f32,
-        scale: f32,
-    },
-}
-
-pub struct Depths {
-    pub diffuse: u32,
-    pub reflection: u32,
-    pub refraction: u32,
-}
-
-/// Everything a bucket needs, immutable while rendering.
-pub struct RenderData {
-    pub width: u32,
-    pub height: u32,
-    pub world: World,
-    pub camera: Camera,
-    pub lights: Vec<Light>,
-    pub shaders: Vec<Shader>,
-    pub modifiers: Vec<Modifier>,
-    pub depths: Depths,
-    pub override_shader: Option<u32>,
-    pub aa: AaPlan,
-    pub warnings: Vec<String>,
-    /// Some shader lets shadow rays through (slow shadow path needed).
-    pub has_transparency: bool,
-    /// GI engine, photon maps, irradiance cache (see `gi`).
-    pub gi: super::gi::Gi,
-}
-
-impl RenderData {
-    pub fn triangle_count(&self) -> u64 {
-        self.world.triangle_count()
-    }
-
-    /// The background is seen by camera rays only; a sky wherever emitters
-    /// are included (not by glossy or final-gather rays, whose light samples
-    /// already account for it).
-    pub fn infinite_shader(&self, st: &ShadingState) -> Option<u32> {
-        let inst = &self.world.instances[st.hit.inst as usize];
-        let s = inst.shader(0)?;
-        match self.shaders[s as usize] {
-            Shader::Background { .. } => (st.depth() == 0).then_some(s),
-            Shader::Sky { .. } => st.include_lights.then_some(s),
-            _ => Some(s),
-        }
-    }
-
-    pub fn sky_radiance(&self, light: u32, dir: Vec3) -> Rgb {
-        match &self.lights[light as usize] {
-            Light::SunSky { sky, .. } => sky.sky_radiance(dir),
-            Light::Ibl { ibl, .. } => ibl.radiance(dir),
-            _ => Vec3::ZERO,
-        }
-    }
-
-    #[inline]
-    pub fn effective_shader(&self, st: &ShadingState) -> Option<u32> {
-        self.override_shader.or(st.shader)
-    }
-
-    #[inline]
-    pub fn shade(&self, s: u32, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
-        self.shaders[s as usize].radiance(st, ctx)
-    }
-
-    /// Replace the shading normal (and rebuild the basis around it).
-    pub fn apply_modifier(&self, m: u32, st: &mut ShadingState) {
-        let b = Mat3::from_cols(st.basis.u, st.basis.v, st.basis.w);
-        let n = match &self.modifiers[m as usize] {
-            Modifier::Bump { tex, scale } => textures::bump_normal(tex, st.uv, *scale, b),
-            Modifier::NormalMap { tex } => textures::normal_map_normal(tex, st.uv, b),
-            Modifier::Perlin {
-                function,
-                size,
-                scale,
-            } => {
-                let xf = &*self.world.instances[st.hit.inst as usize].xform_at(st.time);
-                let p = xf.point_to_object(st.p);
-                let n_obj = xf.normal_to_object(st.n);
-                let n = textures::perlin_normal(*function, *size, *scale, p, n_obj);
-                xf.normal_to_world(n).normalize()
-            }
-        };
-        if n.is_finite() {
-            st.n = n;
-            st.basis = Onb::from_w(n);
-        }
-    }
-
-    pub fn cornell_radiance(&self, light: u32, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
-        match &self.lights[light as usize] {
-            Light::Cornell(cb) => cb.radiance(st, ctx),
-            _ => Vec3::ZERO,
-        }
-    }
-}
 
 fn rgb(c: scene::Color) -> Rgb {
     Vec3::new(c.r, c.g, c.b)

@@ -1,6 +1,6 @@
 //! The full image, assembled from tiles: linear RGBA, colour premultiplied by
 //! alpha (as Sunflow's film stores it), row 0 at the top.
-use super::Tile;
+use super::tile::Tile;
 
 #[derive(Clone, Debug)]
 pub struct Film {

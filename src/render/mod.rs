@@ -22,12 +22,29 @@
 //!     film.put(&built.render_bucket(k));
 //! }
 //! ```
+//!
+//! Reading order, bottom up: `math`, `sampler`, `filter` and `textures` know
+//! nothing of scenes; `geometry` (shapes, instances, BVHs), `camera` and
+//! `tile`/`film` sit on them; `data` is the built scene a bucket reads, and
+//! `build` makes it from the description (only `mod.rs` imports `build`).
+//! `bucket` drives one bucket's samples through `trace`.
+//!
+//! The one import circle left is Sunflow's shading recursion, which is
+//! its design, not an accident: `trace` finds a hit and calls the shader
+//! (`shaders`), which asks `lights` for samples and `gi` for indirect light,
+//! and all three trace further rays through `trace` again, each step
+//! carrying the hit point's `state`. Those five modules (`trace`, `state`,
+//! `shaders`, `lights`, `gi`), with `data` that holds the lights and
+//! shaders and that they all read, import each other; nothing outside them
+//! is in a circle.
 
 mod bucket;
 pub mod budget;
 mod build;
 mod camera;
 pub mod control;
+mod data;
+mod distribution;
 mod film;
 pub(crate) mod filter;
 mod geometry;
@@ -38,14 +55,15 @@ pub(crate) mod sampler;
 mod shaders;
 mod state;
 pub mod textures;
+mod tile;
 mod trace;
 
 pub use build::{bucket_layout, build, build_with};
 pub use control::{Interrupted, RenderControl};
 pub use film::Film;
+pub use tile::{BucketRect, BucketStats, Tile};
 
 use crate::scene::Scene;
-use serde::Serialize;
 use std::time::Duration;
 
 /// Options that a caller may impose on top of the scene file.
@@ -99,52 +117,10 @@ fn asset_message(path: &str, named_at: Option<&crate::scene::SourcePos>, message
     }
 }
 
-/// A bucket: pixels `x0..x0+width`, `y0..y0+height`, row 0 at the top.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-pub struct BucketRect {
-    pub x0: u32,
-    pub y0: u32,
-    pub width: u32,
-    pub height: u32,
-}
-
-impl BucketRect {
-    pub fn pixel_count(&self) -> usize {
-        self.width as usize * self.height as usize
-    }
-}
-
-/// Counters for one bucket.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
-pub struct BucketStats {
-    /// All rays traced: camera, shadow, reflection, refraction, glossy, AO.
-    pub rays: u64,
-    /// Camera rays only.
-    pub eye_rays: u64,
-    /// Shadow (occlusion) rays only.
-    pub shadow_rays: u64,
-}
-
-impl std::ops::AddAssign for BucketStats {
-    fn add_assign(&mut self, o: BucketStats) {
-        self.rays += o.rays;
-        self.eye_rays += o.eye_rays;
-        self.shadow_rays += o.shadow_rays;
-    }
-}
-
-/// A rendered bucket: linear, premultiplied RGBA.
-#[derive(Clone, Debug)]
-pub struct Tile {
-    pub rect: BucketRect,
-    pub pixels: Vec<[f32; 4]>,
-    pub stats: BucketStats,
-}
-
 /// A scene ready to render: geometry with acceleration structures, lights,
 /// shaders, camera, sampler settings and the bucket sequence.
 pub struct BuiltScene {
-    pub(crate) data: build::RenderData,
+    pub(crate) data: data::RenderData,
     buckets: Vec<BucketRect>,
     /// Time spent building (tessellation, texture loading, BVHs).
     pub build_time: Duration,

@@ -2,11 +2,14 @@
 //! world-space point and frame, trace depths, QMC coordinates, and the light
 //! samples gathered for it. Lighting helpers (`diffuse`, `specular_phong`,
 //! `occlusion`) live here so every shader integrates lights the same way.
-use super::build::RenderData;
+use super::data::{Depths, Modifier, RenderData};
 use super::geometry::Hit;
 use super::math::{Onb, Ray, Rgb};
 use super::sampler as qmc;
+use super::shaders::Shader;
+use super::textures;
 use super::trace::Ctx;
+use glam::Mat3;
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
@@ -17,6 +20,16 @@ pub struct LightSample {
     pub dir: Vec3,
     pub diffuse: Rgb,
     pub specular: Rgb,
+}
+
+/// The kinds of secondary ray that shaders and photons follow; each counts
+/// against one of the scene's trace depths (`Depths`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bounce {
+    Diffuse,
+    Reflection,
+    Refraction,
+    Glossy,
 }
 
 #[derive(Clone)]
@@ -110,6 +123,25 @@ impl ShadingState {
             ready_samples: None,
             raster,
             time: prev.map_or(0.0, |p| p.time),
+        }
+    }
+
+    /// Whether the trace depths allow one more bounce of `kind` from here.
+    pub fn may_bounce(&self, kind: Bounce, depths: &Depths) -> bool {
+        match kind {
+            Bounce::Diffuse => self.diffuse_depth < depths.diffuse,
+            Bounce::Reflection | Bounce::Glossy => self.reflection_depth < depths.reflection,
+            Bounce::Refraction => self.refraction_depth < depths.refraction,
+        }
+    }
+
+    /// The state of a bounce of `kind` along `ray` to `hit`.
+    pub fn bounce(&self, kind: Bounce, ray: Ray, hit: Hit, i: u32) -> ShadingState {
+        match kind {
+            Bounce::Diffuse => self.diffuse_bounce(ray, hit, i),
+            Bounce::Reflection => self.reflection_bounce(ray, hit, i),
+            Bounce::Refraction => self.refraction_bounce(ray, hit, i),
+            Bounce::Glossy => self.glossy_bounce(ray, hit, i),
         }
     }
 
@@ -359,4 +391,45 @@ fn ulp(x: f32) -> f32 {
         return f32::from_bits(b) - f32::from_bits(b - 1);
     }
     f32::from_bits(b + 1) - f32::from_bits(b)
+}
+
+/// What a hit point sees before its shader runs: which shader answers a
+/// ray that hit the background, and the normal a modifier gives it.
+impl RenderData {
+    /// The background is seen by camera rays only; a sky wherever emitters
+    /// are included (not by glossy or final-gather rays, whose light samples
+    /// already account for it).
+    pub fn infinite_shader(&self, st: &ShadingState) -> Option<u32> {
+        let inst = &self.world.instances[st.hit.inst as usize];
+        let s = inst.shader(0)?;
+        match self.shaders[s as usize] {
+            Shader::Background { .. } => (st.depth() == 0).then_some(s),
+            Shader::Sky { .. } => st.include_lights.then_some(s),
+            _ => Some(s),
+        }
+    }
+
+    /// Replace the shading normal (and rebuild the basis around it).
+    pub fn apply_modifier(&self, m: u32, st: &mut ShadingState) {
+        let b = Mat3::from_cols(st.basis.u, st.basis.v, st.basis.w);
+        let n = match &self.modifiers[m as usize] {
+            Modifier::Bump { tex, scale } => textures::bump_normal(tex, st.uv, *scale, b),
+            Modifier::NormalMap { tex } => textures::normal_map_normal(tex, st.uv, b),
+            Modifier::Perlin {
+                function,
+                size,
+                scale,
+            } => {
+                let xf = &*self.world.instances[st.hit.inst as usize].xform_at(st.time);
+                let p = xf.point_to_object(st.p);
+                let n_obj = xf.normal_to_object(st.n);
+                let n = textures::perlin_normal(*function, *size, *scale, p, n_obj);
+                xf.normal_to_world(n).normalize()
+            }
+        };
+        if n.is_finite() {
+            st.n = n;
+            st.basis = Onb::from_w(n);
+        }
+    }
 }

@@ -1,12 +1,12 @@
 //! Ray tracing with Sunflow's light-server rules: camera rays, mirror /
 //! refraction / glossy bounces with their depth limits (no caustic paths
 //! after a diffuse bounce), shadow rays, and ray counters.
-use super::build::RenderData;
 use super::control::Ticker;
+use super::data::RenderData;
 use super::geometry::{Hit, MarchScratch, RayBundle, ShadowClass};
 use super::lights::ShadowBatch;
 use super::math::{Ray, Rgb};
-use super::state::{LightSample, ShadingState};
+use super::state::{Bounce, LightSample, ShadingState};
 use super::{BucketStats, Interrupted, RenderControl};
 use glam::{Vec2, Vec3};
 
@@ -390,51 +390,47 @@ impl<'a> Ctx<'a> {
         }
     }
 
-    pub fn trace_reflection(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
+    /// A secondary ray from `prev`, shaded where it lands: black when the
+    /// trace depth of its kind is used up, and for any specular bounce below
+    /// a diffuse one (Sunflow's shaders trace none there).
+    pub fn trace_bounce(&mut self, prev: &ShadingState, ray: Ray, i: u32, kind: Bounce) -> Rgb {
         if self.interrupted() {
             return Vec3::ZERO;
         }
-        if prev.reflection_depth >= self.rd.depths.reflection || prev.diffuse_depth > 0 {
+        if !prev.may_bounce(kind, &self.rd.depths) || prev.diffuse_depth > 0 {
             return Vec3::ZERO;
         }
         let hit = self.trace(&ray);
         if !hit.is_hit() {
             return Vec3::ZERO;
         }
-        let mut st = prev.reflection_bounce(ray, hit, i);
+        let mut st = prev.bounce(kind, ray, hit, i);
         st.prepare(self.rd);
         self.shade(&mut st)
+    }
+
+    pub fn trace_reflection(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
+        self.trace_bounce(prev, ray, i, Bounce::Reflection)
     }
 
     pub fn trace_refraction(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
-        if self.interrupted() {
-            return Vec3::ZERO;
-        }
-        if prev.refraction_depth >= self.rd.depths.refraction || prev.diffuse_depth > 0 {
-            return Vec3::ZERO;
-        }
-        let hit = self.trace(&ray);
-        if !hit.is_hit() {
-            return Vec3::ZERO;
-        }
-        let mut st = prev.refraction_bounce(ray, hit, i);
-        st.prepare(self.rd);
-        self.shade(&mut st)
+        self.trace_bounce(prev, ray, i, Bounce::Refraction)
     }
 
     pub fn trace_glossy(&mut self, prev: &ShadingState, ray: Ray, i: u32) -> Rgb {
-        if self.interrupted() {
-            return Vec3::ZERO;
-        }
-        if prev.reflection_depth >= self.rd.depths.reflection || prev.diffuse_depth > 0 {
-            return Vec3::ZERO;
-        }
-        let hit = self.trace(&ray);
-        if !hit.is_hit() {
-            return Vec3::ZERO;
-        }
-        let mut st = prev.glossy_bounce(ray, hit, i);
-        st.prepare(self.rd);
-        self.shade(&mut st)
+        self.trace_bounce(prev, ray, i, Bounce::Glossy)
+    }
+}
+
+/// Shader dispatch: the step of the shading recursion that leaves `trace`.
+impl RenderData {
+    #[inline]
+    pub fn effective_shader(&self, st: &ShadingState) -> Option<u32> {
+        self.override_shader.or(st.shader)
+    }
+
+    #[inline]
+    pub fn shade(&self, s: u32, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
+        self.shaders[s as usize].radiance(st, ctx)
     }
 }

@@ -5,72 +5,12 @@ pub mod order;
 mod reconstruct;
 mod simple;
 
-use super::build::RenderData;
+use super::data::{AaPlan, RenderData};
 use super::math::{has_contrast, Rgb};
 use super::sampler;
 use super::trace::{Ctx, EyeSample, NO_ID, PRIMARY_TILE};
 use super::{BucketRect, Interrupted, RenderControl, Tile};
 use glam::Vec3;
-
-/// The anti-aliasing plan derived from `aa min max`, `samples`, `contrast`,
-/// `jitter` and the filter.
-#[derive(Clone, Debug)]
-pub struct AaPlan {
-    pub sub_pixel_size: i32,
-    pub min_step: i32,
-    pub max_step: i32,
-    /// Filter border in sub-pixels.
-    pub fs: i32,
-    /// Half the filter width, pixels.
-    pub fhs: f32,
-    pub thresh: f32,
-    pub samples: u32,
-    pub jitter: bool,
-    pub sigma_order: u32,
-    pub filter: super::filter::Filter,
-    /// `image { sampler }`; `fast`, `ipr` and `multipass` skip the grid (see `simple`).
-    pub sampler: crate::scene::Sampler,
-}
-
-impl AaPlan {
-    pub fn new(
-        aa_min: i32,
-        aa_max: i32,
-        samples: u32,
-        contrast: f32,
-        jitter: bool,
-        filter: super::filter::Filter,
-    ) -> AaPlan {
-        let sub_pixel_size = if aa_max > 0 { 1 << aa_max } else { 1 };
-        let min_step = if aa_max >= 0 { 1 } else { 1 << (-aa_max) };
-        // Quirk kept from Sunflow (`BucketRenderer.renderBucket`): for 0 < min < max the first pass
-        // steps 2^min sub-pixels, not 2^(max−min).
-        let max_step = if aa_min == aa_max {
-            min_step
-        } else if aa_min > 0 {
-            1 << aa_min
-        } else {
-            sub_pixel_size << (-aa_min)
-        };
-        let size = filter.size();
-        let fs = ((sub_pixel_size as f32) * (size * 0.5 - 0.5))
-            .ceil()
-            .max(0.0) as i32;
-        AaPlan {
-            sub_pixel_size,
-            min_step,
-            max_step,
-            fs,
-            fhs: size * 0.5,
-            thresh: contrast * 2f32.powi(aa_min),
-            samples: samples.max(1),
-            jitter: jitter && aa_max > 0,
-            sigma_order: sampler::sigma_order(aa_max),
-            filter,
-            sampler: crate::scene::Sampler::Bucket,
-        }
-    }
-}
 
 #[derive(Clone, Copy)]
 struct GridSample {

@@ -4,7 +4,8 @@
 //! before its first sub-pixel and has 2·fs+1 taps, so with supersampling it
 //! is asymmetric (it misses the last sub−1 samples right and below). We
 //! match it for pixel-level agreement with Sunflow.
-use super::{AaPlan, GridSample};
+use super::GridSample;
+use crate::render::data::AaPlan;
 use glam::{Vec3, Vec4};
 
 /// Where a bucket's pixels lie in its sample grid.

@@ -6,6 +6,25 @@ use crate::render::math::{Onb, Xform};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
+/// The nearer of a quadratic's roots `(t0 <= t1)` inside the open ray
+/// interval (tmin, tmax), or infinity when neither is. Compared in f64
+/// against the f32 interval, then rounded, as Sunflow does.
+pub fn nearest_root_in(roots: Option<(f64, f64)>, tmin: f32, tmax: f32) -> f32 {
+    let Some((t0, t1)) = roots else {
+        return f32::INFINITY;
+    };
+    let (lo, hi) = (tmin as f64, tmax as f64);
+    if t0 >= hi || t1 <= lo {
+        f32::INFINITY
+    } else if t0 > lo {
+        t0 as f32
+    } else if t1 < hi {
+        t1 as f32
+    } else {
+        f32::INFINITY
+    }
+}
+
 /// Roots of a·t² + b·t + c in ascending order (numerically stable form).
 #[inline]
 pub fn solve_quadratic(a: f64, b: f64, c: f64) -> Option<(f64, f64)> {
@@ -37,21 +56,7 @@ fn sphere_t(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
     // Roots compared in f64 against the f32 interval, then rounded: the
     // same arithmetic as Sunflow, which matters where a shadow ray restarts
     // exactly at a sphere hit (see `Ctx::shadow_opacity`).
-    match solve_quadratic(a, b, c) {
-        Some((t0, t1)) => {
-            let (lo, hi) = (tmin as f64, tmax as f64);
-            if t0 >= hi || t1 <= lo {
-                f32::INFINITY
-            } else if t0 > lo {
-                t0 as f32
-            } else if t1 < hi {
-                t1 as f32
-            } else {
-                f32::INFINITY
-            }
-        }
-        None => f32::INFINITY,
-    }
+    nearest_root_in(solve_quadratic(a, b, c), tmin, tmax)
 }
 
 pub fn sphere_intersect(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {

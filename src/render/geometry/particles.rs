@@ -46,21 +46,7 @@ impl Particles {
         let a = d.dot(d) as f64;
         let b = 2.0 * d.dot(oc) as f64;
         let cc = oc.dot(oc) as f64 - (self.radius * self.radius) as f64;
-        match super::analytic::solve_quadratic(a, b, cc) {
-            Some((t0, t1)) => {
-                let (lo, hi) = (tmin as f64, tmax as f64);
-                if t0 >= hi || t1 <= lo {
-                    f32::INFINITY
-                } else if t0 > lo {
-                    t0 as f32
-                } else if t1 < hi {
-                    t1 as f32
-                } else {
-                    f32::INFINITY
-                }
-            }
-            None => f32::INFINITY,
-        }
+        super::analytic::nearest_root_in(super::analytic::solve_quadratic(a, b, cc), tmin, tmax)
     }
 
     /// Closest hit; `hit.prim` is the particle (in BVH order).

@@ -7,14 +7,14 @@
 //! Photons are traced in fixed chunks of indices on rayon and the chunks are
 //! concatenated in index order, so every map built from them is the same on
 //! every run and every machine.
-use crate::render::build::RenderData;
 use crate::render::control::Ticker;
+use crate::render::data::RenderData;
 use crate::render::geometry::Hit;
 use crate::render::lights::Light;
 use crate::render::math::{luminance, Onb, Ray, Rgb};
 use crate::render::sampler::halton;
 use crate::render::shaders::{Shader, Tex};
-use crate::render::state::ShadingState;
+use crate::render::state::{Bounce, ShadingState};
 use crate::render::{Interrupted, RenderControl};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -447,7 +447,7 @@ impl Tracer<'_> {
                 (u.sin() * s) as f32,
                 (1.0 - v).sqrt() as f32,
             ));
-            self.trace_diffuse(st, Ray::new(st.p, w), power, out);
+            self.trace_bounce(st, Ray::new(st.p, w), Bounce::Diffuse, power, out);
             return true;
         }
         false
@@ -514,7 +514,7 @@ impl Tracer<'_> {
                     *power *= *specular / as_ as f32;
                     let u = 2.0 * PI * (rnd - ad) / as_;
                     let w = lobe(&basis, u, st.random(0, 1, 1), *exp);
-                    self.trace_reflection(st, Ray::new(st.p, w), power, out);
+                    self.trace_bounce(st, Ray::new(st.p, w), Bounce::Reflection, power, out);
                 }
             }
             Shader::Shiny {
@@ -534,7 +534,7 @@ impl Tracer<'_> {
                     // Scaled by kd/avg(kd) as in the reference.
                     *power *= kd / d as f32;
                     let r = Ray::new(st.p, mirror_dir(st));
-                    self.trace_reflection(st, r, power, out);
+                    self.trace_bounce(st, r, Bounce::Reflection, power, out);
                 }
             }
             Shader::Ward {
@@ -556,7 +556,7 @@ impl Tracer<'_> {
                 if rnd >= ad && rnd < ad + as_ {
                     *power *= *specular / as_ as f32;
                     let w = ward_dir(st, &basis, rnd / as_, st.random(0, 1, 1), *ax, *ay);
-                    self.trace_reflection(st, Ray::new(st.p, w), power, out);
+                    self.trace_bounce(st, Ray::new(st.p, w), Bounce::Reflection, power, out);
                 }
             }
             Shader::Uber {
@@ -582,12 +582,12 @@ impl Tracer<'_> {
                     if *glossyness == 0.0 {
                         *power *= kd / ad as f32;
                         let r = Ray::new(st.p, mirror_dir(st));
-                        self.trace_reflection(st, r, power, out);
+                        self.trace_bounce(st, r, Bounce::Reflection, power, out);
                     } else {
                         *power *= *specular / as_ as f32;
                         let u = 2.0 * PI * (rnd - as_) / as_;
                         let w = lobe(&basis, u, st.random(0, 1, 1), 1.0 / glossyness);
-                        self.trace_reflection(st, Ray::new(st.p, w), power, out);
+                        self.trace_bounce(st, Ray::new(st.p, w), Bounce::Reflection, power, out);
                     }
                 }
             }
@@ -599,7 +599,7 @@ impl Tracer<'_> {
                 st.faceforward();
                 *power *= *color / a;
                 let r = Ray::new(st.p, st.reflect_dir());
-                self.trace_reflection(st, r, power, out);
+                self.trace_bounce(st, r, Bounce::Reflection, power, out);
             }
             Shader::Glass {
                 eta,
@@ -645,7 +645,7 @@ impl Tracer<'_> {
             }
             *power *= refl / ar as f32;
             let r = Ray::new(st.p, st.reflect_dir());
-            self.trace_reflection(st, r, power, out);
+            self.trace_bounce(st, r, Bounce::Reflection, power, out);
         } else if rnd < ar + at {
             st.faceforward();
             let cos = st.cos_nd;
@@ -657,12 +657,12 @@ impl Tracer<'_> {
             let arg = 1.0 - neta * neta * (1.0 - cos * cos);
             if arg < 0.0 {
                 let r = Ray::new(st.p, st.reflect_dir());
-                self.trace_reflection(st, r, power, out);
+                self.trace_bounce(st, r, Bounce::Reflection, power, out);
             } else {
                 let nk = neta * cos - arg.sqrt();
                 let d = st.ray.d * neta + st.n * nk;
                 let r = Ray::new(st.refraction_origin(), d);
-                self.trace_refraction(st, r, power, out);
+                self.trace_bounce(st, r, Bounce::Refraction, power, out);
             }
         }
     }
@@ -672,35 +672,25 @@ impl Tracer<'_> {
         h.is_hit().then_some(h)
     }
 
-    fn trace_diffuse(&self, st: &ShadingState, ray: Ray, power: &mut Rgb, out: &mut Sink) {
-        if self.kind == StoreKind::Caustic
-            || st.diffuse_depth >= self.rd.depths.diffuse
+    /// A photon's bounce of `kind`, stored and scattered further where it
+    /// lands, while the trace depth of its kind allows (caustic photons take
+    /// no diffuse bounce).
+    fn trace_bounce(
+        &self,
+        st: &ShadingState,
+        ray: Ray,
+        kind: Bounce,
+        power: &mut Rgb,
+        out: &mut Sink,
+    ) {
+        if (kind == Bounce::Diffuse && self.kind == StoreKind::Caustic)
+            || !st.may_bounce(kind, &self.rd.depths)
             || out.tick.tick()
         {
             return;
         }
         if let Some(h) = self.hit(&ray) {
-            let mut s = st.diffuse_bounce(ray, h, 0);
-            self.shade(&mut s, power, out);
-        }
-    }
-
-    fn trace_reflection(&self, st: &ShadingState, ray: Ray, power: &mut Rgb, out: &mut Sink) {
-        if st.reflection_depth >= self.rd.depths.reflection || out.tick.tick() {
-            return;
-        }
-        if let Some(h) = self.hit(&ray) {
-            let mut s = st.reflection_bounce(ray, h, 0);
-            self.shade(&mut s, power, out);
-        }
-    }
-
-    fn trace_refraction(&self, st: &ShadingState, ray: Ray, power: &mut Rgb, out: &mut Sink) {
-        if st.refraction_depth >= self.rd.depths.refraction || out.tick.tick() {
-            return;
-        }
-        if let Some(h) = self.hit(&ray) {
-            let mut s = st.refraction_bounce(ray, h, 0);
+            let mut s = st.bounce(kind, ray, h, 0);
             self.shade(&mut s, power, out);
         }
     }

@@ -7,7 +7,7 @@
 //! `bias-samples`, gather rays put back the energy the clamp removed.
 use super::emit::{self, StoreKind};
 use super::{cosine_dir, final_gather, shade_own};
-use crate::render::build::RenderData;
+use crate::render::data::RenderData;
 use crate::render::math::{Ray, Rgb};
 use crate::render::state::ShadingState;
 use crate::render::trace::Ctx;

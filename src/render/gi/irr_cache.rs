@@ -21,7 +21,7 @@ use super::emit::{self, StoreKind};
 use super::grid_map::GridMap;
 use super::photon_map::GlobalKdMap;
 use super::{cosine_dir, final_gather, scene_bounds, shade_own};
-use crate::render::build::RenderData;
+use crate::render::data::RenderData;
 use crate::render::math::{Ray, Rgb};
 use crate::render::sampler;
 use crate::render::state::ShadingState;

@@ -17,7 +17,7 @@ mod kd;
 mod path;
 mod photon_map;
 
-use super::build::RenderData;
+use super::data::RenderData;
 use super::geometry::Hit;
 use super::math::{Ray, Rgb};
 use super::shaders::Shader;

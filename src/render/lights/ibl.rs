@@ -25,7 +25,8 @@
 //! the weight `radiance / pdf`; a shading point averages `weight · f · cos` over them.
 
 use crate::render::control::Ticker;
-use crate::render::sampler::{radical_inverse_base2, Distribution2D};
+use crate::render::distribution::Distribution2D;
+use crate::render::sampler::radical_inverse_base2;
 use crate::render::textures::{luminance, Texture};
 use crate::render::{Interrupted, RenderControl};
 use glam::{Mat3, Vec3};

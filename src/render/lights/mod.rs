@@ -9,7 +9,7 @@ pub mod sunsky;
 pub use area::TriangleLight;
 pub use cornell::CornellBox;
 
-use super::build::RenderData;
+use super::data::RenderData;
 use super::math::{Onb, Ray, Rgb};
 use super::state::{LightSample, ShadingState};
 use super::trace::{Ctx, SHADOW_BATCH};
@@ -394,4 +394,22 @@ pub fn prepare_light_samples(states: &mut [Option<ShadingState>], ctx: &mut Ctx)
         }
     }
     ctx.put_shadow_batch(batch);
+}
+
+/// Radiance of the lights that are seen as well as sampled.
+impl RenderData {
+    pub fn sky_radiance(&self, light: u32, dir: Vec3) -> Rgb {
+        match &self.lights[light as usize] {
+            Light::SunSky { sky, .. } => sky.sky_radiance(dir),
+            Light::Ibl { ibl, .. } => ibl.radiance(dir),
+            _ => Vec3::ZERO,
+        }
+    }
+
+    pub fn cornell_radiance(&self, light: u32, st: &mut ShadingState, ctx: &mut Ctx) -> Rgb {
+        match &self.lights[light as usize] {
+            Light::Cornell(cb) => cb.radiance(st, ctx),
+            _ => Vec3::ZERO,
+        }
+    }
 }

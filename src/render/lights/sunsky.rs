@@ -27,7 +27,7 @@
 //! polar cells, uniform in cos θ inside a cell so the pdf is constant per cell),
 //! weighted by luminance × solid angle.
 
-use crate::render::sampler::Distribution2D;
+use crate::render::distribution::Distribution2D;
 use glam::{Mat3, Vec3};
 use std::f64::consts::PI;
 
