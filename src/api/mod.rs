@@ -92,19 +92,32 @@ pub struct ApiConfig {
     pub webhooks: webhooks::WebhookPolicy,
 }
 
+/// The defaults of [`ApiConfig::default`]; `serve`'s flags show and use
+/// these same values.
+pub mod defaults {
+    pub const SUBMITS_PER_MINUTE: u32 = 120;
+    pub const AUTH_FAILURES_PER_MINUTE: u32 = 10;
+    pub const MAX_UPLOAD_MB: u64 = 256;
+    pub const MAX_UPLOAD_PARTS: u64 = 4096;
+    pub const MAX_UPLOAD_FOLDERS: u64 = 256;
+    pub const HEADER_TIMEOUT_SECONDS: u64 = 10;
+    pub const BODY_IDLE_TIMEOUT_SECONDS: u64 = 30;
+    pub const MAX_CONNECTIONS: u64 = 512;
+}
+
 impl Default for ApiConfig {
     fn default() -> Self {
         ApiConfig {
             token: None,
             users: None,
-            submits_per_minute: 120,
-            auth_failures_per_minute: 10,
-            max_upload_bytes: 256 << 20,
-            max_upload_parts: 4096,
-            max_upload_folders: 256,
-            header_timeout: Duration::from_secs(10),
-            body_idle_timeout: Duration::from_secs(30),
-            max_connections: 512,
+            submits_per_minute: defaults::SUBMITS_PER_MINUTE,
+            auth_failures_per_minute: defaults::AUTH_FAILURES_PER_MINUTE,
+            max_upload_bytes: defaults::MAX_UPLOAD_MB << 20,
+            max_upload_parts: defaults::MAX_UPLOAD_PARTS as usize,
+            max_upload_folders: defaults::MAX_UPLOAD_FOLDERS as usize,
+            header_timeout: Duration::from_secs(defaults::HEADER_TIMEOUT_SECONDS),
+            body_idle_timeout: Duration::from_secs(defaults::BODY_IDLE_TIMEOUT_SECONDS),
+            max_connections: defaults::MAX_CONNECTIONS as usize,
             allowed_origins: Vec::new(),
             webhooks: webhooks::WebhookPolicy::default(),
         }

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 mod blob_upload;
 mod check;
+mod farm_flags;
 mod healthcheck;
 mod render;
 mod render_process;

@@ -1,7 +1,8 @@
 //! `sunfarm serve`: flags (each also an environment variable), logging,
 //! signals. The service itself is [`crate::api::serve`].
+use crate::api::defaults as api_defaults;
 use crate::api::ApiConfig;
-use crate::farm::{FarmConfig, OrphanPolicy};
+use crate::farm::{defaults, FarmConfig, OrphanPolicy};
 use clap::{Args, ValueEnum};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -45,10 +46,6 @@ pub struct ServeArgs {
     /// --tags`: it renders only jobs whose `requires` tags it all has.
     #[arg(long, env = "SUNFARM_TAGS", value_parser = super::parse_tags)]
     pub tags: Option<crate::farm::tags::Tags>,
-    /// Seconds a bucket lease lasts without renewal (a dead process's buckets
-    /// go back to the queue after this).
-    #[arg(long, env = "SUNFARM_LEASE_SECONDS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
-    pub lease_seconds: u64,
     /// Require `Authorization: Bearer <TOKEN>` on /v1/* and /metrics.
     #[arg(long, env = "SUNFARM_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
@@ -59,11 +56,11 @@ pub struct ServeArgs {
     pub users: Option<PathBuf>,
     /// Submits per user and minute (up to that many at once); more get 429
     /// with Retry-After. 0 = no limit.
-    #[arg(long, env = "SUNFARM_SUBMITS_PER_MINUTE", default_value_t = 120)]
+    #[arg(long, env = "SUNFARM_SUBMITS_PER_MINUTE", default_value_t = api_defaults::SUBMITS_PER_MINUTE)]
     pub submits_per_minute: u32,
     /// Failed authentications per client address and minute; past that the
     /// address gets 429 with Retry-After. 0 = no limit.
-    #[arg(long, env = "SUNFARM_AUTH_FAILURES_PER_MINUTE", default_value_t = 10)]
+    #[arg(long, env = "SUNFARM_AUTH_FAILURES_PER_MINUTE", default_value_t = api_defaults::AUTH_FAILURES_PER_MINUTE)]
     pub auth_failures_per_minute: u32,
     /// Listen on a non-loopback address without a token (anyone who can
     /// reach it may submit and delete jobs). Without it, such a `--listen`
@@ -71,32 +68,19 @@ pub struct ServeArgs {
     #[arg(long, env = "SUNFARM_ALLOW_OPEN")]
     pub allow_open: bool,
     /// Largest upload (scene plus assets), in MiB.
-    #[arg(long, env = "SUNFARM_MAX_UPLOAD_MB", default_value_t = 256)]
+    #[arg(long, env = "SUNFARM_MAX_UPLOAD_MB", default_value_t = api_defaults::MAX_UPLOAD_MB)]
     pub max_upload_mb: u64,
     /// Largest image accepted, in pixels (width × height).
-    #[arg(long, env = "SUNFARM_MAX_PIXELS", default_value_t = 67_108_864)]
+    #[arg(long, env = "SUNFARM_MAX_PIXELS", default_value_t = defaults::MAX_PIXELS)]
     pub max_pixels: u64,
     /// Largest samples per pixel accepted (4^aa_max × samples).
-    #[arg(long, env = "SUNFARM_MAX_SAMPLES", default_value_t = 65_536)]
+    #[arg(long, env = "SUNFARM_MAX_SAMPLES", default_value_t = defaults::MAX_SAMPLES_PER_PIXEL)]
     pub max_samples: u64,
     /// Most frames of one sequence job; a larger frame set is refused (422).
-    #[arg(long, env = "SUNFARM_MAX_FRAMES", default_value_t = 10_000)]
+    #[arg(long, env = "SUNFARM_MAX_FRAMES", default_value_t = defaults::MAX_FRAMES)]
     pub max_frames: u64,
-    /// Seconds to let in-flight buckets finish on SIGTERM/SIGINT before
-    /// releasing their leases.
-    #[arg(long, env = "SUNFARM_SHUTDOWN_GRACE", default_value_t = 20)]
-    pub shutdown_grace: u64,
-    /// Seconds one bucket may render (and one scene may build) before it
-    /// fails; it counts toward the bucket's retries.
-    #[arg(long, env = "SUNFARM_MAX_BUCKET_SECONDS", default_value_t = 3600, value_parser = clap::value_parser!(u64).range(1..))]
-    pub max_bucket_seconds: u64,
     #[command(flatten)]
-    pub budget: super::BudgetArgs,
-    #[command(flatten)]
-    pub exr: super::ExrArgs,
-    /// Log format.
-    #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
-    pub log_format: LogFormat,
+    pub render: super::farm_flags::RenderFlags,
     // --- start-up recovery of job folders the database does not list ---
     /// Start even though the database lists no jobs while DATA/jobs/ holds
     /// rendered job folders (a replaced or restored database): move those
@@ -147,19 +131,19 @@ fn parse_retention(raw: &str) -> Result<Duration, String> {
 pub struct HttpLimitArgs {
     /// Seconds a connection has to send a request's headers (also how long
     /// an idle keep-alive connection stays open).
-    #[arg(long, env = "SUNFARM_HEADER_TIMEOUT_SECONDS", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=3600))]
+    #[arg(long, env = "SUNFARM_HEADER_TIMEOUT_SECONDS", default_value_t = api_defaults::HEADER_TIMEOUT_SECONDS, value_parser = clap::value_parser!(u64).range(1..=3600))]
     pub header_timeout_seconds: u64,
     /// Seconds a request body may send nothing before it is aborted (408).
-    #[arg(long, env = "SUNFARM_BODY_IDLE_TIMEOUT_SECONDS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=3600))]
+    #[arg(long, env = "SUNFARM_BODY_IDLE_TIMEOUT_SECONDS", default_value_t = api_defaults::BODY_IDLE_TIMEOUT_SECONDS, value_parser = clap::value_parser!(u64).range(1..=3600))]
     pub body_idle_timeout_seconds: u64,
     /// Most connections served at once; more wait until one closes.
-    #[arg(long, env = "SUNFARM_MAX_CONNECTIONS", default_value_t = 512, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    #[arg(long, env = "SUNFARM_MAX_CONNECTIONS", default_value_t = api_defaults::MAX_CONNECTIONS, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub max_connections: u64,
     /// Most multipart parts in one upload.
-    #[arg(long, env = "SUNFARM_MAX_UPLOAD_PARTS", default_value_t = 4096, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    #[arg(long, env = "SUNFARM_MAX_UPLOAD_PARTS", default_value_t = api_defaults::MAX_UPLOAD_PARTS, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub max_upload_parts: u64,
     /// Most folders the asset paths of one upload may create.
-    #[arg(long, env = "SUNFARM_MAX_UPLOAD_FOLDERS", default_value_t = 256, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
+    #[arg(long, env = "SUNFARM_MAX_UPLOAD_FOLDERS", default_value_t = api_defaults::MAX_UPLOAD_FOLDERS, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
     pub max_upload_folders: u64,
     /// Origins (`scheme://host[:port]`, comma-separated) besides the
     /// server's own whose browser pages may submit, change or delete jobs.
@@ -244,7 +228,7 @@ pub fn run(args: ServeArgs) -> ExitCode {
         },
         None => None,
     };
-    init_logging(args.log_format);
+    init_logging(args.render.log_format);
     if users.is_none()
         && args.token.as_deref().is_none_or(str::is_empty)
         && !args.listen.ip().is_loopback()
@@ -259,15 +243,11 @@ pub fn run(args: ServeArgs) -> ExitCode {
     if let Some(threads) = args.threads {
         farm.threads = threads;
     }
-    farm.lease = Duration::from_secs(args.lease_seconds);
     farm.tags = args.tags.clone().unwrap_or_default();
     farm.max_pixels = args.max_pixels;
     farm.max_samples_per_pixel = args.max_samples;
     farm.max_frames = args.max_frames;
-    farm.shutdown_grace = Duration::from_secs(args.shutdown_grace);
-    farm.max_bucket_time = Duration::from_secs(args.max_bucket_seconds);
-    farm.budget = args.budget.limits();
-    farm.exr = args.exr.options(false);
+    args.render.apply(&mut farm);
     farm.orphans = match (args.adopt_orphans, args.discard_orphans) {
         (true, _) => OrphanPolicy::Adopt,
         (_, true) => OrphanPolicy::Discard,
@@ -303,16 +283,9 @@ pub fn run(args: ServeArgs) -> ExitCode {
             secret: args.webhook_secret.clone().filter(|s| !s.is_empty()),
         },
     };
-    let runtime = match tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .thread_name("sunfarm-http")
-        .build()
-    {
+    let runtime = match super::farm_flags::runtime("serve", "sunfarm-http", None) {
         Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("sunfarm serve: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
+        Err(code) => return code,
     };
     let result = runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind(args.listen)
@@ -325,12 +298,5 @@ pub fn run(args: ServeArgs) -> ExitCode {
     // Render threads still busy after the grace period are abandoned: their
     // leases were released and the database is closed.
     runtime.shutdown_timeout(Duration::from_secs(1));
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!(error = %e, "sunfarm serve failed");
-            eprintln!("sunfarm serve: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    super::farm_flags::exit_code("serve", result)
 }

@@ -1,7 +1,7 @@
 //! `sunfarm worker`: a render-only process of a PostgreSQL farm. It runs the
 //! same farm as `sunfarm serve` (the same scheduler, leases and storage),
 //! without HTTP.
-use super::serve::{init_logging, shutdown_signal, LogFormat};
+use super::serve::{init_logging, shutdown_signal};
 use crate::farm::{Farm, FarmConfig, ProcessKind};
 use clap::Args;
 use std::path::PathBuf;
@@ -25,29 +25,12 @@ pub struct WorkerArgs {
     /// tags of letters, digits, `-`, `_` and `.`, 32 bytes each.
     #[arg(long, env = "SUNFARM_WORKER_TAGS", value_parser = super::parse_tags)]
     pub tags: Option<crate::farm::tags::Tags>,
-    /// Seconds a bucket lease lasts without renewal; a killed worker's
-    /// buckets are rendered again by others after this.
-    #[arg(long, env = "SUNFARM_LEASE_SECONDS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
-    pub lease_seconds: u64,
     /// Cache folder for job scenes [default: a fresh folder in the temporary
     /// directory, removed on exit].
     #[arg(long, env = "SUNFARM_DATA")]
     pub data: Option<PathBuf>,
-    /// Seconds to let in-flight buckets finish on SIGTERM/SIGINT before
-    /// releasing their leases.
-    #[arg(long, env = "SUNFARM_SHUTDOWN_GRACE", default_value_t = 20)]
-    pub shutdown_grace: u64,
-    /// Seconds one bucket may render (and one scene may build) before it
-    /// fails; it counts toward the bucket's retries.
-    #[arg(long, env = "SUNFARM_MAX_BUCKET_SECONDS", default_value_t = 3600, value_parser = clap::value_parser!(u64).range(1..))]
-    pub max_bucket_seconds: u64,
     #[command(flatten)]
-    pub budget: super::BudgetArgs,
-    #[command(flatten)]
-    pub exr: super::ExrArgs,
-    /// Log format.
-    #[arg(long, env = "SUNFARM_LOG_FORMAT", value_enum, default_value = "text")]
-    pub log_format: LogFormat,
+    pub render: super::farm_flags::RenderFlags,
     /// Serve `GET /healthz` (the process is up) and `GET /readyz` (database
     /// reachable, cache writable, not shutting down) on this address, for
     /// container and Kubernetes probes [default: no HTTP at all].
@@ -56,7 +39,7 @@ pub struct WorkerArgs {
 }
 
 pub fn run(args: WorkerArgs) -> ExitCode {
-    init_logging(args.log_format);
+    init_logging(args.render.log_format);
     if !crate::store::is_postgres_url(&args.database_url) {
         eprintln!(
             "sunfarm worker: --database-url must be postgres://… (with SQLite, `sunfarm serve` renders itself)"
@@ -75,22 +58,10 @@ pub fn run(args: WorkerArgs) -> ExitCode {
     if let Some(threads) = args.threads {
         config.threads = threads as usize;
     }
-    config.lease = Duration::from_secs(args.lease_seconds);
-    config.shutdown_grace = Duration::from_secs(args.shutdown_grace);
-    config.max_bucket_time = Duration::from_secs(args.max_bucket_seconds);
-    config.budget = args.budget.limits();
-    config.exr = args.exr.options(false);
-    let runtime = match tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .worker_threads(2)
-        .thread_name("sunfarm-worker")
-        .build()
-    {
+    args.render.apply(&mut config);
+    let runtime = match super::farm_flags::runtime("worker", "sunfarm-worker", Some(2)) {
         Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("sunfarm worker: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
+        Err(code) => return code,
     };
     let health_listen = args.health_listen;
     let result = runtime.block_on(async move {
@@ -135,12 +106,5 @@ pub fn run(args: WorkerArgs) -> ExitCode {
     if temp_cache {
         let _ = std::fs::remove_dir_all(&data);
     }
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!(error = %e, "sunfarm worker failed");
-            eprintln!("sunfarm worker: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    super::farm_flags::exit_code("worker", result)
 }

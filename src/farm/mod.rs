@@ -169,6 +169,23 @@ pub struct PanicInjection {
     pub times: i64,
 }
 
+/// The defaults of [`FarmConfig::new`]; the command-line flags of `serve`
+/// and `worker` show and use these same values.
+pub mod defaults {
+    /// Seconds a bucket lease lasts without renewal.
+    pub const LEASE_SECONDS: u64 = 30;
+    /// Seconds shutdown waits for in-flight buckets.
+    pub const SHUTDOWN_GRACE_SECONDS: u64 = 20;
+    /// Seconds one bucket may render (and one scene may build).
+    pub const MAX_BUCKET_SECONDS: u64 = 3600;
+    /// Largest accepted image, in pixels (8192 × 8192).
+    pub const MAX_PIXELS: u64 = 67_108_864;
+    /// Largest accepted samples per pixel.
+    pub const MAX_SAMPLES_PER_PIXEL: u64 = 65_536;
+    /// Most frames of one sequence job.
+    pub const MAX_FRAMES: u64 = 10_000;
+}
+
 impl FarmConfig {
     pub fn new(data_dir: impl Into<PathBuf>) -> FarmConfig {
         FarmConfig {
@@ -177,14 +194,14 @@ impl FarmConfig {
             kind: ProcessKind::Serve,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             name: None,
-            max_pixels: 67_108_864,
-            max_samples_per_pixel: 65_536,
-            max_frames: 10_000,
+            max_pixels: defaults::MAX_PIXELS,
+            max_samples_per_pixel: defaults::MAX_SAMPLES_PER_PIXEL,
+            max_frames: defaults::MAX_FRAMES,
             worker_id: None,
-            lease: Duration::from_secs(30),
-            shutdown_grace: Duration::from_secs(20),
+            lease: Duration::from_secs(defaults::LEASE_SECONDS),
+            shutdown_grace: Duration::from_secs(defaults::SHUTDOWN_GRACE_SECONDS),
             max_bucket_failures: 4,
-            max_bucket_time: Duration::from_secs(3600),
+            max_bucket_time: Duration::from_secs(defaults::MAX_BUCKET_SECONDS),
             budget: crate::render::budget::Limits::for_this_machine(),
             render_exe: None,
             submit_threads: 2,

@@ -17,7 +17,6 @@ pub enum Interp {
 /// A parameter value. Single texcoords and matrix arrays are read for
 /// completeness; no plugin parameter of the description uses them.
 #[derive(Clone, Debug)]
-#[allow(dead_code)]
 pub enum PValue {
     Str(String),
     Bool(bool),

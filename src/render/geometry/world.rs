@@ -591,6 +591,8 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::math::Xform;
+    use crate::scene::Transform;
 
     /// A unit sphere moving from x = 0 at t = 0 to x = 4 at t = 1.
     fn moving_sphere() -> World {
