@@ -57,6 +57,7 @@ async fn claim_throughput(workers: usize, processes: usize, connections: u32, bu
             })
             .collect(),
         files: Vec::new(),
+        blobs: Vec::new(),
         sequence: None,
         requires: String::new(),
         notify_url: None,

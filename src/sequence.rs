@@ -257,7 +257,7 @@ mod tests {
             "1000000000",
             "99999999999999999999",
         ] {
-            assert!(!matches!(parse_frames(bad, 100), Ok(_)), "{bad:?} accepted");
+            assert!(parse_frames(bad, 100).is_err(), "{bad:?} accepted");
         }
         assert_eq!(
             parse_frames("1-10001", 10_000),

@@ -221,7 +221,7 @@ async fn upload_part_count_depth_folder_and_clash_limits() {
             .contains("components"),
         "{body}"
     );
-    let ok = vec!["d"; 3].join("/");
+    let ok = ["d"; 3].join("/");
     let (status, body) = post_form(
         &server,
         form(&[("scene", "a.sc", scene), ("asset", &ok, b"x")]),

@@ -48,6 +48,13 @@ fn spawn_server(data: &Path, threads: usize) -> Binary {
             let _ = tx.send(line);
         }
     });
+    // Owned (killed on drop) before waiting, so a server that never gets
+    // ready does not outlive the failed test.
+    let mut server = Binary {
+        child,
+        base: String::new(),
+        log,
+    };
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
         let line = rx
@@ -55,11 +62,8 @@ fn spawn_server(data: &Path, threads: usize) -> Binary {
             .expect("server did not report its address");
         if let Some(rest) = line.split("listen=").nth(1) {
             let addr = rest.split_whitespace().next().unwrap();
-            return Binary {
-                child,
-                base: format!("http://{addr}"),
-                log,
-            };
+            server.base = format!("http://{addr}");
+            return server;
         }
     }
 }

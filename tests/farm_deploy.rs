@@ -190,7 +190,7 @@ fn dockerfile_is_multi_stage_non_root_with_a_data_volume() {
     let user = text
         .lines()
         .filter_map(|l| l.strip_prefix("USER "))
-        .last()
+        .next_back()
         .expect("no USER");
     assert!(
         !user.starts_with("root") && !user.starts_with('0'),

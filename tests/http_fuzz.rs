@@ -88,21 +88,19 @@ fn query(rng: &mut Rng, ids: &[String]) -> String {
 }
 
 fn path_of(rng: &mut Rng, template: &str, ids: &[String]) -> String {
+    // Drawn in this order whatever the template uses, so a seed replays.
+    let id = ident(rng, ids);
+    let file = *rng.pick(&["app.js", "frames.js", "app.css", "x", "..%2f"]);
+    // The empty file's SHA-256 (a body may match it), and malformed names.
+    let sha256 = *rng.pick(&[
+        "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855",
+        "E3B0",
+        "..%2f",
+    ]);
     template
-        .replace("{id}", &ident(rng, ids))
-        .replace(
-            "{file}",
-            *rng.pick(&["app.js", "frames.js", "app.css", "x", "..%2f"]),
-        )
-        // The empty file's SHA-256 (a body may match it), and malformed names.
-        .replace(
-            "{sha256}",
-            *rng.pick(&[
-                "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855",
-                "E3B0",
-                "..%2f",
-            ]),
-        )
+        .replace("{id}", &id)
+        .replace("{file}", file)
+        .replace("{sha256}", sha256)
 }
 
 fn asset_name(rng: &mut Rng) -> String {
@@ -323,7 +321,7 @@ async fn random_requests_never_get_a_server_error() {
     let seed: u64 = std::env::var("SUNFARM_FUZZ_SEED")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(0x5EED_13);
+        .unwrap_or(0x005E_ED13);
     let budget = std::env::var("SUNFARM_FUZZ_SECONDS")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -373,7 +371,7 @@ async fn random_requests_never_get_a_server_error() {
     let mut sent = 0usize;
     let mut statuses = std::collections::BTreeMap::<u16, usize>::new();
     while Instant::now() < deadline && sent < max_requests {
-        if sent % 40 == 0 {
+        if sent.is_multiple_of(40) {
             // Real ids to aim at: a valid job now and then.
             let r = client
                 .post(server.url("/v1/jobs"))

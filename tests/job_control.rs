@@ -2,7 +2,7 @@
 //! restart and for sequences), requeue of canceled and failed jobs, the dry
 //! run, the bucket timeline, the ETA, retention and bulk delete, and the new
 //! metrics. (Remote workers: `tests/scale_out.rs`.)
-use crate::common;
+mod common;
 
 use common::*;
 use reqwest::Method;
@@ -11,11 +11,12 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use sunfarm::api::ApiConfig;
 
 /// The ETA test measures throughput: it runs alone (write), the other tests
-/// of this file beside each other (read).
-static QUIET: std::sync::RwLock<()> = std::sync::RwLock::new(());
+/// of this file beside each other (read). This file is its own test binary
+/// (not in `suite`), so no other file's tests run beside it either.
+static QUIET: tokio::sync::RwLock<()> = tokio::sync::RwLock::const_new(());
 
-fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
-    QUIET.read().unwrap_or_else(|p| p.into_inner())
+async fn shared() -> tokio::sync::RwLockReadGuard<'static, ()> {
+    QUIET.read().await
 }
 
 async fn post(server: &TestServer, path: &str) -> (u16, Value) {
@@ -92,7 +93,7 @@ async fn assert_held(server: &TestServer, id: &str) -> i64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pause_holds_across_a_restart_and_resume_completes() {
-    let _shared = shared();
+    let _shared = shared().await;
     let server = TestServer::start().await;
     let scene = slow_scene(256, 192);
     let job = server.submit_ok(&scene, "?name=pausable").await;
@@ -146,7 +147,7 @@ async fn pause_holds_across_a_restart_and_resume_completes() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_paused_sequence_holds_and_resumes_to_every_frame() {
-    let _shared = shared();
+    let _shared = shared().await;
     let server = TestServer::start().await;
     let frame = slow_scene(128, 96);
     let mut form = reqwest::multipart::Form::new()
@@ -192,7 +193,7 @@ async fn a_paused_sequence_holds_and_resumes_to_every_frame() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn requeue_of_a_canceled_job_renders_only_the_missing_buckets() {
-    let _shared = shared();
+    let _shared = shared().await;
     let server = TestServer::start().await;
     let scene = slow_scene(256, 192);
     let job = server.submit_ok(&scene, "?name=requeue").await;
@@ -250,7 +251,7 @@ async fn requeue_of_a_canceled_job_renders_only_the_missing_buckets() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn requeue_of_a_failed_job_resets_its_failures() {
-    let _shared = shared();
+    let _shared = shared().await;
     // Bucket 3 panics on its first 4 claims: the job fails. Requeued, its
     // 5th claim renders.
     let server = TestServer::start_with(
@@ -296,7 +297,7 @@ fn job_folders(server: &TestServer) -> Vec<String> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn check_answers_the_summary_and_creates_nothing() {
-    let _shared = shared();
+    let _shared = shared().await;
     let api = ApiConfig {
         max_upload_bytes: 64 << 10,
         ..ApiConfig::default()
@@ -380,7 +381,7 @@ async fn check_answers_the_summary_and_creates_nothing() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_timeline_tells_each_buckets_story() {
-    let _shared = shared();
+    let _shared = shared().await;
     let server = TestServer::start().await;
     let job = server.submit_ok(&tiny_scene(), "").await;
     let id = id_of(&job);
@@ -453,7 +454,7 @@ fn uniform_scene() -> String {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_eta_converges_by_half_the_buckets() {
-    let _alone = QUIET.write().unwrap_or_else(|p| p.into_inner());
+    let _alone = QUIET.write().await;
     let server = TestServer::start().await;
     let job = server.submit_ok(&uniform_scene(), "?name=eta").await;
     let id = id_of(&job);
@@ -515,7 +516,7 @@ async fn the_eta_converges_by_half_the_buckets() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn retention_and_bulk_delete_remove_jobs_and_files() {
-    let _shared = shared();
+    let _shared = shared().await;
     let server = TestServer::start_with(
         |c| c.retention.completed = Some(Duration::from_secs(1)),
         ApiConfig::default(),
@@ -581,7 +582,7 @@ async fn retention_and_bulk_delete_remove_jobs_and_files() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn metrics_count_paused_jobs_and_time_buckets_and_queue_waits() {
-    let _shared = shared();
+    let _shared = shared().await;
     let server = TestServer::start().await;
     let job = server.submit_ok(&tiny_scene(), "").await;
     server.wait_status(&id_of(&job), "completed").await;

@@ -177,10 +177,9 @@ async fn verify_full_checks_the_certificate_against_the_root_given() {
     // Without the root certificate (only the public web roots) the server's
     // certificate is refused: verification is not a formality.
     let unverified = with_params(db.url(), Some("localhost"), &[("sslmode", "verify-full")]);
-    let err = Store::connect(&unverified)
-        .await
-        .err()
-        .expect("verify-full without the server's root certificate connected");
+    let Err(err) = Store::connect(&unverified).await else {
+        panic!("verify-full without the server's root certificate connected");
+    };
     let message = err.to_string();
     assert!(message.contains("certificate"), "{message}");
 }

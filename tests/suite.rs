@@ -3,6 +3,8 @@
 //! separate binaries, and linking each against the whole service cost more
 //! than running them). Run one file's tests with its module name as the
 //! filter, e.g. `cargo test --release --test suite farm_jobs::`.
+//! `tests/job_control.rs` stays a binary of its own: its ETA test measures
+//! throughput and must not share the machine with other files' tests.
 
 mod common;
 mod conformance;
@@ -25,7 +27,6 @@ mod farm_sequences;
 mod farm_webhooks;
 mod farm_workers;
 mod http_fuzz;
-mod job_control;
 mod postgres_tls;
 mod readme_examples;
 mod render_bvh;

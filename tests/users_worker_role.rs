@@ -39,6 +39,9 @@ fn spawn(args: &[&str], ready: &str) -> (Proc, String) {
     }
     let mut child = cmd.spawn().unwrap();
     let stderr = child.stderr.take().unwrap();
+    // Owned (killed on drop) before waiting, so a process that never gets
+    // ready does not outlive the failed test.
+    let child = Proc(child);
     let (tx, rx) = std::sync::mpsc::channel::<String>();
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
@@ -59,7 +62,7 @@ fn spawn(args: &[&str], ready: &str) -> (Proc, String) {
             });
         seen.push(line.clone());
         if line.contains(ready) {
-            return (Proc(child), line);
+            return (child, line);
         }
     }
 }

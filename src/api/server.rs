@@ -138,11 +138,11 @@ pub(super) fn ensure_fd_headroom(max_connections: usize) {
         if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
             return;
         }
-        let current = lim.rlim_cur as u64;
+        let current = lim.rlim_cur;
         if current >= needed {
             return;
         }
-        let raised = needed.min(lim.rlim_max as u64);
+        let raised = needed.min(lim.rlim_max);
         if raised > current {
             lim.rlim_cur = raised as libc::rlim_t;
             // SAFETY: as above.

@@ -39,7 +39,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Run the HTTP job service.
-    Serve(ServeArgs),
+    Serve(Box<ServeArgs>),
     /// Render one scene to an image file (.exr, .png or .hdr).
     Render(RenderArgs),
     /// Parse and validate a scene; print a summary or `file:line:col: message`.
@@ -131,7 +131,7 @@ pub(crate) fn parse_tags(
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Serve(args) => serve::run(args),
+        Command::Serve(args) => serve::run(*args),
         Command::Render(args) => render::run(args),
         Command::Check(args) => check::run(args),
         Command::Worker(args) => worker::run(args),

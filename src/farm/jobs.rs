@@ -725,30 +725,6 @@ pub fn scene_path(farm: &Farm, job: &JobRecord) -> PathBuf {
     farm.job_paths(&job.id).scene_dir().join(&job.scene_file)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::sanitize_asset_path;
-
-    #[test]
-    fn asset_paths_stay_in_the_sandbox() {
-        assert_eq!(sanitize_asset_path("tex/wood.png").unwrap(), "tex/wood.png");
-        assert_eq!(sanitize_asset_path("./a//b.png").unwrap(), "a/b.png");
-        for bad in [
-            "",
-            "/etc/passwd",
-            "../x.png",
-            "a/../../x",
-            "C:\\x.png",
-            "a\\b",
-            "c:x",
-            ".",
-            "a/\u{0}b",
-        ] {
-            assert!(sanitize_asset_path(bad).is_err(), "{bad:?} accepted");
-        }
-    }
-}
-
 impl Farm {
     /// Runs a submission check on the submit pool. At most 64 are checked
     /// or wait; more get [`SubmitError::Busy`] (503).
@@ -802,6 +778,30 @@ impl Farm {
                 "checking the scene panicked: {panic}"
             ))),
             Err(_) => Err(SubmitError::Internal("submit pool stopped".into())),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sanitize_asset_path;
+
+    #[test]
+    fn asset_paths_stay_in_the_sandbox() {
+        assert_eq!(sanitize_asset_path("tex/wood.png").unwrap(), "tex/wood.png");
+        assert_eq!(sanitize_asset_path("./a//b.png").unwrap(), "a/b.png");
+        for bad in [
+            "",
+            "/etc/passwd",
+            "../x.png",
+            "a/../../x",
+            "C:\\x.png",
+            "a\\b",
+            "c:x",
+            ".",
+            "a/\u{0}b",
+        ] {
+            assert!(sanitize_asset_path(bad).is_err(), "{bad:?} accepted");
         }
     }
 }

@@ -105,6 +105,7 @@ impl Camera {
     /// (W−1) and (H−1) while the bucket renderer samples pixel centres, so
     /// the frustum sits half a pixel toward +x/+y. Fisheye and spherical
     /// divide by W and H.
+    #[allow(clippy::too_many_arguments)]
     pub fn ray(
         &self,
         x: f32,

@@ -40,11 +40,11 @@ impl Onb {
         Onb { u, v, w }
     }
     #[inline]
-    pub fn to_world(&self, a: Vec3) -> Vec3 {
+    pub fn to_world(self, a: Vec3) -> Vec3 {
         self.u * a.x + self.v * a.y + self.w * a.z
     }
     #[inline]
-    pub fn to_local(&self, a: Vec3) -> Vec3 {
+    pub fn to_local(self, a: Vec3) -> Vec3 {
         Vec3::new(a.dot(self.u), a.dot(self.v), a.dot(self.w))
     }
     pub fn flip_w(&mut self) {

@@ -115,10 +115,12 @@ impl<'a, 'c> FileParser<'a, 'c> {
             b"color" | b"col" => PValue::Color(self.sca_color()?),
             b"point" | b"pnt" => PValue::Point(self.vec3("a point value")?),
             b"vector" | b"vec" => PValue::Vector(self.vec3("a vector value")?),
-            b"texcoord" | b"tex" => PValue::Tex(glam::Vec2::new(
-                self.float("texcoord")?,
-                self.float("texcoord")?,
-            )),
+            b"texcoord" | b"tex" => {
+                // Checked, not kept: no plugin reads a single texcoord.
+                self.float("texcoord")?;
+                self.float("texcoord")?;
+                PValue::Tex
+            }
             b"matrix" | b"mat" => PValue::Matrix(self.matrix()?),
             b"string[]" | b"str[]" => {
                 let n = self.count("string[]")?;
@@ -161,13 +163,13 @@ impl<'a, 'c> FileParser<'a, 'c> {
                 PValue::TexArr(interp, self.vec2_array(n, "texcoord[]")?)
             }
             b"matrix[]" | b"mat[]" => {
-                let interp = self.interp();
+                // Checked, not kept: no plugin reads a matrix array.
+                self.interp();
                 let n = self.count("matrix[]")?;
-                let mut v = Vec::with_capacity(self.capacity_for(n, 16));
                 for _ in 0..n {
-                    v.push(self.matrix()?);
+                    self.matrix()?;
                 }
-                PValue::MatArr(interp, v)
+                PValue::MatArr
             }
             _ => return Err(self.expected("a parameter type", Some(ty))),
         })

@@ -14,8 +14,8 @@ pub enum Interp {
     FaceVarying,
 }
 
-/// A parameter value. Single texcoords and matrix arrays are read for
-/// completeness; no plugin parameter of the description uses them.
+/// A parameter value. Single texcoords and matrix arrays are checked but
+/// not kept: no plugin parameter of the description uses them.
 #[derive(Clone, Debug)]
 pub enum PValue {
     Str(String),
@@ -25,7 +25,7 @@ pub enum PValue {
     Color(Color),
     Point(Vec3),
     Vector(Vec3),
-    Tex(Vec2),
+    Tex,
     Matrix(Mat4),
     StrArr(Vec<String>),
     IntArr(Vec<i32>),
@@ -33,7 +33,7 @@ pub enum PValue {
     PointArr(Interp, Vec<Vec3>),
     VectorArr(Interp, Vec<Vec3>),
     TexArr(Interp, Vec<Vec2>),
-    MatArr(Interp, Vec<Mat4>),
+    MatArr,
 }
 
 impl PValue {
@@ -46,7 +46,7 @@ impl PValue {
             PValue::Color(_) => "color",
             PValue::Point(_) => "point",
             PValue::Vector(_) => "vector",
-            PValue::Tex(_) => "texcoord",
+            PValue::Tex => "texcoord",
             PValue::Matrix(_) => "matrix",
             PValue::StrArr(_) => "string[]",
             PValue::IntArr(_) => "integer[]",
@@ -54,7 +54,7 @@ impl PValue {
             PValue::PointArr(..) => "point[]",
             PValue::VectorArr(..) => "vector[]",
             PValue::TexArr(..) => "texcoord[]",
-            PValue::MatArr(..) => "matrix[]",
+            PValue::MatArr => "matrix[]",
         }
     }
 }

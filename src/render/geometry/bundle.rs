@@ -81,6 +81,8 @@ impl Pyramid {
             area += (cs[1 + k] - centre).cross(cs[1 + (k + 1) % nb] - centre);
         }
         let len = area.length();
+        // Written so that a NaN length is refused too.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(len > 0.0) {
             return None;
         }
@@ -111,6 +113,8 @@ impl Pyramid {
             let (a, b) = (cs[1 + k], cs[1 + (k + 1) % nb]);
             let n = (a - c[0]).cross(b - c[0]);
             let len = n.length();
+            // Written so that a NaN length is skipped too.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(len > 0.0) {
                 continue;
             }
@@ -129,8 +133,8 @@ impl Pyramid {
     fn transformed(&self, m: &Mat4) -> Option<Pyramid> {
         let mut base = [Vec3::ZERO; MAX_BASE];
         let nb = self.ncorners - 1;
-        for k in 0..nb {
-            base[k] = m.transform_point3a(self.corners[k + 1]).into();
+        for (b, &c) in base.iter_mut().zip(&self.corners[1..=nb]) {
+            *b = m.transform_point3a(c).into();
         }
         Pyramid::new(m.transform_point3a(self.corners[0]).into(), &base[..nb])
     }

@@ -19,7 +19,7 @@ use std::collections::HashMap;
 
 /// cos 10° (not an approximation of a std constant, whatever clippy says).
 #[allow(clippy::approx_constant)]
-const NORMAL_THRESHOLD: f32 = 0.984_807_75;
+const NORMAL_THRESHOLD: f32 = 0.984_807_7;
 
 struct Group {
     n: Vec3,

@@ -28,6 +28,7 @@ pub struct Igi {
 }
 
 impl Igi {
+    #[allow(clippy::too_many_arguments)]
     pub fn build(
         rd: &RenderData,
         samples: u32,
