@@ -135,5 +135,5 @@ pub async fn put(
 }
 
 fn store_io(e: std::io::Error) -> AppError {
-    AppError::Internal(format!("storing the blob: {e}"))
+    AppError::internal("storing the blob", e)
 }

@@ -65,12 +65,56 @@ pub enum AppError {
     /// 503: shutting down or database unreachable.
     #[error("{0}")]
     Unavailable(String),
-    /// 500
-    #[error("{0}")]
-    Internal(String),
+    /// 500: `message` says what failed; `source`, when there is one, is
+    /// the error that caused it (logged with its chain, never sent).
+    #[error("{message}")]
+    Internal {
+        message: String,
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync>>,
+    },
 }
 
 impl AppError {
+    /// A 500 for `what` failing with `source` (kept for the log).
+    pub fn internal(
+        what: impl std::fmt::Display,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> AppError {
+        AppError::Internal {
+            message: format!("{what}: {source}"),
+            source: Some(Box::new(source)),
+        }
+    }
+
+    /// A 500 that is its own cause (a broken invariant).
+    pub fn internal_message(message: impl Into<String>) -> AppError {
+        AppError::Internal {
+            message: message.into(),
+            source: None,
+        }
+    }
+
+    /// A 500 carrying `source` as it is.
+    pub fn internal_from(source: impl std::error::Error + Send + Sync + 'static) -> AppError {
+        AppError::Internal {
+            message: source.to_string(),
+            source: Some(Box::new(source)),
+        }
+    }
+
+    /// This error and its causes, outermost first, joined by ": caused by: ".
+    fn chain(&self) -> String {
+        let mut text = self.to_string();
+        let mut next = std::error::Error::source(self);
+        while let Some(cause) = next {
+            text.push_str(": caused by: ");
+            text.push_str(&cause.to_string());
+            next = cause.source();
+        }
+        text
+    }
+
     pub fn status(&self) -> StatusCode {
         match self {
             AppError::BadScene(_) | AppError::BadRequest(_) => StatusCode::BAD_REQUEST,
@@ -88,7 +132,7 @@ impl AppError {
             }
             AppError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             AppError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
-            AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+            AppError::Internal { .. } => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
 
@@ -111,7 +155,7 @@ impl AppError {
             AppError::Invalid(_) => "invalid",
             AppError::TooManyRequests { .. } => "too_many_requests",
             AppError::Unavailable(_) => "unavailable",
-            AppError::Internal(_) => "internal",
+            AppError::Internal { .. } => "internal",
         }
     }
 
@@ -142,7 +186,7 @@ impl IntoResponse for AppError {
     fn into_response(self) -> Response {
         let status = self.status();
         if status.is_server_error() {
-            tracing::error!(code = self.code(), error = %self, "request failed");
+            tracing::error!(code = self.code(), error = %self.chain(), "request failed");
         }
         let (file, line, column, message) = match &self {
             // Line 0 is "no position" (an empty scene, a missing asset):
@@ -153,7 +197,7 @@ impl IntoResponse for AppError {
                 (e.line > 0).then_some(e.column),
                 scrub_job_paths(&e.message),
             ),
-            AppError::Internal(_) | AppError::Unavailable(_) => {
+            AppError::Internal { .. } | AppError::Unavailable(_) => {
                 (None, None, None, scrub_all_paths(&self.to_string()))
             }
             other => (None, None, None, scrub_job_paths(&other.to_string())),
@@ -195,13 +239,13 @@ impl IntoResponse for AppError {
 
 impl From<FarmError> for AppError {
     fn from(e: FarmError) -> Self {
-        AppError::Internal(e.to_string())
+        AppError::internal_from(e)
     }
 }
 
 impl From<crate::store::StoreError> for AppError {
     fn from(e: crate::store::StoreError) -> Self {
-        AppError::Internal(e.to_string())
+        AppError::internal_from(e)
     }
 }
 
@@ -242,7 +286,7 @@ impl From<SubmitError> for AppError {
             // Nobody reads this answer; a 400 keeps it out of the 5xx counts.
             SubmitError::Abandoned => AppError::BadRequest(e.to_string()),
             SubmitError::ShuttingDown => AppError::Unavailable(e.to_string()),
-            SubmitError::Internal(m) => AppError::Internal(m),
+            SubmitError::Internal(m) => AppError::internal_message(m),
         }
     }
 }

@@ -98,7 +98,7 @@ async fn disk_use(state: &AppState) -> Result<DiskUse, AppError> {
             let dir = state.farm.config().data_dir.join("jobs");
             tokio::task::spawn_blocking(move || walk(&dir))
                 .await
-                .map_err(|e| AppError::Internal(format!("measuring disk use: {e}")))?
+                .map_err(|e| AppError::internal("measuring disk use", e))?
         }
     };
     let mut usage = usage;

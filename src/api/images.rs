@@ -131,11 +131,11 @@ pub(super) async fn open_stored(
             let path = dir.join(name);
             let file = tokio::fs::File::open(&path)
                 .await
-                .map_err(|e| AppError::Internal(format!("opening the job's {name}: {e}")))?;
+                .map_err(|e| AppError::internal(format!("opening the job's {name}"), e))?;
             let len = file
                 .metadata()
                 .await
-                .map_err(|e| AppError::Internal(format!("reading the job's {name}: {e}")))?
+                .map_err(|e| AppError::internal(format!("reading the job's {name}"), e))?
                 .len();
             Ok((Stored::File(file), len))
         }
@@ -151,7 +151,9 @@ pub(super) async fn open_stored(
                 .iter()
                 .find(|(p, _)| *p == path)
                 .map(|(_, size)| u64::try_from(*size).unwrap_or(0))
-                .ok_or_else(|| AppError::Internal(format!("the job's {name} is not stored")))?;
+                .ok_or_else(|| {
+                    AppError::internal_message(format!("the job's {name} is not stored"))
+                })?;
             let id = id.to_string();
             Ok((Stored::Parts { store, id, path }, len))
         }
@@ -171,7 +173,7 @@ pub(super) async fn body_of(stored: Stored, start: u64, count: u64) -> Result<Bo
         Stored::File(mut file) => {
             file.seek(std::io::SeekFrom::Start(start))
                 .await
-                .map_err(|e| AppError::Internal(format!("reading the image: {e}")))?;
+                .map_err(|e| AppError::internal("reading the image", e))?;
             Ok(Body::from_stream(tokio_util::io::ReaderStream::new(
                 file.take(count),
             )))

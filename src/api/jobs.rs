@@ -127,10 +127,9 @@ async fn submit_inner(
     req: Request,
     mode: Mode,
 ) -> Result<Response, AppError> {
-    let caller =
-        req.extensions().get::<Caller>().cloned().ok_or_else(|| {
-            AppError::Internal("a submit reached its handler unauthenticated".into())
-        })?;
+    let caller = req.extensions().get::<Caller>().cloned().ok_or_else(|| {
+        AppError::internal_message("a submit reached its handler unauthenticated")
+    })?;
     let declared = req
         .headers()
         .get(header::CONTENT_LENGTH)
@@ -270,7 +269,7 @@ async fn submit_upload(
                 super::tar_upload::unpack(submission, spool, plan)
             })
             .await
-            .map_err(|e| AppError::Internal(format!("unpacking the upload: {e}")))??;
+            .map_err(|e| AppError::internal("unpacking the upload", e))??;
         }
         None | Some("text/plain") | Some("application/octet-stream") => {
             let mut file = submission.create_file("scene.sc", true).await?;
@@ -351,7 +350,7 @@ fn part_path(file_name: Option<&str>, is_scene: bool) -> Result<String, AppError
 }
 
 fn store_io(e: std::io::Error) -> AppError {
-    AppError::Internal(format!("storing upload: {e}"))
+    AppError::internal("storing upload", e)
 }
 
 #[derive(Debug, Deserialize)]

@@ -75,7 +75,7 @@ pub(super) async fn usage_of(state: &AppState, name: &str) -> Result<Usage, AppE
             .fold(0u64, |sum, d| sum.saturating_add(folder_bytes(d, 0)))
     })
     .await
-    .map_err(|e| AppError::Internal(format!("adding up job folders: {e}")))?;
+    .map_err(|e| AppError::internal("adding up job folders", e))?;
     let bytes = files
         .saturating_add(counts.database_bytes.max(0) as u64)
         .saturating_add(blob_bytes);

@@ -94,7 +94,7 @@ impl PreviewCache {
                     .renders
                     .acquire()
                     .await
-                    .map_err(|e| AppError::Internal(e.to_string()))?;
+                    .map_err(AppError::internal_from)?;
                 make(farm, job, full).await
             })
             .await?
@@ -176,7 +176,7 @@ pub async fn preview(
 fn job_size(job: &JobRecord) -> Result<(u32, u32), AppError> {
     match (u32::try_from(job.width), u32::try_from(job.height)) {
         (Ok(w), Ok(h)) if w > 0 && h > 0 => Ok((w, h)),
-        _ => Err(AppError::Internal(format!(
+        _ => Err(AppError::internal_message(format!(
             "job has an invalid size {}x{}",
             job.width, job.height
         ))),
@@ -230,8 +230,8 @@ async fn make(farm: &Farm, job: &JobRecord, full: bool) -> Result<Bytes, AppErro
     let scale = if full { 1 } else { scale_for(w, h) };
     let png = tokio::task::spawn_blocking(move || encode(&source, w, h, scale, &done))
         .await
-        .map_err(|e| AppError::Internal(format!("making the preview: {e}")))?
-        .map_err(|e| AppError::Internal(e.to_string()))?;
+        .map_err(|e| AppError::internal("making the preview", e))?
+        .map_err(AppError::internal_from)?;
     Ok(Bytes::from(png))
 }
 

@@ -62,7 +62,7 @@ pub(super) fn unpack(
 }
 
 fn io_internal(e: std::io::Error) -> AppError {
-    AppError::Internal(format!("reading the upload: {e}"))
+    AppError::internal("reading the upload", e)
 }
 
 fn bad(message: impl Into<String>) -> AppError {
