@@ -4,7 +4,6 @@
 //! as the farm's).
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -12,7 +11,7 @@ use std::time::Instant;
 use super::check::report_budget;
 use super::BudgetArgs;
 use crate::image_io;
-use crate::render::{budget, build, BucketStats, BuildOptions, Film, Tile};
+use crate::render::{budget, build, BuildOptions};
 use crate::scene;
 
 #[derive(Args, Debug)]
@@ -225,28 +224,9 @@ fn render_one(
         b
     };
     let t0 = Instant::now();
-    let tiles: Vec<Tile> = pool.install(|| {
-        // One bucket per rayon job: bucket costs vary a lot (sky against
-        // glossy spheres), and a thread that runs out of work can only
-        // steal whole jobs.
-        (0..n)
-            .into_par_iter()
-            .with_max_len(1)
-            .map(|k| {
-                let t = built.render_bucket(k);
-                bar.inc(1);
-                t
-            })
-            .collect()
-    });
+    let (film, stats) = pool.install(|| built.render_all_with(|| bar.inc(1)));
     let secs = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    let mut film = Film::new(built.width(), built.height());
-    let mut stats = BucketStats::default();
-    for t in &tiles {
-        film.put(t);
-        stats += t.stats;
-    }
     let meta = image_io::ExrMetadata {
         owner: Some(scene_name.clone()),
         scene: Some(scene_name),

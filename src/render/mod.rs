@@ -154,12 +154,23 @@ impl BuiltScene {
     }
     /// Render every bucket with rayon on the current thread pool.
     pub fn render_all(&self) -> (Film, BucketStats) {
+        self.render_all_with(|| {})
+    }
+    /// [`render_all`](Self::render_all), calling `bucket_done` after each
+    /// bucket (from the thread that rendered it): progress bars.
+    pub fn render_all_with(&self, bucket_done: impl Fn() + Sync) -> (Film, BucketStats) {
         use rayon::prelude::*;
         let tiles: Vec<Tile> = (0..self.buckets.len())
             .into_par_iter()
-            // One bucket per job, so idle threads can always steal one.
+            // One bucket per job: bucket costs vary a lot (sky against
+            // glossy spheres), and a thread that runs out of work can
+            // only steal whole jobs.
             .with_max_len(1)
-            .map(|k| self.render_bucket(k))
+            .map(|k| {
+                let tile = self.render_bucket(k);
+                bucket_done();
+                tile
+            })
             .collect();
         let mut film = Film::new(self.width(), self.height());
         let mut stats = BucketStats::default();
