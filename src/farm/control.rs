@@ -10,6 +10,8 @@
 //! new attempt's buckets render.
 use super::{Farm, FarmError, FarmEvent};
 use crate::store::{now_ms, JobRecord, JobStatus, Requeue};
+use std::collections::HashMap;
+use std::sync::Mutex;
 use std::time::Duration;
 
 /// The throughput window of the ETA: buckets finished in the last minute.
@@ -47,6 +49,72 @@ impl Retention {
     }
 }
 
+/// How long the pauses of a resumed job are remembered: well past the ETA
+/// window and the buckets that may still count in it.
+const PAUSE_MEMORY_MS: i64 = 10 * 60 * 1000;
+/// Pauses remembered per job (the oldest are forgotten first).
+const PAUSES_KEPT: usize = 16;
+
+/// When jobs were paused, as this process learnt it from their status
+/// events (its own and, with PostgreSQL, every other process's), so the
+/// ETA's throughput leaves paused time out. A process started while a job
+/// was paused does not know when that pause began: it counts, for at most
+/// the ETA window.
+#[derive(Default)]
+pub(crate) struct PauseLog {
+    /// Per job: (paused at, resumed at) in ms; the last may still be open.
+    jobs: Mutex<HashMap<String, Vec<(i64, Option<i64>)>>>,
+}
+
+impl PauseLog {
+    /// Notes a status change (or deletion) of a job at `now` (ms).
+    pub(crate) fn note(&self, event: &FarmEvent, now: i64) {
+        let (job_id, status) = match event {
+            FarmEvent::Status { job_id, status } => (job_id, Some(*status)),
+            FarmEvent::Deleted { job_id } => (job_id, None),
+            _ => return,
+        };
+        let mut jobs = self.jobs.lock().unwrap();
+        match status {
+            Some(JobStatus::Paused) => {
+                let spans = jobs.entry(job_id.clone()).or_default();
+                if spans.last().is_none_or(|(_, end)| end.is_some()) {
+                    spans.push((now, None));
+                }
+                if spans.len() > PAUSES_KEPT {
+                    spans.remove(0);
+                }
+            }
+            Some(status) if !status.is_terminal() => {
+                if let Some((_, end @ None)) = jobs.get_mut(job_id).and_then(|s| s.last_mut()) {
+                    *end = Some(now);
+                }
+            }
+            _ => {
+                jobs.remove(job_id);
+            }
+        }
+        jobs.retain(|_, spans| {
+            spans
+                .iter()
+                .any(|(_, end)| end.is_none_or(|end| now - end < PAUSE_MEMORY_MS))
+        });
+    }
+
+    /// Milliseconds job `id` spent in ended pauses between `from` and `to`
+    /// (the ETA is asked of rendering jobs: a pause still open there is
+    /// one whose resume this process missed, and it is not left out).
+    pub(crate) fn paused_within(&self, id: &str, from: i64, to: i64) -> i64 {
+        let jobs = self.jobs.lock().unwrap();
+        jobs.get(id).map_or(0, |spans| {
+            spans
+                .iter()
+                .filter_map(|&(start, end)| Some((end?.min(to) - start.max(from)).max(0)))
+                .sum()
+        })
+    }
+}
+
 /// Ids deleted per bulk-delete query, so memory stays bounded.
 const DELETE_BATCH: i64 = 200;
 
@@ -56,10 +124,11 @@ const DELETE_BATCH: i64 = 200;
 /// bucket) times the buckets left is the work left; the live throughput
 /// is the render time of the buckets that finished in the last
 /// [`ETA_WINDOW`], divided by the wall time since the earliest of them was
-/// claimed (how fast the farm turns work into finished buckets right now,
-/// with however many threads and workers it has). Work left / throughput
-/// is the ETA. `None` until a bucket finished inside the window.
-pub fn estimate_eta(inputs: &crate::store::EtaInputs, now: i64) -> Option<f64> {
+/// claimed less `paused_ms`, the time the job spent paused since then (how
+/// fast the farm turns work into finished buckets right now, with however
+/// many threads and workers it has). Work left / throughput is the ETA.
+/// `None` until a bucket finished inside the window.
+pub fn estimate_eta(inputs: &crate::store::EtaInputs, now: i64, paused_ms: i64) -> Option<f64> {
     if inputs.remaining == 0 {
         return Some(0.0);
     }
@@ -67,7 +136,7 @@ pub fn estimate_eta(inputs: &crate::store::EtaInputs, now: i64) -> Option<f64> {
     if inputs.done == 0 || inputs.recent == 0 {
         return None;
     }
-    let span_ms = (now - first).max(1) as f64;
+    let span_ms = (now - first - paused_ms.max(0)).max(1) as f64;
     // Buckets of no measurable cost (under a millisecond each) still count.
     let mean_cost = (inputs.done_render_ms as f64 / inputs.done as f64).max(1.0);
     let recent_work = (inputs.recent_render_ms as f64).max(inputs.recent as f64);
@@ -163,7 +232,10 @@ impl Farm {
         let now = now_ms();
         let window = ETA_WINDOW.as_millis() as i64;
         let inputs = self.store().eta_inputs(&job.id, now - window).await?;
-        Ok(estimate_eta(&inputs, now))
+        let paused = inputs.recent_first_start.map_or(0, |first| {
+            self.shared.pauses.paused_within(&job.id, first, now)
+        });
+        Ok(estimate_eta(&inputs, now, paused))
     }
 
     /// Deletes every job in the terminal `status` that finished before
@@ -214,6 +286,7 @@ impl Farm {
 
 /// Reactions to other processes' events that job control needs.
 pub(super) fn on_remote_status(farm: &Farm, event: &FarmEvent) {
+    farm.shared.pauses.note(event, now_ms());
     if let FarmEvent::Status { job_id, status } = event {
         farm.restart_marking(job_id, *status);
     }
@@ -221,8 +294,9 @@ pub(super) fn on_remote_status(farm: &Farm, event: &FarmEvent) {
 
 #[cfg(test)]
 mod tests {
-    use super::estimate_eta;
-    use crate::store::EtaInputs;
+    use super::{estimate_eta, PauseLog};
+    use crate::farm::FarmEvent;
+    use crate::store::{EtaInputs, JobStatus};
 
     #[test]
     fn eta_is_work_left_over_live_throughput() {
@@ -236,15 +310,19 @@ mod tests {
             recent_render_ms: 400,
             recent_first_start: Some(800),
         };
-        let eta = estimate_eta(&inputs, 1000).unwrap();
+        let eta = estimate_eta(&inputs, 1000, 0).unwrap();
         assert!((eta - 0.5).abs() < 1e-9, "{eta}");
+        // Paused for 100 of those 200 ms: twice the throughput, half the ETA.
+        let eta = estimate_eta(&inputs, 1000, 100).unwrap();
+        assert!((eta - 0.25).abs() < 1e-9, "{eta}");
         assert_eq!(
             estimate_eta(
                 &EtaInputs {
                     remaining: 0,
                     ..inputs
                 },
-                1000
+                1000,
+                0
             ),
             Some(0.0)
         );
@@ -255,9 +333,40 @@ mod tests {
                     recent_first_start: None,
                     ..inputs
                 },
-                1000
+                1000,
+                0
             ),
             None
         );
+    }
+
+    fn status(id: &str, status: JobStatus) -> FarmEvent {
+        FarmEvent::Status {
+            job_id: id.into(),
+            status,
+        }
+    }
+
+    #[test]
+    fn the_pause_log_counts_paused_time_inside_a_span() {
+        let log = PauseLog::default();
+        log.note(&status("a", JobStatus::Rendering), 0);
+        log.note(&status("a", JobStatus::Paused), 100);
+        log.note(&status("a", JobStatus::Paused), 150);
+        log.note(&status("a", JobStatus::Rendering), 300);
+        log.note(&status("a", JobStatus::Paused), 500);
+        // 100..300; the pause from 500 on has not ended.
+        assert_eq!(log.paused_within("a", 0, 600), 200);
+        assert_eq!(log.paused_within("a", 200, 550), 100);
+        assert_eq!(log.paused_within("a", 310, 490), 0);
+        assert_eq!(log.paused_within("b", 0, 600), 0);
+        log.note(&status("a", JobStatus::Queued), 700);
+        assert_eq!(log.paused_within("a", 0, 10_000), 400);
+        // A final status or a deletion forgets the job.
+        log.note(&status("a", JobStatus::Completed), 800);
+        assert_eq!(log.paused_within("a", 0, 10_000), 0);
+        log.note(&status("c", JobStatus::Paused), 0);
+        log.note(&FarmEvent::Deleted { job_id: "c".into() }, 10);
+        assert_eq!(log.paused_within("c", 0, 10_000), 0);
     }
 }

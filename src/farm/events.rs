@@ -23,6 +23,7 @@ const MAX_PAYLOAD: usize = 7000;
 impl Farm {
     /// Tells subscribers here and in every other process.
     pub(crate) fn publish(&self, event: FarmEvent) {
+        self.shared.pauses.note(&event, crate::store::now_ms());
         let _ = self.shared.events.send(event.clone());
         if let Some(outbox) = &self.shared.outbox {
             let _ = outbox.send(event);

@@ -356,6 +356,8 @@ pub(crate) struct FarmShared {
     pub blob_lock: tokio::sync::Mutex<()>,
     /// This process's workers-registry state (drain flag, counters).
     pub registry: registry::Registry,
+    /// When jobs were paused (the ETA leaves that time out).
+    pub pauses: control::PauseLog,
 }
 
 /// Handle to the running farm; cheap to clone.
@@ -471,6 +473,7 @@ impl Farm {
             health: Health::default(),
             blob_lock: tokio::sync::Mutex::new(()),
             registry: registry::Registry::new(name.clone(), config.tags.stored()),
+            pauses: control::PauseLog::default(),
             config,
         });
         let farm = Farm { shared };
