@@ -290,74 +290,6 @@ async fn a_job_renders_only_on_a_worker_with_its_tags() {
     server.stop().await;
 }
 
-/// Reads a never-ending SSE stream event by event.
-struct SseReader {
-    response: reqwest::Response,
-    buf: String,
-}
-
-/// (id, event, data)
-type Sse = (String, String, Value);
-
-impl SseReader {
-    async fn open(server: &TestServer, last_id: Option<&str>) -> SseReader {
-        let mut r = server.req(reqwest::Method::GET, "/v1/events");
-        if let Some(id) = last_id {
-            r = r.header("Last-Event-ID", id);
-        }
-        let response = r.send().await.unwrap();
-        assert_eq!(response.status(), 200);
-        SseReader {
-            response,
-            buf: String::new(),
-        }
-    }
-
-    async fn next(&mut self) -> Sse {
-        let read = async {
-            loop {
-                if let Some(end) = self.buf.find("\n\n") {
-                    let block: String = self.buf[..end].to_string();
-                    self.buf.drain(..end + 2);
-                    let (mut id, mut event, mut data) =
-                        (String::new(), String::new(), String::new());
-                    for line in block.lines() {
-                        if let Some(v) = line.strip_prefix("id:") {
-                            id = v.trim().to_string();
-                        } else if let Some(v) = line.strip_prefix("event:") {
-                            event = v.trim().to_string();
-                        } else if let Some(v) = line.strip_prefix("data:") {
-                            data.push_str(v.trim_start());
-                        }
-                    }
-                    if !event.is_empty() {
-                        return (id, event, serde_json::from_str(&data).unwrap());
-                    }
-                    continue;
-                }
-                let chunk = self.response.chunk().await.unwrap().expect("stream ended");
-                self.buf.push_str(&String::from_utf8_lossy(&chunk));
-            }
-        };
-        tokio::time::timeout(Duration::from_secs(60), read)
-            .await
-            .expect("no event within 60 s")
-    }
-
-    /// Reads until an event satisfies `want`; returns everything read.
-    async fn until(&mut self, want: impl Fn(&Sse) -> bool) -> Vec<Sse> {
-        let mut seen = Vec::new();
-        loop {
-            let e = self.next().await;
-            let stop = want(&e);
-            seen.push(e);
-            if stop {
-                return seen;
-            }
-        }
-    }
-}
-
 fn completed(id: &str) -> impl Fn(&Sse) -> bool + '_ {
     move |(_, event, data): &Sse| {
         event == "job_status" && data["id"] == id && data["status"] == "completed"
@@ -367,7 +299,7 @@ fn completed(id: &str) -> impl Fn(&Sse) -> bool + '_ {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn farm_events_resume_with_last_event_id() {
     let server = tagged_server().await;
-    let mut first = SseReader::open(&server, None).await;
+    let mut first = SseReader::open(&server, "/v1/events", None).await;
     let (ready_id, event, _) = first.next().await;
     assert_eq!(event, "ready");
     let a = server.submit_ok(&tiny_scene(), "").await;
@@ -380,6 +312,11 @@ async fn farm_events_resume_with_last_event_id() {
         .collect();
     assert_eq!(names.first(), Some(&"job_created"), "{names:?}");
     assert!(names.contains(&"job_progress"), "{names:?}");
+    // Progress carries the job's ETA (null or a number of seconds).
+    assert!(seen
+        .iter()
+        .filter(|(_, e, _)| e == "job_progress")
+        .all(|(_, _, d)| d["eta_seconds"].is_null() || d["eta_seconds"].as_f64().unwrap() >= 0.0));
     // The pool went rendering and back to idle, seen by the registry poll.
     let ids: Vec<u64> = seen.iter().map(|(id, _, _)| id.parse().unwrap()).collect();
     assert!(ids.windows(2).all(|w| w[0] < w[1]), "{ids:?}");
@@ -392,7 +329,7 @@ async fn farm_events_resume_with_last_event_id() {
     let b_id = b["id"].as_str().unwrap().to_string();
     server.wait_status(&b_id, "completed").await;
     // The journal gets the final status shortly after the job row.
-    let mut probe = SseReader::open(&server, Some(&last_seen)).await;
+    let mut probe = SseReader::open(&server, "/v1/events", Some(&last_seen)).await;
     let missed = probe.until(completed(&b_id)).await;
     let created: Vec<&Sse> = missed
         .iter()
@@ -407,7 +344,7 @@ async fn farm_events_resume_with_last_event_id() {
     drop(probe);
 
     // Resuming from the latest id replays nothing; the next live event follows.
-    let mut again = SseReader::open(&server, Some(&replayed_last)).await;
+    let mut again = SseReader::open(&server, "/v1/events", Some(&replayed_last)).await;
     let c = server.submit_ok(&tiny_scene(), "").await;
     let (_, event, data) = again.next().await;
     assert_eq!((event.as_str(), &data["id"]), ("job_created", &c["id"]));
@@ -415,10 +352,123 @@ async fn farm_events_resume_with_last_event_id() {
 
     // An id this journal cannot resume (another run's, or from the future): resync.
     for bogus in ["1", "99999999999999999", "x"] {
-        let mut r = SseReader::open(&server, Some(bogus)).await;
+        let mut r = SseReader::open(&server, "/v1/events", Some(bogus)).await;
         let (_, event, _) = r.next().await;
         let want = if bogus == "x" { "ready" } else { "resync" };
         assert_eq!(event, want, "Last-Event-ID {bogus}");
+    }
+    server.stop().await;
+}
+
+/// The ids of a stream's events are numbers, strictly increasing.
+fn assert_ids_increase(events: &[Sse]) {
+    let ids: Vec<u64> = events
+        .iter()
+        .map(|(id, e, _)| id.parse().unwrap_or_else(|_| panic!("{e} without an id")))
+        .collect();
+    assert!(ids.windows(2).all(|w| w[0] < w[1]), "{ids:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn job_events_resume_with_last_event_id() {
+    let server = TestServer::start_with(|c| c.threads = 1, ApiConfig::default()).await;
+    let job = server.submit_ok(&slow_scene(160, 128), "").await;
+    let id = job["id"].as_str().unwrap().to_string();
+    let total = job["buckets_total"].as_i64().unwrap();
+    let path = format!("/v1/jobs/{id}/events");
+
+    // Connect and read a few buckets.
+    let mut first = SseReader::open(&server, &path, None).await;
+    let opening = first.next().await;
+    assert_eq!(opening.1, "status", "{opening:?}");
+    let done_at_open = opening.2["buckets_done"].as_i64().unwrap();
+    let bucket = |(_, e, _): &Sse| e == "bucket";
+    let mut before = vec![opening];
+    for _ in 0..3 {
+        before.extend(first.until(bucket).await);
+    }
+    drop(first);
+    let last_seen = before.last().unwrap().clone();
+    let seen_done = last_seen.2["buckets_done"].as_i64().unwrap();
+    assert!(
+        seen_done < total,
+        "the job ended before the test could disconnect"
+    );
+
+    // Disconnected while more buckets are done.
+    server
+        .wait_job(&id, Duration::from_secs(120), |j| {
+            j["buckets_done"].as_i64().unwrap() >= (seen_done + 3).min(total)
+        })
+        .await;
+    let mut resumed = SseReader::open(&server, &path, Some(&last_seen.0)).await;
+    let after = resumed.rest().await;
+    let (_, event, data) = after.last().expect("no event after resuming");
+    assert_eq!(
+        (event.as_str(), data["status"].as_str()),
+        ("status", Some("completed")),
+        "{after:?}"
+    );
+    assert!(
+        after.iter().all(|(_, e, _)| e != "resync"),
+        "the journal should still hold what was missed: {after:?}"
+    );
+
+    // Nothing missed, nothing repeated: strictly growing ids across both
+    // connections, each bucket once, every bucket not done at the opening.
+    let all: Vec<Sse> = before.iter().chain(after.iter()).cloned().collect();
+    assert_ids_increase(&all);
+    let buckets: Vec<i64> = all
+        .iter()
+        .filter(|(_, e, _)| e == "bucket")
+        .map(|(_, _, d)| d["index"].as_i64().unwrap())
+        .collect();
+    let unique: std::collections::BTreeSet<i64> = buckets.iter().copied().collect();
+    assert_eq!(
+        unique.len(),
+        buckets.len(),
+        "a bucket event repeated: {buckets:?}"
+    );
+    let n = buckets.len() as i64;
+    // A bucket finishing while the stream opens may be in both the first
+    // status and an event.
+    assert!(
+        n >= total - done_at_open && n <= total,
+        "{n} bucket events, {done_at_open} done at the opening, {total} in all"
+    );
+    let done: Vec<i64> = all
+        .iter()
+        .filter(|(_, e, _)| e == "bucket")
+        .map(|(_, _, d)| d["buckets_done"].as_i64().unwrap())
+        .collect();
+    assert!(done.windows(2).all(|w| w[0] < w[1]), "{done:?}");
+    // Bucket events carry the job's latest ETA (a number once one is known).
+    assert!(
+        all.iter()
+            .filter(|(_, e, _)| e == "bucket")
+            .any(|(_, _, d)| d["eta_seconds"].as_f64().is_some_and(|s| s >= 0.0)),
+        "{all:?}"
+    );
+    assert_eq!(data["eta_seconds"], Value::Null);
+
+    // Resuming after the final status: the stream ends; an id this journal
+    // cannot resume from gets a `resync` with the job as it is now.
+    let final_id = after.last().unwrap().0.clone();
+    let mut ended = SseReader::open(&server, &path, Some(&final_id)).await;
+    let rest = ended.rest().await;
+    assert!(
+        rest.iter()
+            .all(|(_, e, d)| e == "status" && d["status"] == "completed"),
+        "{rest:?}"
+    );
+    for bogus in ["1", "99999999999999999"] {
+        let mut r = SseReader::open(&server, &path, Some(bogus)).await;
+        let events = r.rest().await;
+        assert_eq!(events.len(), 1, "Last-Event-ID {bogus}: {events:?}");
+        let (resync_id, event, data) = &events[0];
+        assert_eq!(event, "resync", "Last-Event-ID {bogus}");
+        assert_eq!(data["status"], "completed");
+        assert!(resync_id.parse::<u64>().unwrap() >= final_id.parse::<u64>().unwrap());
     }
     server.stop().await;
 }

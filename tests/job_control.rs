@@ -514,6 +514,60 @@ async fn the_eta_converges_by_half_the_buckets() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_eta_after_a_resume_leaves_the_pause_out() {
+    let _alone = QUIET.write().unwrap_or_else(|p| p.into_inner());
+    let server = TestServer::start().await;
+    let submitted = Instant::now();
+    let job = server.submit_ok(&uniform_scene(), "?name=eta-pause").await;
+    let id = id_of(&job);
+    let total = job["buckets_total"].as_i64().unwrap();
+    let mut events = SseReader::open(&server, &format!("/v1/jobs/{id}/events"), None).await;
+    let before = server
+        .wait_job(&id, Duration::from_secs(300), |j| {
+            done_of(j) * 8 >= total && j["eta_seconds"].is_number()
+        })
+        .await;
+    let eta_before = before["eta_seconds"].as_f64().unwrap();
+    assert_eq!(post(&server, &format!("/v1/jobs/{id}/pause")).await.0, 200);
+    // Paused for three times as long as it rendered (at least 3 s, at most
+    // 30 s, inside the ETA's one-minute window): counted as rendering time,
+    // the pause would make the ETA at least three times as long.
+    let rendered = submitted.elapsed();
+    let hold = (rendered * 3).clamp(Duration::from_secs(3), Duration::from_secs(30));
+    tokio::time::sleep(hold).await;
+    wait_nothing_rendering(&server, &id).await;
+    let (status, resumed) = post(&server, &format!("/v1/jobs/{id}/resume")).await;
+    assert_eq!(status, 200, "{resumed}");
+    assert_eq!(resumed["status"], "rendering", "{resumed}");
+    let eta_after = resumed["eta_seconds"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no ETA right after the resume: {resumed}"));
+    println!(
+        "ETA before the pause {eta_before:.2} s, after {eta_after:.2} s \
+         (rendered {rendered:?}, paused {hold:?})"
+    );
+    assert!(
+        eta_after < 3.0 * eta_before,
+        "the pause inflated the ETA: {eta_before:.2} s before, {eta_after:.2} s after"
+    );
+    // The job stream's status after the resume carries the same estimate.
+    events
+        .until(|(_, e, d)| e == "status" && d["status"] == "paused")
+        .await;
+    let seen = events
+        .until(|(_, e, d)| e == "status" && d["status"] == "rendering")
+        .await;
+    let (_, _, status_event) = seen.last().unwrap();
+    let streamed = status_event["eta_seconds"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("status event without an ETA: {status_event}"));
+    assert!(streamed < 3.0 * eta_before, "{streamed} vs {eta_before}");
+    drop(events);
+    server.wait_status(&id, "completed").await;
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn retention_and_bulk_delete_remove_jobs_and_files() {
     let _shared = shared();
     let server = TestServer::start_with(

@@ -379,3 +379,87 @@ pub async fn read_sse(response: reqwest::Response, timeout: Duration) -> Vec<Sse
         .expect("SSE stream did not end");
     events
 }
+
+/// Reads an SSE stream event by event, with the events' ids.
+pub struct SseReader {
+    response: reqwest::Response,
+    buf: String,
+}
+
+/// (id, event, data); the id is empty when the event had none.
+pub type Sse = (String, String, Value);
+
+impl SseReader {
+    /// Opens the stream at `path` (resuming after `last_id`).
+    pub async fn open(server: &TestServer, path: &str, last_id: Option<&str>) -> SseReader {
+        let mut r = server.req(reqwest::Method::GET, path);
+        if let Some(id) = last_id {
+            r = r.header("Last-Event-ID", id);
+        }
+        let response = r.send().await.unwrap();
+        assert_eq!(response.status(), 200);
+        SseReader {
+            response,
+            buf: String::new(),
+        }
+    }
+
+    /// The next event; `None` when the stream ended.
+    pub async fn try_next(&mut self) -> Option<Sse> {
+        let read = async {
+            loop {
+                if let Some(end) = self.buf.find("\n\n") {
+                    let block: String = self.buf[..end].to_string();
+                    self.buf.drain(..end + 2);
+                    let (mut id, mut event, mut data) =
+                        (String::new(), String::new(), String::new());
+                    for line in block.lines() {
+                        if let Some(v) = line.strip_prefix("id:") {
+                            id = v.trim().to_string();
+                        } else if let Some(v) = line.strip_prefix("event:") {
+                            event = v.trim().to_string();
+                        } else if let Some(v) = line.strip_prefix("data:") {
+                            data.push_str(v.trim_start());
+                        }
+                    }
+                    if !event.is_empty() {
+                        return Some((id, event, serde_json::from_str(&data).unwrap()));
+                    }
+                    continue;
+                }
+                let chunk = self.response.chunk().await.unwrap()?;
+                self.buf.push_str(&String::from_utf8_lossy(&chunk));
+            }
+        };
+        tokio::time::timeout(Duration::from_secs(60), read)
+            .await
+            .expect("no event within 60 s")
+    }
+
+    /// The next event of a stream that must go on.
+    pub async fn next(&mut self) -> Sse {
+        self.try_next().await.expect("stream ended")
+    }
+
+    /// Reads until an event satisfies `want`; returns everything read.
+    pub async fn until(&mut self, want: impl Fn(&Sse) -> bool) -> Vec<Sse> {
+        let mut seen = Vec::new();
+        loop {
+            let e = self.next().await;
+            let stop = want(&e);
+            seen.push(e);
+            if stop {
+                return seen;
+            }
+        }
+    }
+
+    /// Reads the stream to its end.
+    pub async fn rest(&mut self) -> Vec<Sse> {
+        let mut seen = Vec::new();
+        while let Some(e) = self.try_next().await {
+            seen.push(e);
+        }
+        seen
+    }
+}
