@@ -617,31 +617,50 @@ paths:
     get:
       tags: [jobs]
       operationId: jobEvents
-      summary: Server-Sent Events for one job
+      summary: Server-Sent Events for one job, resumable with Last-Event-ID
       description: |
-        Opens with a `status` event (data: the Job object). Then one `bucket`
-        event per stored bucket (data: BucketEvent) and one `status` event per
-        state change; a sequence's bucket events carry their `frame`, and
-        each assembled frame sends a `frame` event (data: FrameEvent). Ends after a final status (`completed`, `failed`,
-        `canceled`), or with a `deleted` event. Comment lines keep the
-        connection alive. Works with `curl -N`.
+        Every event has an `id:` (from the same sequence as `GET /v1/events`;
+        the ids of one job's stream grow, with gaps). Opens with a `status`
+        event (data: the Job object). Then one `bucket` event per stored
+        bucket (data: BucketEvent) and one `status` event per state change;
+        a sequence's bucket events carry their `frame`, and each assembled
+        frame sends a `frame` event (data: FrameEvent). Status events and
+        bucket events carry the job's `eta_seconds` (bucket events the latest
+        estimate, refreshed at most once a second). Ends after a final status
+        (`completed`, `failed`, `canceled`), or with a `deleted` event.
+        Comment lines keep the connection alive. Works with `curl -N`.
+
+        Reconnecting with `Last-Event-ID` replays this job's events after
+        that id, from the last 16384 job events this server kept (of all
+        jobs together), and goes on live. When that cannot be done (the id
+        is older than that, from another API replica or from before a
+        restart, or events were lost) a `resync` event (data: the Job as it
+        is now) comes instead: reload what was drawn from bucket events. If
+        the job ended or went while its events were lost, the stream ends
+        with a `status` or `deleted` event without an id.
+      parameters:
+        - name: Last-Event-ID
+          in: header
+          description: The id of the last event received.
+          schema: { type: string }
       responses:
         "200":
           description: The event stream.
           content:
             text/event-stream:
-              # One event of the stream (the `event:` and `data:` lines).
+              # One event of the stream (the `id:`, `event:` and `data:` lines).
               schema:
                 type: object
                 required: [event, data]
                 properties:
+                  id: { type: string, pattern: "^[0-9]+$" }
                   event:
                     type: string
-                    enum: [status, bucket, frame, deleted]
+                    enum: [status, resync, bucket, frame, deleted]
                   data:
                     type: string
                     contentMediaType: application/json
-                    description: "JSON: a Job (`status`), a BucketEvent (`bucket`), a FrameEvent (`frame`) or `{\"id\"}` (`deleted`)."
+                    description: "JSON: a Job (`status`, `resync`), a BucketEvent (`bucket`), a FrameEvent (`frame`) or `{\"id\"}` (`deleted`)."
         "401": { $ref: "#/components/responses/Unauthorized" }
         "404": { $ref: "#/components/responses/NotFound" }
         "403": { $ref: "#/components/responses/Forbidden" }
@@ -1170,9 +1189,10 @@ paths:
       description: |
         Every event has an `id:`. A new stream opens with a `ready` event
         (data `{}`) carrying the latest id. Then `job_created` and
-        `job_status` (data: the Job), `job_progress` (data: `{id,
-        buckets_done, buckets_total, progress}`, at most one a second per
-        job, the latest one sent when the second is over), `job_deleted`
+        `job_status` (data: the Job, with its `eta_seconds`), `job_progress`
+        (data: `{id, buckets_done, buckets_total, progress, eta_seconds}`, at
+        most one a second per job, the latest one sent when the second is
+        over), `job_deleted`
         (data `{id}`), and `worker_online`, `worker_offline`,
         `worker_status` (data: the Worker; the registry is compared every
         second).
@@ -1652,8 +1672,9 @@ components:
           description: |
             While rendering: estimated seconds until the last bucket is done
             (the mean measured cost of the done buckets times the buckets
-            left, over the live throughput of the last minute; see the
-            README). Null otherwise, and before a bucket finished.
+            left, over the live throughput of the last minute, paused time
+            left out; see the README). Null otherwise, and before a bucket
+            finished.
         requires:
           type: array
           items: { type: string }
@@ -1793,3 +1814,6 @@ components:
         buckets_total: { type: integer }
         progress: { type: number }
         frame: { type: integer, description: "Sequences only: the bucket's frame." }
+        eta_seconds:
+          type: [number, "null"]
+          description: The job's latest ETA (as on the Job; refreshed at most once a second).
