@@ -758,18 +758,23 @@ function schedulePreview() {
   }, wait);
 }
 
+// Follows the job's events, resuming after the last id seen when the
+// connection drops (a `resync` means events were lost: reload).
 async function followJob(id) {
   const signal = page.abort.signal;
+  let lastId = null;
   while (!signal.aborted && page.job && !FINAL.has(page.job.status)) {
     try {
-      for await (const ev of events(`/v1/jobs/${id}/events`, signal)) {
-        if (ev.event === "status") {
+      for await (const ev of events(`/v1/jobs/${id}/events`, signal, lastId)) {
+        if (ev.id) lastId = ev.id;
+        if (ev.event === "status" || ev.event === "resync") {
           const before = page.job.status;
           showJob(JSON.parse(ev.data));
-          if (before !== page.job.status) schedulePreview();
+          if (ev.event === "resync" && page.job.frames) scheduleFrames();
+          if (ev.event === "resync" || before !== page.job.status) schedulePreview();
         } else if (ev.event === "bucket") {
           const b = JSON.parse(ev.data);
-          showJob({ ...page.job, buckets_done: b.buckets_done, buckets_total: b.buckets_total, progress: b.progress });
+          showJob({ ...page.job, buckets_done: b.buckets_done, buckets_total: b.buckets_total, progress: b.progress, eta_seconds: b.eta_seconds });
           if (page.job.frames) scheduleFrames();
           else schedulePreview();
         } else if (ev.event === "frame") {
@@ -910,9 +915,11 @@ function route() {
   }
 }
 
-bindFrames({ $, el, api, blobOf, percent, page, showJob, loadImage });
+bindFrames({ $, el, api, blobOf, percent, page, showJob, loadImage, redraw: control.redraw });
 window.addEventListener("hashchange", route);
-control.init({ api, blobOf, el, $, showJob, showError });
+// The frame a sequence's bucket map shows: the one picked in the filmstrip.
+const shownFrame = () => (page.job && page.job.frames ? page.frames.get(page.selected) || null : null);
+control.init({ api, blobOf, el, $, showJob, showError, frame: shownFrame });
 showTokenState();
 loadMe();
 route();

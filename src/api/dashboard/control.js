@@ -1,10 +1,11 @@
 // sunfarm dashboard, job control: pause/resume/requeue buttons, the ETA, the
 // bucket map over the preview (live: which buckets render on which worker;
-// once done: a render-cost heatmap), and thumbnails in the job list. app.js
-// passes its helpers to init() and calls the hooks below; untrusted text is
-// only ever set as textContent.
+// once done: a render-cost heatmap; for a sequence, of the frame picked in
+// the filmstrip), and thumbnails in the job list. app.js passes its helpers
+// to init() and calls the hooks below; untrusted text is only ever set as
+// textContent.
 
-let ctx = null; // { api, blobOf, el, $, showJob, showError }
+let ctx = null; // { api, blobOf, el, $, showJob, showError, frame }
 const MAP_INTERVAL_MS = 1000; // at most one timeline request per this while rendering
 const THUMB_INTERVAL_MS = 5000; // at most one thumbnail per job per this
 const ACTIVE = new Set(["queued", "rendering", "paused"]);
@@ -82,7 +83,17 @@ async function loadThumb(job) {
 
 // ---------- job page: buttons, ETA, bucket map ----------
 
-const map = { jobId: null, job: null, buckets: [], at: 0, timer: null, loading: false, abort: null, eta: null };
+const map = { jobId: null, job: null, frame: null, buckets: [], at: 0, timer: null, loading: false, abort: null, eta: null };
+
+// What the map shows: the whole image of a one-image job, or the picked
+// frame of a sequence ({ width, height, done, frame }); null: nothing yet.
+function subject() {
+  const job = map.job;
+  if (!job) return null;
+  if (!job.frames) return { width: job.width, height: job.height, done: job.status === "completed", frame: null };
+  const f = ctx.frame();
+  return f ? { width: f.width, height: f.height, done: f.status === "done", frame: f.frame } : null;
+}
 
 export function showJob(job) {
   const { $, el } = ctx;
@@ -96,15 +107,21 @@ export function showJob(job) {
   $("requeue-button").disabled = !ended;
   $("requeue-all-button").disabled = !ended;
   const facts = $("job-facts");
-  // Bucket and status events carry no ETA: the last one read stays.
+  // Status and bucket events carry the ETA (null until one is known): the
+  // last one known stays while it renders.
   if (job.eta_seconds != null) map.eta = job.eta_seconds;
   if (job.status !== "rendering") map.eta = null;
   facts.append(el("dt", { text: "ETA" }), el("dd", { id: "job-eta", text: eta(map.eta) }));
   if ((job.attempts || 1) > 1) facts.append(el("dt", { text: "Attempts" }), el("dd", { text: String(job.attempts) }));
-  // Only a one-image job's preview is a whole frame to draw on.
-  $("bucket-map-controls").hidden = Boolean(job.frames);
-  if (job.frames) return;
-  const changed = !before || before.status !== job.status || before.buckets_done !== job.buckets_done;
+  // A sequence's map is of the frame picked in the filmstrip.
+  const shown = subject();
+  const frame = shown ? shown.frame : null;
+  const changed = !before || before.status !== job.status || before.buckets_done !== job.buckets_done || map.frame !== frame;
+  if (map.frame !== frame) {
+    map.frame = frame;
+    map.buckets = [];
+    draw();
+  }
   if (changed) scheduleMap();
   if (ACTIVE.has(job.status) && !map.timer) {
     // Buckets start between bucket events: look again while it renders.
@@ -121,10 +138,12 @@ export function closeJob() {
   if (map.abort) map.abort.abort();
   clearInterval(map.timer);
   clearTimeout(map.pending);
-  Object.assign(map, { jobId: null, job: null, buckets: [], at: 0, timer: null, pending: null, loading: false, abort: null, eta: null });
+  Object.assign(map, { jobId: null, job: null, frame: null, buckets: [], at: 0, timer: null, pending: null, loading: false, abort: null, eta: null });
   const canvas = ctx && ctx.$("bucket-map");
   if (canvas) {
     canvas.hidden = true;
+    canvas.classList.remove("alone");
+    ctx.$("job-image").hidden = false;
     canvas.dataset.rendering = "0";
     canvas.dataset.done = "0";
   }
@@ -141,23 +160,18 @@ function scheduleMap() {
 }
 
 async function loadMap() {
-  if (!map.jobId || map.loading) return;
+  if (!map.jobId || map.loading || !subject()) return;
   const id = map.jobId;
+  const frame = map.frame;
   map.loading = true;
   map.at = Date.now();
   map.abort = new AbortController();
   try {
-    const t = await ctx.api(`/v1/jobs/${id}/buckets`, { signal: map.abort.signal });
-    if (map.jobId !== id) return;
+    const query = frame === null ? "" : `?frame=${frame}`;
+    const t = await ctx.api(`/v1/jobs/${id}/buckets${query}`, { signal: map.abort.signal });
+    if (map.jobId !== id || map.frame !== frame) return;
     map.buckets = t.buckets;
     draw();
-    if (map.job && map.job.status === "rendering") {
-      const job = await ctx.api(`/v1/jobs/${id}`, { signal: map.abort.signal });
-      if (map.jobId !== id) return;
-      map.eta = job.status === "rendering" ? job.eta_seconds : null;
-      const dd = ctx.$("job-eta");
-      if (dd) dd.textContent = eta(map.eta);
-    }
   } catch (_) {
     /* the map waits for the next try */
   } finally {
@@ -180,23 +194,41 @@ function costColour(t) {
 
 function draw() {
   const { $, el } = ctx;
-  const job = map.job;
+  const shown = subject();
   const canvas = $("bucket-map");
   const img = $("job-image");
-  if (!job || job.frames || !img.getAttribute("src") || !img.clientWidth) {
+  // A sequence's frame has an image only once done: until then the map is
+  // drawn on its own in the viewer (done buckets grey), not over the image
+  // of another frame.
+  const alone = Boolean(shown && shown.frame !== null && !shown.done);
+  canvas.classList.toggle("alone", alone);
+  img.hidden = alone;
+  const wrongFrame = shown && shown.frame !== null && img.dataset.frame !== String(shown.frame);
+  if (!shown || (!alone && (wrongFrame || !img.getAttribute("src") || !img.clientWidth))) {
     canvas.hidden = true;
     return;
   }
-  canvas.width = job.width;
-  canvas.height = job.height;
-  canvas.style.width = `${img.clientWidth}px`;
-  canvas.style.height = `${img.clientHeight}px`;
+  canvas.width = shown.width;
+  canvas.height = shown.height;
+  if (alone) {
+    // Sized as the viewer sizes frames: small ones larger.
+    const scale = Math.max(1, Math.floor(512 / shown.width));
+    canvas.style.width = `${shown.width * scale}px`;
+    canvas.style.height = "auto";
+  } else {
+    canvas.style.width = `${img.clientWidth}px`;
+    canvas.style.height = `${img.clientHeight}px`;
+  }
   const g = canvas.getContext("2d");
   g.clearRect(0, 0, canvas.width, canvas.height);
   const rendering = map.buckets.filter((b) => b.status === "rendering");
   const done = map.buckets.filter((b) => b.status === "done");
-  const heat = job.status === "completed" && $("heatmap-toggle").checked;
-  const line = Math.max(1, Math.round(job.width / 256));
+  if (alone) {
+    g.fillStyle = "hsl(210 12% 62%)";
+    for (const b of done) g.fillRect(b.x, b.y, b.w, b.h);
+  }
+  const heat = shown.done && $("heatmap-toggle").checked;
+  const line = Math.max(1, Math.round(shown.width / 256));
   if (heat) {
     const costs = done.map((b) => b.render_ms);
     const lo = Math.min(...costs);
@@ -215,10 +247,11 @@ function draw() {
       g.strokeRect(b.x + line, b.y + line, b.w - 2 * line, b.h - 2 * line);
     }
   }
-  canvas.hidden = !(heat || rendering.length);
+  canvas.hidden = !(alone || heat || rendering.length);
   canvas.dataset.mode = heat ? "heatmap" : "live";
   canvas.dataset.rendering = String(rendering.length);
   canvas.dataset.done = String(done.length);
+  canvas.dataset.frame = shown.frame === null ? "" : String(shown.frame);
   // The legend: each worker's colour and what it holds and did.
   const workers = new Map();
   for (const b of map.buckets) {

@@ -120,13 +120,18 @@ function selectFrame(n) {
   ctx.loadImage();
 }
 
-// The viewer: the picked frame's PNG once done, its preview so far otherwise.
+// The viewer: the picked frame's PNG once done (the bucket map before).
 export async function loadFrameImage(job) {
   const f = ctx.page.frames.get(ctx.page.selected);
   if (!f) return;
-  const done = f.status === "done";
+  if (f.status !== "done") {
+    // A frame has an image once done: until then the bucket map shows it.
+    ctx.$("image-caption").textContent = `Frame ${f.frame}: ${f.buckets_done} of ${f.buckets_total} buckets.`;
+    ctx.redraw();
+    return;
+  }
   try {
-    const blob = await ctx.blobOf(done ? f.links.image_png : f.links.preview_png, ctx.page.abort.signal);
+    const blob = await ctx.blobOf(f.links.image_png, ctx.page.abort.signal);
     if (!ctx.page.job || ctx.page.job.id !== job.id || ctx.page.selected !== f.frame) return;
     const url = URL.createObjectURL(blob);
     const img = ctx.$("job-image");
@@ -134,16 +139,15 @@ export async function loadFrameImage(job) {
       const scale = Math.max(1, Math.floor(512 / img.naturalWidth));
       img.style.width = `${img.naturalWidth * scale}px`;
       img.classList.toggle("pixelated", scale > 1);
+      ctx.redraw();
     };
     img.src = url;
     if (ctx.page.imageUrl) URL.revokeObjectURL(ctx.page.imageUrl);
     ctx.page.imageUrl = url;
-    img.dataset.kind = done ? "final" : "preview";
+    img.dataset.kind = "final";
     img.dataset.frame = String(f.frame);
     img.alt = `Frame ${f.frame} of ${job.name}`;
-    ctx.$("image-caption").textContent = done
-      ? `Frame ${f.frame}, ${f.width} × ${f.height}.`
-      : `Frame ${f.frame}: ${f.buckets_done} of ${f.buckets_total} buckets.`;
+    ctx.$("image-caption").textContent = `Frame ${f.frame}, ${f.width} × ${f.height}.`;
   } catch (err) {
     if (err.name !== "AbortError") ctx.$("image-caption").textContent = `No image: ${err.message}`;
   }
