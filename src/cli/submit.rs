@@ -89,6 +89,9 @@ struct Stats {
 struct BucketEvent {
     buckets_done: u64,
     buckets_total: u64,
+    /// The job's latest ETA (servers before it was sent: absent).
+    #[serde(default)]
+    eta_seconds: Option<f64>,
 }
 
 pub(super) fn is_final(status: &str) -> bool {
@@ -323,47 +326,44 @@ pub(super) fn eta_text(eta: Option<f64>) -> String {
     }
 }
 
-/// How often the progress bar asks the server for a fresh ETA.
-const ETA_REFRESH: Duration = Duration::from_secs(2);
-
 /// Consecutive failed reconnections (a second apart) before giving up.
 const MAX_FAILURES: u32 = 60;
 
 /// Follows the job's events until it ends; reconnects if the stream drops
-/// while the job still runs (a server restart, say).
+/// while the job still runs (a server restart, say), resuming after the
+/// last event seen.
 async fn follow(client: &Client, job: Job) -> Result<Job, Failure> {
     let bar = progress_bar(&job);
     let id = job.id.clone();
     let mut last = job;
     let mut failures = 0u32;
-    let mut eta_asked = std::time::Instant::now();
+    let mut last_event: Option<String> = None;
     while !is_final(&last.status) {
-        let res = client
-            .send(
-                client
-                    .request(reqwest::Method::GET, &format!("/v1/jobs/{id}/events"))
-                    .header(reqwest::header::ACCEPT, "text/event-stream"),
-            )
-            .await;
+        let mut request = client
+            .request(reqwest::Method::GET, &format!("/v1/jobs/{id}/events"))
+            .header(reqwest::header::ACCEPT, "text/event-stream");
+        if let Some(event_id) = &last_event {
+            request = request.header("Last-Event-ID", event_id);
+        }
+        let res = client.send(request).await;
         match res {
             Ok(res) => {
                 let mut stream = res.bytes_stream().eventsource();
                 while let Some(event) = stream.next().await {
                     let Ok(event) = event else { break };
+                    if !event.id.is_empty() {
+                        last_event = Some(event.id.clone());
+                    }
                     match event.event.as_str() {
                         "bucket" => {
                             if let Ok(b) = serde_json::from_str::<BucketEvent>(&event.data) {
                                 bar.set_length(b.buckets_total.max(1));
                                 bar.set_position(b.buckets_done);
-                            }
-                            if eta_asked.elapsed() >= ETA_REFRESH {
-                                eta_asked = std::time::Instant::now();
-                                if let Ok(job) = client.job(&id).await {
-                                    bar.set_prefix(eta_text(job.eta_seconds));
-                                }
+                                bar.set_prefix(eta_text(b.eta_seconds));
                             }
                         }
-                        "status" => {
+                        // A resync (events lost) carries the job as it is now.
+                        "status" | "resync" => {
                             if let Ok(job) = serde_json::from_str::<Job>(&event.data) {
                                 bar.set_length(job.buckets_total.max(1));
                                 bar.set_position(job.buckets_done);
