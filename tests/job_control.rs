@@ -516,7 +516,7 @@ async fn the_eta_converges_by_half_the_buckets() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_eta_after_a_resume_leaves_the_pause_out() {
-    let _alone = QUIET.write().unwrap_or_else(|p| p.into_inner());
+    let _alone = QUIET.write().await;
     let server = TestServer::start().await;
     let submitted = Instant::now();
     let job = server.submit_ok(&uniform_scene(), "?name=eta-pause").await;

@@ -432,7 +432,7 @@ async fn flush_progress(journal: &Journal, farm: &Farm, progress: &mut HashMap<S
     }
     // Jobs quiet for a while are forgotten (a bound on the map).
     progress.retain(|_, p| {
-        p.pending.is_some() || !p.at.is_some_and(|at| at.elapsed() >= 60 * PROGRESS_EVERY)
+        p.pending.is_some() || p.at.is_none_or(|at| at.elapsed() < 60 * PROGRESS_EVERY)
     });
 }
 

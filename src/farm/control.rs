@@ -62,9 +62,11 @@ const PAUSES_KEPT: usize = 16;
 /// the ETA window.
 #[derive(Default)]
 pub(crate) struct PauseLog {
-    /// Per job: (paused at, resumed at) in ms; the last may still be open.
-    jobs: Mutex<HashMap<String, Vec<(i64, Option<i64>)>>>,
+    jobs: Mutex<HashMap<String, Vec<Pause>>>,
 }
+
+/// (paused at, resumed at) in ms; a job's last pause may still be open.
+type Pause = (i64, Option<i64>);
 
 impl PauseLog {
     /// Notes a status change (or deletion) of a job at `now` (ms).
