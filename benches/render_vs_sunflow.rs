@@ -1,7 +1,10 @@
 //! `cargo bench --bench render_vs_sunflow` — speed against the reference.
 //!
 //! 1. For each scene (default: the shader examples Phong001, Glass001,
-//!    Ward001, AO001 and bump_demo at their full resolution), render it
+//!    Ward001, AO001, AO002, then bump_demo, gumbo_and_teapot,
+//!    cornell_box_jensen, sphereflake (thinlens), threeflow's geometry_cubes
+//!    and `tests/scenes/bench/ibl_gumbo.sc` (an IBL light with 200 samples
+//!    over dense meshes), at their full resolution), render it
 //!    with the reference Sunflow (`SUNFLOW_REF`, default
 //!    `../shared/tools/sunflow-ref/sunflow-ref`) and with sunfarm using the same
 //!    thread count, and print both wall times (whole process for Sunflow,
@@ -9,7 +12,8 @@
 //!    against our render phase), their ratio and the PSNR between the two
 //!    pictures (sRGB, 4× downscale, as the golden tests measure), and
 //!    sunfarm's parse and build times (large instanced scenes such as
-//!    `third_party/threeflow.js/examples/renders/geometry_cubes.sc`).
+//!    `third_party/threeflow.js/examples/renders/geometry_cubes.sc`). The
+//!    worst ratio is printed last, with the load average.
 //! 2. Primary-ray throughput (closest hit, no shading) on a procedural
 //!    1M-triangle mesh, one thread and all threads (tile by tile through
 //!    camera-ray bundles, as the bucket renderer traces), with BVH build time
@@ -257,10 +261,19 @@ fn main() {
         })
         .unwrap_or_else(|_| {
             let ex = "tests/scenes/sunflow";
-            ["Phong001", "Glass001", "Ward001", "AO001"]
+            ["Phong001", "Glass001", "Ward001", "AO001", "AO002"]
                 .iter()
                 .map(|n| format!("{ex}/shader_examples/{n}.sc"))
-                .chain([format!("{ex}/bump_demo.sc")])
+                .chain([
+                    format!("{ex}/bump_demo.sc"),
+                    format!("{ex}/gumbo_and_teapot.sc"),
+                    format!("{ex}/cornell_box_jensen.sc"),
+                    // thinlens depth of field over a large instanced shape
+                    format!("{ex}/sphereflake.sc"),
+                    format!("{ex}/third_party/threeflow.js/examples/renders/geometry_cubes.sc"),
+                    // an image-based light with 200 samples over dense meshes
+                    "tests/scenes/bench/ibl_gumbo.sc".to_string(),
+                ])
                 .collect()
         });
     let tmp = tempfile::tempdir().unwrap();
@@ -280,8 +293,15 @@ fn main() {
         "cpu",
         "PSNR dB"
     );
+    // The slowest scene relative to Sunflow (whole-process wall ratio).
+    let mut worst: Option<(String, f64)> = None;
     for rel in &scenes {
         let r = bench_scene(rel, threads, scale, skip_sunflow, tmp.path());
+        if let Some(ratio) = r.sunflow_wall.map(|s| s / r.ours_wall) {
+            if worst.as_ref().is_none_or(|(_, w)| ratio < *w) {
+                worst = Some((r.name.clone(), ratio));
+            }
+        }
         let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
         println!(
             "{:<12} {:>9} {:>10} {:>10} {:>10.2} {:>10.2} {:>7} {:>7} {:>9} {:>9.2} {:>7} {:>8}",
@@ -301,6 +321,12 @@ fn main() {
         println!(
             "{:<12} sunfarm parse {:.3} s, build {:.3} s",
             "", r.ours_parse, r.ours_build
+        );
+    }
+    if let Some((name, ratio)) = &worst {
+        println!(
+            "worst ratio: {ratio:.2}x ({name}), load average {}",
+            load_average()
         );
     }
     if std::env::var("SKIP_MESH").is_ok() {
@@ -348,4 +374,12 @@ fn main() {
         rays_n as f64 / all_cpu / 1e6,
         peak_rss_mib()
     );
+}
+
+/// The 1-minute load average (Linux), for the printed figures.
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "unknown".into())
 }

@@ -781,6 +781,27 @@ async fn sequence_steps(browser: &Client, server: &TestServer, files: &Path, dow
         short,
     )
     .await;
+    // The bucket map follows the picked frame: its heatmap covers that
+    // frame's buckets, drawn over that frame's image.
+    let frame_buckets = server
+        .get_json(&format!("/v1/jobs/{id}/buckets?frame=2"))
+        .await["buckets"]
+        .as_array()
+        .unwrap()
+        .len();
+    assert!(frame_buckets > 0);
+    click(browser, "#heatmap-toggle").await;
+    wait_js(
+        browser,
+        &format!(
+            "(() => {{ const c = document.getElementById('bucket-map'); \
+             return !c.hidden && c.dataset.mode === 'heatmap' && c.dataset.frame === '2' && \
+             c.dataset.done === '{frame_buckets}'; }})()"
+        ),
+        short,
+    )
+    .await;
+    click(browser, "#heatmap-toggle").await;
     let href = js(browser, "document.getElementById('download-exr').href").await;
     assert!(
         href.as_str()
