@@ -220,7 +220,7 @@ impl Builder<'_> {
                 let bytes = std::fs::read(self.scene.resolve(path))
                     .map_err(|e| self.asset_error(path, e.to_string()))?;
                 let m = filemesh::load(&bytes, &path.extension(), *smooth_normals)
-                    .map_err(|message| self.asset_error(path, message))?;
+                    .map_err(|e| self.asset_error(path, e.to_string()))?;
                 Shape::Mesh(Mesh::from_parts(
                     m.points,
                     m.triangles,

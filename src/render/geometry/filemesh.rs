@@ -5,32 +5,51 @@
 use crate::scene::MeshAttr;
 use glam::{Vec2, Vec3};
 
+/// Why a mesh file cannot be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshFileError {
+    #[error("unsupported mesh file type {0:?} (ra3, obj, stl)")]
+    UnsupportedType(String),
+    #[error("vertex index {index} out of range ({vertices} vertices)")]
+    IndexOutOfRange { index: u32, vertices: usize },
+    #[error("file is truncated")]
+    Truncated,
+    #[error("ra3 file is truncated ({have} of {need} bytes)")]
+    Ra3Truncated { have: usize, need: usize },
+    #[error("binary stl file is truncated (ascii stl is not supported)")]
+    StlTruncated,
+    #[error("obj line {line}: bad {what}: {text:?}")]
+    BadObjLine {
+        line: usize,
+        what: &'static str,
+        text: String,
+    },
+}
+
+type Parsed = Result<(Vec<Vec3>, Vec<[u32; 3]>), MeshFileError>;
+
 pub struct Loaded {
     pub points: Vec<Vec3>,
     pub triangles: Vec<[u32; 3]>,
     pub normals: MeshAttr<Vec3>,
 }
 
-pub fn load(bytes: &[u8], ext: &str, smooth: bool) -> Result<Loaded, String> {
+pub fn load(bytes: &[u8], ext: &str, smooth: bool) -> Result<Loaded, MeshFileError> {
     let (points, triangles) = match ext {
         "ra3" => ra3(bytes)?,
         "obj" => obj(bytes)?,
         "stl" => stl(bytes)?,
-        other => {
-            return Err(format!(
-                "unsupported mesh file type {other:?} (ra3, obj, stl)"
-            ))
-        }
+        other => return Err(MeshFileError::UnsupportedType(other.to_string())),
     };
     if let Some(bad) = triangles
         .iter()
         .flatten()
         .find(|&&i| i as usize >= points.len())
     {
-        return Err(format!(
-            "vertex index {bad} out of range ({} vertices)",
-            points.len()
-        ));
+        return Err(MeshFileError::IndexOutOfRange {
+            index: *bad,
+            vertices: points.len(),
+        });
     }
     // Like the reference: stl triangles share no vertices, so smoothing
     // would only reproduce the face normals; it is skipped.
@@ -59,25 +78,25 @@ pub fn no_uvs() -> MeshAttr<Vec2> {
     MeshAttr::None
 }
 
-fn u32_at(b: &[u8], off: usize) -> Result<u32, String> {
+fn u32_at(b: &[u8], off: usize) -> Result<u32, MeshFileError> {
     b.get(off..off + 4)
         .map(|s| u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
-        .ok_or_else(|| "file is truncated".to_string())
+        .ok_or(MeshFileError::Truncated)
 }
 
-fn f32_at(b: &[u8], off: usize) -> Result<f32, String> {
+fn f32_at(b: &[u8], off: usize) -> Result<f32, MeshFileError> {
     u32_at(b, off).map(f32::from_bits)
 }
 
-fn ra3(b: &[u8]) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), String> {
+fn ra3(b: &[u8]) -> Parsed {
     let nv = u32_at(b, 0)? as usize;
     let nt = u32_at(b, 4)? as usize;
     let need = 8 + 12 * nv + 12 * nt;
     if b.len() < need {
-        return Err(format!(
-            "ra3 file is truncated ({} of {need} bytes)",
-            b.len()
-        ));
+        return Err(MeshFileError::Ra3Truncated {
+            have: b.len(),
+            need,
+        });
     }
     let mut points = Vec::with_capacity(nv);
     for i in 0..nv {
@@ -97,13 +116,17 @@ fn ra3(b: &[u8]) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), String> {
     Ok((points, tris))
 }
 
-fn obj(b: &[u8]) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), String> {
+fn obj(b: &[u8]) -> Parsed {
     let text = String::from_utf8_lossy(b);
     let mut points = Vec::new();
     let mut tris = Vec::new();
     for (ln, line) in text.lines().enumerate() {
         let f: Vec<&str> = line.split_whitespace().collect();
-        let bad = |what: &str| format!("obj line {}: bad {what}: {line:?}", ln + 1);
+        let bad = |what: &'static str| MeshFileError::BadObjLine {
+            line: ln + 1,
+            what,
+            text: line.to_string(),
+        };
         // As in Sunflow, every line starting with `v` is a vertex, so `vt`
         // and `vn` lines are not supported.
         if line.starts_with('v') {
@@ -113,7 +136,7 @@ fn obj(b: &[u8]) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), String> {
             let c = |s: &str| s.parse::<f32>().map_err(|_| bad("vertex"));
             points.push(Vec3::new(c(f[1])?, c(f[2])?, c(f[3])?));
         } else if line.starts_with('f') {
-            let idx = |s: &str| -> Result<u32, String> {
+            let idx = |s: &str| -> Result<u32, MeshFileError> {
                 s.parse::<u32>()
                     .ok()
                     .and_then(|i| i.checked_sub(1))
@@ -133,10 +156,10 @@ fn obj(b: &[u8]) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), String> {
     Ok((points, tris))
 }
 
-fn stl(b: &[u8]) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), String> {
+fn stl(b: &[u8]) -> Parsed {
     let n = u32_at(b, 80)? as usize;
     if b.len() < 84 + 50 * n {
-        return Err("binary stl file is truncated (ascii stl is not supported)".into());
+        return Err(MeshFileError::StlTruncated);
     }
     let mut points = Vec::with_capacity(3 * n);
     let mut tris = Vec::with_capacity(n);
