@@ -19,10 +19,6 @@ use glam::{Mat4, Vec3};
 use std::sync::Arc;
 use std::time::Instant;
 
-fn rgb(c: scene::Color) -> Rgb {
-    Vec3::new(c.r, c.g, c.b)
-}
-
 struct Builder<'a> {
     scene: &'a Scene,
     control: &'a RenderControl,
@@ -64,112 +60,7 @@ impl Builder<'_> {
     }
 
     fn shader(&self, kind: &ShaderKind) -> Result<Shader, RenderError> {
-        Ok(match kind {
-            ShaderKind::Diffuse { diffuse, texture } => Shader::Diffuse {
-                color: rgb(*diffuse),
-                tex: self.opt_texture(texture)?,
-            },
-            ShaderKind::Phong {
-                diffuse,
-                texture,
-                specular,
-                power,
-                samples,
-            } => Shader::Phong {
-                diffuse: rgb(*diffuse),
-                tex: self.opt_texture(texture)?,
-                specular: rgb(*specular),
-                power: *power,
-                samples: *samples,
-            },
-            ShaderKind::AmbientOcclusion {
-                bright,
-                texture,
-                dark,
-                samples,
-                max_dist,
-            } => Shader::AmbientOcclusion {
-                bright: rgb(*bright),
-                tex: self.opt_texture(texture)?,
-                dark: rgb(*dark),
-                samples: *samples,
-                max_dist: if *max_dist <= 0.0 {
-                    f32::INFINITY
-                } else {
-                    *max_dist
-                },
-            },
-            ShaderKind::Mirror { color } => Shader::Mirror { color: rgb(*color) },
-            ShaderKind::Glass {
-                eta,
-                color,
-                absorption_distance,
-                absorption_color,
-            } => Shader::Glass {
-                eta: *eta,
-                color: rgb(*color),
-                absorption_distance: *absorption_distance,
-                absorption_color: rgb(*absorption_color),
-            },
-            ShaderKind::Shiny {
-                diffuse,
-                texture,
-                shiny,
-            } => Shader::Shiny {
-                diffuse: rgb(*diffuse),
-                tex: self.opt_texture(texture)?,
-                shiny: *shiny,
-            },
-            ShaderKind::Ward {
-                diffuse,
-                texture,
-                specular,
-                roughness_x,
-                roughness_y,
-                samples,
-            } => Shader::Ward {
-                diffuse: rgb(*diffuse),
-                tex: self.opt_texture(texture)?,
-                specular: rgb(*specular),
-                ax: *roughness_x,
-                ay: *roughness_y,
-                samples: *samples,
-            },
-            ShaderKind::Constant { color } => Shader::Constant { color: rgb(*color) },
-            ShaderKind::Uber {
-                diffuse,
-                diffuse_texture,
-                diffuse_blend,
-                specular,
-                specular_texture,
-                specular_blend,
-                glossyness,
-                samples,
-            } => Shader::Uber {
-                diffuse: rgb(*diffuse),
-                diffuse_tex: self.opt_texture(diffuse_texture)?,
-                diffuse_blend: *diffuse_blend,
-                specular: rgb(*specular),
-                specular_tex: self.opt_texture(specular_texture)?,
-                specular_blend: *specular_blend,
-                glossyness: *glossyness,
-                samples: *samples,
-            },
-            ShaderKind::Wireframe { line, fill, width } => Shader::Wireframe {
-                line: rgb(*line),
-                fill: rgb(*fill),
-                cos_width: width.cos(),
-            },
-            ShaderKind::ViewCaustics => Shader::ViewCaustics,
-            ShaderKind::ViewIrradiance => Shader::ViewIrradiance,
-            ShaderKind::ViewGlobal => Shader::ViewGlobal,
-            ShaderKind::ShowInstanceId => Shader::ShowInstanceId,
-            ShaderKind::ShowNormals => Shader::ShowNormals,
-            ShaderKind::ShowUvs => Shader::ShowUvs,
-            ShaderKind::ShowPrimitiveId => Shader::ShowPrimitiveId,
-            ShaderKind::QuickGray => Shader::QuickGray,
-            ShaderKind::Simple => Shader::Simple,
-        })
+        Shader::from_desc(kind, |path| self.opt_texture(path))
     }
 
     /// The render shape for a geometry, or `None` (with a warning) for one
@@ -304,7 +195,7 @@ impl Builder<'_> {
         match &l.kind {
             LightKind::Point { center, power } => self.lights.push(Light::Point {
                 pos: *center,
-                power: rgb(*power),
+                power: Rgb::from(*power),
             }),
             LightKind::Directional {
                 source,
@@ -315,7 +206,7 @@ impl Builder<'_> {
                 src: *source,
                 dir: dir.normalize(),
                 r2: radius * radius,
-                radiance: rgb(*radiance),
+                radiance: Rgb::from(*radiance),
             }),
             LightKind::Spherical {
                 radiance,
@@ -326,11 +217,11 @@ impl Builder<'_> {
                 self.lights.push(Light::Sphere {
                     center: *center,
                     radius: *radius,
-                    radiance: rgb(*radiance),
+                    radiance: Rgb::from(*radiance),
                     samples: *samples,
                 });
                 let s = self.push_shader(Shader::Emitter {
-                    radiance: rgb(*radiance),
+                    radiance: Rgb::from(*radiance),
                 });
                 let m = Mat4::from_translation(*center) * Mat4::from_scale(Vec3::splat(*radius));
                 self.add_instance(Shape::Sphere, m, vec![Some(s)]);
@@ -341,15 +232,19 @@ impl Builder<'_> {
                 points,
                 triangles,
             } => {
-                let mut tl =
-                    TriangleLight::new(points.clone(), triangles.clone(), rgb(*radiance), *samples);
+                let mut tl = TriangleLight::new(
+                    points.clone(),
+                    triangles.clone(),
+                    Rgb::from(*radiance),
+                    *samples,
+                );
                 if tl.is_planar() {
                     // The emitter instance is added right below.
                     tl.skip_instance = self.instances.len() as u32;
                 }
                 self.lights.push(Light::Triangles(tl));
                 let s = self.push_shader(Shader::Emitter {
-                    radiance: rgb(*radiance),
+                    radiance: Rgb::from(*radiance),
                 });
                 let mesh = Mesh::from_parts(
                     points.clone(),
@@ -375,12 +270,12 @@ impl Builder<'_> {
                 let cb = CornellBox::new(
                     *corner0,
                     *corner1,
-                    rgb(*left),
-                    rgb(*right),
-                    rgb(*top),
-                    rgb(*bottom),
-                    rgb(*back),
-                    rgb(*radiance),
+                    Rgb::from(*left),
+                    Rgb::from(*right),
+                    Rgb::from(*top),
+                    Rgb::from(*bottom),
+                    Rgb::from(*back),
+                    Rgb::from(*radiance),
                     *samples,
                 );
                 let (lo, hi) = (cb.lo, cb.hi);
@@ -400,7 +295,7 @@ impl Builder<'_> {
                 let ground = if *ground_extend_sky {
                     sunsky::Ground::ExtendSky
                 } else {
-                    sunsky::Ground::Color(rgb(*ground_color))
+                    sunsky::Ground::Color(Rgb::from(*ground_color))
                 };
                 let sky = sunsky::SunSky::new(*up, *east, *sun_dir, *turbidity, ground);
                 let li = self.lights.len() as u32;
@@ -586,7 +481,9 @@ pub fn build_with(
         b.light(l)?;
     }
     if let Some(bg) = scene.background {
-        let s = b.push_shader(Shader::Background { color: rgb(bg) });
+        let s = b.push_shader(Shader::Background {
+            color: Rgb::from(bg),
+        });
         b.add_instance(Shape::Infinite, Mat4::IDENTITY, vec![Some(s)]);
     }
     let img = &scene.image;

@@ -1,6 +1,7 @@
 //! Surface shaders, one enum variant per Sunflow shader plugin, plus the
-//! emitters of primitive lights. `RenderData::shade` (in `build.rs`) is the single
-//! dispatch point.
+//! emitters of primitive lights, each built from its description here
+//! ([`Shader::from_desc`]). `RenderData::shade` (in `trace.rs`) is the single
+//! dispatch point of shading, [`Shader::scatter_photon`] of photon tracing.
 mod debug;
 mod specular;
 
@@ -8,6 +9,8 @@ use super::math::Rgb;
 use super::state::ShadingState;
 use super::textures::Texture;
 use super::trace::Ctx;
+use super::RenderError;
+use crate::scene::{AssetPath, ShaderKind};
 use glam::Vec3;
 use std::sync::Arc;
 
@@ -104,6 +107,126 @@ pub enum Shader {
     Sky {
         light: u32,
     },
+}
+
+impl Shader {
+    /// The render shader for a shader description; `load_texture` loads the
+    /// texture a description names (through the build's texture cache).
+    pub fn from_desc(
+        kind: &ShaderKind,
+        load_texture: impl Fn(&Option<AssetPath>) -> Result<Tex, RenderError>,
+    ) -> Result<Shader, RenderError> {
+        Ok(match kind {
+            ShaderKind::Diffuse { diffuse, texture } => Shader::Diffuse {
+                color: Rgb::from(*diffuse),
+                tex: load_texture(texture)?,
+            },
+            ShaderKind::Phong {
+                diffuse,
+                texture,
+                specular,
+                power,
+                samples,
+            } => Shader::Phong {
+                diffuse: Rgb::from(*diffuse),
+                tex: load_texture(texture)?,
+                specular: Rgb::from(*specular),
+                power: *power,
+                samples: *samples,
+            },
+            ShaderKind::AmbientOcclusion {
+                bright,
+                texture,
+                dark,
+                samples,
+                max_dist,
+            } => Shader::AmbientOcclusion {
+                bright: Rgb::from(*bright),
+                tex: load_texture(texture)?,
+                dark: Rgb::from(*dark),
+                samples: *samples,
+                max_dist: if *max_dist <= 0.0 {
+                    f32::INFINITY
+                } else {
+                    *max_dist
+                },
+            },
+            ShaderKind::Mirror { color } => Shader::Mirror {
+                color: Rgb::from(*color),
+            },
+            ShaderKind::Glass {
+                eta,
+                color,
+                absorption_distance,
+                absorption_color,
+            } => Shader::Glass {
+                eta: *eta,
+                color: Rgb::from(*color),
+                absorption_distance: *absorption_distance,
+                absorption_color: Rgb::from(*absorption_color),
+            },
+            ShaderKind::Shiny {
+                diffuse,
+                texture,
+                shiny,
+            } => Shader::Shiny {
+                diffuse: Rgb::from(*diffuse),
+                tex: load_texture(texture)?,
+                shiny: *shiny,
+            },
+            ShaderKind::Ward {
+                diffuse,
+                texture,
+                specular,
+                roughness_x,
+                roughness_y,
+                samples,
+            } => Shader::Ward {
+                diffuse: Rgb::from(*diffuse),
+                tex: load_texture(texture)?,
+                specular: Rgb::from(*specular),
+                ax: *roughness_x,
+                ay: *roughness_y,
+                samples: *samples,
+            },
+            ShaderKind::Constant { color } => Shader::Constant {
+                color: Rgb::from(*color),
+            },
+            ShaderKind::Uber {
+                diffuse,
+                diffuse_texture,
+                diffuse_blend,
+                specular,
+                specular_texture,
+                specular_blend,
+                glossyness,
+                samples,
+            } => Shader::Uber {
+                diffuse: Rgb::from(*diffuse),
+                diffuse_tex: load_texture(diffuse_texture)?,
+                diffuse_blend: *diffuse_blend,
+                specular: Rgb::from(*specular),
+                specular_tex: load_texture(specular_texture)?,
+                specular_blend: *specular_blend,
+                glossyness: *glossyness,
+                samples: *samples,
+            },
+            ShaderKind::Wireframe { line, fill, width } => Shader::Wireframe {
+                line: Rgb::from(*line),
+                fill: Rgb::from(*fill),
+                cos_width: width.cos(),
+            },
+            ShaderKind::ViewCaustics => Shader::ViewCaustics,
+            ShaderKind::ViewIrradiance => Shader::ViewIrradiance,
+            ShaderKind::ViewGlobal => Shader::ViewGlobal,
+            ShaderKind::ShowInstanceId => Shader::ShowInstanceId,
+            ShaderKind::ShowNormals => Shader::ShowNormals,
+            ShaderKind::ShowUvs => Shader::ShowUvs,
+            ShaderKind::ShowPrimitiveId => Shader::ShowPrimitiveId,
+            ShaderKind::QuickGray => Shader::QuickGray,
+            ShaderKind::Simple => Shader::Simple,
+        })
+    }
 }
 
 impl Shader {
