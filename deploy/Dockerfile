@@ -14,13 +14,14 @@ ARG RUSTFLAGS
 # this layer until Cargo.toml or Cargo.lock change, so a source edit
 # recompiles sunfarm alone.
 COPY Cargo.toml Cargo.lock ./
-RUN mkdir -p src benches \
+RUN mkdir -p src benches tests \
  && echo 'fn main() {}' > src/main.rs \
  && touch src/lib.rs \
  && for bench in api_latency parse render_vs_sunflow scale; do echo 'fn main() {}' > "benches/$bench.rs"; done \
+ && for test in job_control suite; do touch "tests/$test.rs"; done \
  && cargo fetch --locked \
  && cargo build --release --locked --bin sunfarm \
- && rm -rf src benches
+ && rm -rf src benches tests
 COPY src ./src
 COPY migrations ./migrations
 COPY openapi.yaml ./

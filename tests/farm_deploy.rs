@@ -513,8 +513,8 @@ fn dockerfile_has_ca_certificates_a_healthcheck_and_a_dependency_layer() {
     }
 
     // Dependencies are fetched and built in a layer of their own, before
-    // the sources are copied, with a stand-in for every bench target
-    // Cargo.toml declares (or cargo refuses the manifest).
+    // the sources are copied, with a stand-in for every bench and test
+    // target Cargo.toml declares (or cargo refuses the manifest).
     let build = &text[..text.rfind("\nFROM ").unwrap()];
     let manifest = build
         .find("COPY Cargo.toml Cargo.lock")
@@ -526,15 +526,17 @@ fn dockerfile_has_ca_certificates_a_healthcheck_and_a_dependency_layer() {
         "{deps}"
     );
     let cargo_toml = read("Cargo.toml");
-    let benches: Vec<&str> = cargo_toml
-        .split("[[bench]]")
-        .skip(1)
-        .filter_map(|b| b.split("name = \"").nth(1))
-        .map(|n| n.split('"').next().unwrap())
-        .collect();
-    assert!(!benches.is_empty());
-    for bench in benches {
-        assert!(deps.contains(bench), "no stand-in for bench {bench}");
+    for kind in ["bench", "test"] {
+        let names: Vec<&str> = cargo_toml
+            .split(&format!("[[{kind}]]"))
+            .skip(1)
+            .filter_map(|b| b.split("name = \"").nth(1))
+            .map(|n| n.split('"').next().unwrap())
+            .collect();
+        assert!(!names.is_empty(), "no [[{kind}]] targets");
+        for name in names {
+            assert!(deps.contains(name), "no stand-in for {kind} {name}");
+        }
     }
     // The final build sees the real sources, not the stand-ins' build.
     assert!(build[sources..].contains("touch src/lib.rs src/main.rs"));
