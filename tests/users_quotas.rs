@@ -221,8 +221,9 @@ async fn submits_and_failed_logins_are_rate_limited() {
 }
 
 /// Fair share: alice queues 10 jobs, then bob one, all of equal priority and
-/// size; buckets go round-robin between the users, so bob's job finishes
-/// first (first come, first served would finish it last).
+/// size; buckets go round-robin between the users, so bob's job is done
+/// with about as many of alice's buckets done as it has (first come, first
+/// served would finish it last, after all 120 of hers).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn one_users_single_job_is_not_starved_by_anothers_batch() {
     let users = tempfile::tempdir().unwrap();
@@ -285,24 +286,55 @@ async fn one_users_single_job_is_not_starved_by_anothers_batch() {
         }
     };
     let deadline = std::time::Instant::now() + Duration::from_secs(300);
-    loop {
-        let mut done = Vec::new();
-        for id in alice.iter().chain([&bob]) {
-            let j = job(id.clone()).await;
-            if j["status"] == "completed" {
-                done.push((j["finished_at"].as_str().unwrap().to_string(), id.clone()));
-            }
-        }
-        if !done.is_empty() {
-            done.sort();
-            assert_eq!(
-                done[0].1, bob,
-                "bob's job is not the first to finish: {done:?}"
-            );
-            break;
-        }
-        assert!(std::time::Instant::now() < deadline, "nothing finished");
+    while job(bob.clone()).await["status"] != "completed" {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "bob's job never finished"
+        );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
+    // Round robin gives bob every other bucket: by the time his last
+    // bucket was done, alice had about as many done as he has (first come,
+    // first served would have done all 10 of her jobs first). Counted from
+    // the buckets' own finish times, not the jobs': the final image of a
+    // job is written after its last bucket, and which of two jobs ending
+    // one bucket apart writes it first is a matter of milliseconds.
+    let finished = |id: String| {
+        let server = &server;
+        async move {
+            let t = server
+                .client
+                .get(server.url(&format!("/v1/jobs/{id}/buckets")))
+                .bearer_auth(token_of("root"))
+                .send()
+                .await
+                .unwrap()
+                .json::<Value>()
+                .await
+                .unwrap();
+            t["buckets"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(|b| b["finished_at"].as_str())
+                .map(|at| humantime::parse_rfc3339(at).unwrap())
+                .collect::<Vec<_>>()
+        }
+    };
+    let bobs = finished(bob.clone()).await;
+    let bob_last = *bobs.iter().max().unwrap();
+    let mut alice_before = 0;
+    for id in &alice {
+        alice_before += finished(id.clone())
+            .await
+            .iter()
+            .filter(|&&at| at < bob_last)
+            .count();
+    }
+    assert!(
+        alice_before <= bobs.len() + 2,
+        "bob was starved: {alice_before} of alice's buckets were done before his last of {}",
+        bobs.len()
+    );
     server.stop().await;
 }
