@@ -18,7 +18,7 @@ RUN mkdir -p src benches tests \
  && echo 'fn main() {}' > src/main.rs \
  && touch src/lib.rs \
  && for bench in api_latency parse render_vs_sunflow scale; do echo 'fn main() {}' > "benches/$bench.rs"; done \
- && for test in job_control suite; do touch "tests/$test.rs"; done \
+ && for test in farm_isolation job_control suite; do touch "tests/$test.rs"; done \
  && cargo fetch --locked \
  && cargo build --release --locked --bin sunfarm \
  && rm -rf src benches tests

@@ -5,7 +5,7 @@
 //! bucket at once; the bucket time limit fails a bucket that never ends; and
 //! submissions are checked off the render threads, so a small scene is
 //! accepted at once while heavy work renders.
-use crate::common;
+mod common;
 
 use common::{tiny_scene, TestServer};
 use std::time::{Duration, Instant};

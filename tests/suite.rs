@@ -3,8 +3,10 @@
 //! separate binaries, and linking each against the whole service cost more
 //! than running them). Run one file's tests with its module name as the
 //! filter, e.g. `cargo test --release --test suite farm_jobs::`.
-//! `tests/job_control.rs` stays a binary of its own: its ETA test measures
-//! throughput and must not share the machine with other files' tests.
+//! `tests/job_control.rs` and `tests/farm_isolation.rs` stay binaries of
+//! their own: the ETA test measures throughput, and the isolation tests
+//! measure the CPU of this process's render children, so neither may share
+//! the process or the machine with other files' tests.
 
 mod common;
 mod conformance;
@@ -21,7 +23,6 @@ mod farm_blobs;
 mod farm_crash;
 mod farm_deploy;
 mod farm_faults;
-mod farm_isolation;
 mod farm_jobs;
 mod farm_sequences;
 mod farm_webhooks;
