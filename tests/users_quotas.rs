@@ -270,12 +270,13 @@ async fn one_users_single_job_is_not_starved_by_anothers_batch() {
         200,
         "the blocker must still be running when the queue is built"
     );
-    let job = |id: String| {
+    // GET `path` as root.
+    let get = |path: String| {
         let server = &server;
         async move {
             server
                 .client
-                .get(server.url(&format!("/v1/jobs/{id}")))
+                .get(server.url(&path))
                 .bearer_auth(token_of("root"))
                 .send()
                 .await
@@ -286,7 +287,7 @@ async fn one_users_single_job_is_not_starved_by_anothers_batch() {
         }
     };
     let deadline = std::time::Instant::now() + Duration::from_secs(300);
-    while job(bob.clone()).await["status"] != "completed" {
+    while get(format!("/v1/jobs/{bob}")).await["status"] != "completed" {
         assert!(
             std::time::Instant::now() < deadline,
             "bob's job never finished"
@@ -300,18 +301,9 @@ async fn one_users_single_job_is_not_starved_by_anothers_batch() {
     // job is written after its last bucket, and which of two jobs ending
     // one bucket apart writes it first is a matter of milliseconds.
     let finished = |id: String| {
-        let server = &server;
+        let get = &get;
         async move {
-            let t = server
-                .client
-                .get(server.url(&format!("/v1/jobs/{id}/buckets")))
-                .bearer_auth(token_of("root"))
-                .send()
-                .await
-                .unwrap()
-                .json::<Value>()
-                .await
-                .unwrap();
+            let t = get(format!("/v1/jobs/{id}/buckets")).await;
             t["buckets"]
                 .as_array()
                 .unwrap()
