@@ -67,9 +67,14 @@ pub fn sphere_intersect(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
 /// only need a yes/no, so f32 is enough here.
 #[inline]
 pub fn sphere_occludes(o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> bool {
-    let a = d.dot(d);
-    let b = d.dot(o);
-    let c = o.dot(o) - 1.0;
+    half_b_root_in(d.dot(d), d.dot(o), o.dot(o) - 1.0, tmin, tmax)
+}
+
+/// Whether a root of `a t² + 2 b t + c` lies in the open interval
+/// (tmin, tmax), in f32 (the sphere occlusion tests of shapes and of
+/// world-space spheres).
+#[inline(always)]
+pub fn half_b_root_in(a: f32, b: f32, c: f32, tmin: f32, tmax: f32) -> bool {
     let disc = b * b - a * c;
     if disc < 0.0 {
         return false;

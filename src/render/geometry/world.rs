@@ -37,16 +37,7 @@ pub struct World {
 #[inline(always)]
 fn sphere_blocks(c: Vec3A, r2: f32, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> bool {
     let oc = o - c;
-    let a = d.dot(d);
-    let b = d.dot(oc);
-    let disc = b * b - a * (oc.dot(oc) - r2);
-    if disc < 0.0 {
-        return false;
-    }
-    let s = disc.sqrt();
-    let t0 = (-b - s) / a;
-    let t1 = (-b + s) / a;
-    (t0 > tmin && t0 < tmax) || (t1 > tmin && t1 < tmax)
+    analytic::half_b_root_in(d.dot(d), d.dot(oc), oc.dot(oc) - r2, tmin, tmax)
 }
 
 /// Closest root of a world-space sphere in (tmin, tmax), solved in f64 and
